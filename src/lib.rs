@@ -1,0 +1,10 @@
+//! apprentice: optimal-control experts teach neural-network policies to control robots simulated
+//! in MuJoCo.
+//!
+//! Layers (dependencies point down only):
+//! - [`sim`]: the safe simulation layer over MuJoCo 2.2.2 (`mujoco-sys`): models, data, states,
+//!   stepping with typed errors, finite-difference linearization, parallel rollouts.
+//! - [`models`]: where the project's MJCF files and the fetched ADROIT models live.
+
+pub mod models;
+pub mod sim;

@@ -1,0 +1,84 @@
+//! Linearization of a whole trajectory in parallel over knots.
+
+use rayon::prelude::*;
+
+use super::{FdSettings, Linearization, Linearizer, Residual};
+use crate::sim::error::{SimError, SimResult};
+use crate::sim::model::{Model, check_len};
+use crate::sim::state::State;
+
+/// Linearizes trajectories of T knots in parallel (rayon, in the current thread pool).
+///
+/// Holds one [`Linearizer`] (one `Data` and its buffers) per worker, made once: repeated calls,
+/// one per iLQG iteration say, allocate nothing. Knots are split into one contiguous chunk per
+/// worker. Every knot is computed from its own state alone, so the results are identical
+/// whatever the number of workers or threads.
+pub struct TrajectoryLinearizer {
+    workers: Vec<Linearizer>,
+}
+
+impl TrajectoryLinearizer {
+    /// Workspaces for `workers` parallel workers (use `rayon::current_num_threads()`).
+    /// Errors: as [`Linearizer::new`]; [`SimError::InvalidArgument`] for 0 workers.
+    pub fn new(
+        model: &Model,
+        settings: FdSettings,
+        workers: usize,
+    ) -> SimResult<TrajectoryLinearizer> {
+        if workers == 0 {
+            return Err(SimError::InvalidArgument("0 workers".to_string()));
+        }
+        let workers = (0..workers)
+            .map(|_| Linearizer::new(model, settings))
+            .collect::<SimResult<Vec<_>>>()?;
+        Ok(TrajectoryLinearizer { workers })
+    }
+
+    /// Number of workers.
+    pub fn workers(&self) -> usize {
+        self.workers.len()
+    }
+
+    /// Linearizes knot `t` at `states[t]` under `ctrls[t·nu .. (t+1)·nu]` into `out[t]`, for
+    /// every t in parallel.
+    ///
+    /// Errors: [`SimError::Dimension`] if `states`, `ctrls` and `out` disagree on T; the error
+    /// of the earliest failing knot otherwise (as [`Linearizer::linearize`]).
+    pub fn linearize<R: Residual + ?Sized>(
+        &mut self,
+        model: &Model,
+        states: &[State],
+        ctrls: &[f64],
+        residual: &R,
+        out: &mut [Linearization],
+    ) -> SimResult<()> {
+        let knots = states.len();
+        let nu = model.nu();
+        check_len("linearization outputs", knots, out.len())?;
+        check_len("ctrls (T·nu)", knots * nu, ctrls.len())?;
+        if knots == 0 {
+            return Ok(());
+        }
+        let chunk = knots.div_ceil(self.workers.len());
+        let results: Vec<SimResult<()>> = self
+            .workers
+            .par_iter_mut()
+            .zip(out.par_chunks_mut(chunk))
+            .zip(states.par_chunks(chunk))
+            .enumerate()
+            .map(|(c, ((worker, outs), states))| {
+                for (i, (out, state)) in outs.iter_mut().zip(states).enumerate() {
+                    let t = c * chunk + i;
+                    let ctrl = if nu == 0 {
+                        &[][..]
+                    } else {
+                        &ctrls[t * nu..(t + 1) * nu]
+                    };
+                    worker.linearize(model, state, ctrl, residual, out)?;
+                }
+                Ok(())
+            })
+            .collect();
+        results.into_iter().collect()
+    }
+}

@@ -1,0 +1,144 @@
+// See shim.h. The longjmp only crosses C frames of MuJoCo's engine (plain C, no destructors):
+// the setjmp frame is always one of the apx_* functions below, never Rust code.
+#include "shim.h"
+
+#include <setjmp.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+// Exported by libmujoco 2.2.2 but missing from its public header (public from 2.3.3 on).
+extern void mj_implicit(const mjModel* m, mjData* d);
+
+#define APX_MSG_SIZE 1024
+
+static _Thread_local jmp_buf* apx_trap = NULL;
+static _Thread_local char apx_error_msg[APX_MSG_SIZE];
+static _Thread_local char apx_warning_msg[APX_MSG_SIZE];
+static _Thread_local unsigned long apx_warnings = 0;
+
+static void apx_copy_msg(char* dst, const char* msg) {
+  if (!msg) msg = "(no message)";
+  strncpy(dst, msg, APX_MSG_SIZE - 1);
+  dst[APX_MSG_SIZE - 1] = '\0';
+}
+
+static void apx_error_handler(const char* msg) {
+  apx_copy_msg(apx_error_msg, msg);
+  if (apx_trap) {
+    longjmp(*apx_trap, 1);
+  }
+  // An engine error outside any apx_* wrapper: there is nowhere safe to return to.
+  fprintf(stderr, "apprentice: fatal MuJoCo error outside a trapped call: %s\n", apx_error_msg);
+  abort();
+}
+
+static void apx_warning_handler(const char* msg) {
+  apx_copy_msg(apx_warning_msg, msg);
+  apx_warnings++;
+}
+
+void apx_install_handlers(void) {
+  mju_user_error = apx_error_handler;
+  mju_user_warning = apx_warning_handler;
+}
+
+const char* apx_last_error(void) { return apx_error_msg; }
+unsigned long apx_warning_count(void) { return apx_warnings; }
+const char* apx_last_warning(void) { return apx_warning_msg; }
+
+// Runs STMT under the thread-local trap; returns APX_ERROR if the engine called mju_error.
+#define APX_TRAPPED(STMT)              \
+  do {                                 \
+    jmp_buf env;                       \
+    jmp_buf* previous = apx_trap;      \
+    if (setjmp(env) != 0) {            \
+      apx_trap = previous;             \
+      return APX_ERROR;                \
+    }                                  \
+    apx_trap = &env;                   \
+    apx_error_msg[0] = '\0';           \
+    STMT;                              \
+    apx_trap = previous;               \
+    return APX_OK;                     \
+  } while (0)
+
+int apx_make_data(const mjModel* m, mjData** out) {
+  *out = NULL;
+  APX_TRAPPED(*out = mj_makeData(m));
+}
+
+int apx_copy_model(const mjModel* src, mjModel** out) {
+  *out = NULL;
+  APX_TRAPPED(*out = mj_copyModel(NULL, src));
+}
+
+int apx_copy_data(mjData* dest, const mjModel* m, const mjData* src) {
+  APX_TRAPPED(mj_copyData(dest, m, src));
+}
+
+int apx_reset_data(const mjModel* m, mjData* d) { APX_TRAPPED(mj_resetData(m, d)); }
+
+int apx_reset_data_keyframe(const mjModel* m, mjData* d, int key) {
+  APX_TRAPPED(mj_resetDataKeyframe(m, d, key));
+}
+
+int apx_step(const mjModel* m, mjData* d) { APX_TRAPPED(mj_step(m, d)); }
+
+static int apx_bad_count(const mjData* d) {
+  return d->warning[mjWARN_BADQPOS].number + d->warning[mjWARN_BADQVEL].number +
+         d->warning[mjWARN_BADQACC].number + d->warning[mjWARN_BADCTRL].number;
+}
+
+static void apx_step_n_body(const mjModel* m, mjData* d, int n) {
+  int bad = apx_bad_count(d);
+  for (int i = 0; i < n; i++) {
+    mj_step(m, d);
+    if (apx_bad_count(d) != bad) break;
+  }
+}
+
+int apx_step_n(const mjModel* m, mjData* d, int n) { APX_TRAPPED(apx_step_n_body(m, d, n)); }
+
+int apx_step1(const mjModel* m, mjData* d) { APX_TRAPPED(mj_step1(m, d)); }
+int apx_step2(const mjModel* m, mjData* d) { APX_TRAPPED(mj_step2(m, d)); }
+int apx_forward(const mjModel* m, mjData* d) { APX_TRAPPED(mj_forward(m, d)); }
+
+int apx_forward_skip(const mjModel* m, mjData* d, int skipstage, int skipsensor) {
+  APX_TRAPPED(mj_forwardSkip(m, d, skipstage, skipsensor));
+}
+
+static void apx_step_begin_body(const mjModel* m, mjData* d, int skipstage, int skipsensor) {
+  mj_checkPos(m, d);
+  mj_checkVel(m, d);
+  mj_forwardSkip(m, d, skipstage, skipsensor);
+}
+
+int apx_step_begin(const mjModel* m, mjData* d, int skipstage, int skipsensor) {
+  APX_TRAPPED(apx_step_begin_body(m, d, skipstage, skipsensor));
+}
+
+static void apx_step_finish_body(const mjModel* m, mjData* d) {
+  mj_checkAcc(m, d);
+  if (mjENABLED(mjENBL_FWDINV)) {
+    mj_compareFwdInv(m, d);
+  }
+  switch (m->opt.integrator) {
+    case mjINT_RK4:
+      mj_RungeKutta(m, d, 4);
+      break;
+    case mjINT_IMPLICIT:
+      mj_implicit(m, d);
+      break;
+    default:
+      mj_Euler(m, d);
+      break;
+  }
+}
+
+int apx_step_finish(const mjModel* m, mjData* d) { APX_TRAPPED(apx_step_finish_body(m, d)); }
+
+int apx_transition_fd(const mjModel* m, mjData* d, mjtNum eps, mjtByte centered, mjtNum* A,
+                      mjtNum* B, mjtNum* C, mjtNum* D) {
+  APX_TRAPPED(mjd_transitionFD(m, d, eps, centered, A, B, C, D));
+}
