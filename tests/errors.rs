@@ -1,0 +1,255 @@
+//! Bad input gets a typed error and the process lives on.
+mod common;
+
+use apprentice::sim::linearize::{
+    FdSettings, Linearization, Linearizer, NoResidual, TransitionMatrices, transition_fd,
+};
+use apprentice::sim::{Data, Model, ObjectKind, SimError, State, Warning};
+use common::project_model;
+
+#[test]
+fn missing_file_names_the_path() {
+    let err = Model::from_xml_path("/nonexistent/dir/robot.xml").unwrap_err();
+    match &err {
+        SimError::FileNotFound { path, .. } => {
+            assert_eq!(path.to_str(), Some("/nonexistent/dir/robot.xml"))
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    assert!(err.to_string().contains("/nonexistent/dir/robot.xml"));
+}
+
+#[test]
+fn directory_is_not_a_model() {
+    let err = Model::from_xml_path(std::env::temp_dir()).unwrap_err();
+    assert!(matches!(err, SimError::FileNotFound { .. }), "{err:?}");
+}
+
+#[test]
+fn malformed_xml_reports_mujocos_message_and_the_path() {
+    let dir = std::env::temp_dir().join(format!("apprentice-bad-xml-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("broken.xml");
+    std::fs::write(&path, "<mujoco><worldbody><body></worldbody>").unwrap();
+    let err = Model::from_xml_path(&path).unwrap_err();
+    match &err {
+        SimError::Load {
+            source_name,
+            message,
+        } => {
+            assert!(source_name.contains("broken.xml"));
+            assert!(message.to_lowercase().contains("xml"), "{message}");
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn unknown_attribute_is_a_load_error() {
+    let err = Model::from_xml_str(
+        r#"<mujoco><worldbody><geom type="sphere" sizee="0.1"/></worldbody></mujoco>"#,
+    )
+    .unwrap_err();
+    match err {
+        SimError::Load { message, .. } => assert!(message.contains("sizee"), "{message}"),
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
+#[test]
+fn range_without_limited_is_rejected_by_2_2_2() {
+    let err = Model::from_xml_str(
+        r#"<mujoco><worldbody><body><joint type="hinge" range="-1 1"/>
+           <geom type="sphere" size="0.1"/></body></worldbody></mujoco>"#,
+    )
+    .unwrap_err();
+    match err {
+        SimError::Load { message, .. } => assert!(message.contains("limited"), "{message}"),
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
+#[test]
+fn unknown_name_names_kind_and_name() {
+    let model = project_model("cartpole");
+    let err = model.body_id("pol").unwrap_err();
+    assert_eq!(
+        err,
+        SimError::UnknownName {
+            kind: ObjectKind::Body,
+            name: "pol".to_string()
+        }
+    );
+    assert_eq!(err.to_string(), "the model has no body named \"pol\"");
+    assert!(model.actuator_id("push").is_ok());
+    assert!(matches!(
+        model.sensor_id("nope"),
+        Err(SimError::UnknownName {
+            kind: ObjectKind::Sensor,
+            ..
+        })
+    ));
+}
+
+#[test]
+fn wrong_length_and_nan_ctrl_are_rejected_before_stepping() {
+    let model = project_model("cartpole");
+    let mut data = Data::new(&model).unwrap();
+    let err = data.set_ctrl(&[0.1, 0.2]).unwrap_err();
+    assert_eq!(
+        err,
+        SimError::Dimension {
+            what: "ctrl",
+            expected: 1,
+            got: 2
+        }
+    );
+    assert!(matches!(
+        data.control_step(&model, &[f64::NAN], 5),
+        Err(SimError::NonFinite { what: "ctrl", .. })
+    ));
+    assert_eq!(data.time(), 0.0, "nothing was stepped");
+    // NaN written through the raw slice is caught by step().
+    data.ctrl_mut()[0] = f64::NAN;
+    assert!(matches!(
+        data.step(&model),
+        Err(SimError::NonFinite { .. })
+    ));
+    data.ctrl_mut()[0] = 0.0;
+    data.step(&model).unwrap();
+}
+
+#[test]
+fn nan_state_is_reported_as_unstable() {
+    let model = project_model("cartpole");
+    let mut data = Data::new(&model).unwrap();
+    data.qvel_mut()[1] = f64::NAN;
+    let err = data.step(&model).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::Unstable {
+                warning: Warning::BadQvel,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    assert_eq!(data.warning_count(Warning::BadQvel), 1);
+    // MuJoCo reset the state; the Data is usable again.
+    data.step(&model).unwrap();
+    // Restoring a NaN state is refused outright.
+    let mut state = data.state();
+    state.qpos[0] = f64::NAN;
+    assert!(matches!(
+        data.restore_state(&model, &state),
+        Err(SimError::NonFinite {
+            what: "state.qpos",
+            ..
+        })
+    ));
+}
+
+#[test]
+fn state_of_another_model_is_rejected() {
+    let cartpole = project_model("cartpole");
+    let pendulum = project_model("pendulum");
+    let mut data = Data::new(&cartpole).unwrap();
+    let state = State::zeros(&pendulum);
+    assert!(matches!(
+        data.restore_state(&cartpole, &state),
+        Err(SimError::Dimension { .. })
+    ));
+    assert!(matches!(
+        data.step(&pendulum),
+        Err(SimError::ModelMismatch(_))
+    ));
+}
+
+/// A box above a floor with a tiny stack (`nstack` 150 mjtNums): it compiles and steps in the
+/// air, but mjd_transitionFD overflows the stack, and so does a step in contact.
+const TINY_STACK: &str = r#"
+<mujoco>
+  <size nstack="150"/>
+  <worldbody>
+    <geom type="plane" size="1 1 0.1"/>
+    <body pos="0 0 0.5"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
+  </worldbody>
+</mujoco>
+"#;
+
+fn tiny_stack_model() -> Model {
+    Model::from_xml_str(TINY_STACK).unwrap()
+}
+
+#[test]
+fn engine_error_under_linearization_is_an_error_and_the_process_lives() {
+    let model = tiny_stack_model();
+    let mut data = Data::new(&model).unwrap();
+    let mut out = TransitionMatrices::new(&model, false);
+    let err = transition_fd(&model, &mut data, 1e-6, false, &mut out).unwrap_err();
+    match &err {
+        SimError::Engine { call, message } => {
+            assert_eq!(*call, "mjd_transitionFD");
+            assert!(message.to_lowercase().contains("stack"), "{message}");
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    // The Data refuses work until reset ...
+    assert!(matches!(
+        data.step(&model),
+        Err(SimError::NeedsReset { .. })
+    ));
+    // ... and works after it.
+    data.reset(&model).unwrap();
+    data.step_n(&model, 10).unwrap();
+
+    // Our own linearizer, at a state in contact (the step itself overflows), reports it too
+    // and stays usable: the same call fails the same way, and a state in the air works.
+    let mut lin = Linearizer::new(&model, FdSettings::default()).unwrap();
+    let in_air = data.state();
+    let mut state = in_air.clone();
+    state.qpos[2] = 0.095;
+    let mut out = Linearization::new(&model, 0);
+    let err = lin
+        .linearize(&model, &state, &[], &NoResidual, &mut out)
+        .unwrap_err();
+    assert!(matches!(err, SimError::Engine { .. }), "{err:?}");
+    let err2 = lin
+        .linearize(&model, &state, &[], &NoResidual, &mut out)
+        .unwrap_err();
+    assert!(matches!(err2, SimError::Engine { .. }), "{err2:?}");
+    lin.linearize(&model, &in_air, &[], &NoResidual, &mut out)
+        .unwrap();
+    assert!(out.a.iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn bad_fd_settings_are_rejected() {
+    let model = project_model("pendulum");
+    for settings in [
+        FdSettings {
+            eps: 0.0,
+            ..Default::default()
+        },
+        FdSettings {
+            eps: f64::NAN,
+            ..Default::default()
+        },
+        FdSettings {
+            substeps: 0,
+            ..Default::default()
+        },
+    ] {
+        assert!(matches!(
+            Linearizer::new(&model, settings),
+            Err(SimError::InvalidArgument(_))
+        ));
+    }
+    let mut data = Data::new(&model).unwrap();
+    assert!(matches!(
+        data.step_n(&model, 0),
+        Err(SimError::InvalidArgument(_))
+    ));
+}

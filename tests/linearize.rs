@@ -1,0 +1,306 @@
+//! Our finite differences against MuJoCo's mjd_transitionFD, against closed forms, and their
+//! residual Jacobians; trajectory linearization in parallel.
+mod common;
+
+use apprentice::sim::linearize::{
+    FdSettings, FnResidual, Linearization, Linearizer, NoResidual, TrajectoryLinearizer,
+    TransitionMatrices, transition_fd,
+};
+use apprentice::sim::{Data, Model, State};
+use common::{DAMPED_SLIDER, FREE_BODY, adroit_model, project_model, rel_err, settle};
+
+/// Linearizes one step at the current state of `data` both ways; returns (ours, MuJoCo's).
+fn both(model: &Model, data: &mut Data, centered: bool) -> (Linearization, TransitionMatrices) {
+    let state = data.state();
+    let ctrl = state.ctrl.clone();
+    let mut mjd = TransitionMatrices::new(model, false);
+    transition_fd(model, data, 1e-6, centered, &mut mjd).unwrap();
+    let settings = FdSettings {
+        eps: 1e-6,
+        centered,
+        substeps: 1,
+    };
+    let mut lin = Linearizer::new(model, settings).unwrap();
+    let mut ours = Linearization::new(model, 0);
+    lin.linearize(model, &state, &ctrl, &NoResidual, &mut ours)
+        .unwrap();
+    (ours, mjd)
+}
+
+#[test]
+fn fd_matches_mjd_transition_fd_on_cartpole() {
+    let model = project_model("cartpole");
+    let mut data = Data::new(&model).unwrap();
+    data.qpos_mut()[1] = 0.4;
+    settle(&model, &mut data, 30, 0.5);
+    for centered in [false, true] {
+        let (ours, mjd) = both(&model, &mut data, centered);
+        assert!(rel_err(&ours.a, &mjd.a) < 1e-4, "A centered={centered}");
+        assert!(rel_err(&ours.b, &mjd.b) < 1e-4, "B centered={centered}");
+        // Not trivially equal to the identity:
+        assert!(ours.b.iter().any(|v| v.abs() > 1e-3));
+    }
+}
+
+#[test]
+fn fd_matches_mjd_transition_fd_on_adroit_relocate_in_contact() {
+    let model = adroit_model("relocate");
+    let mut data = Data::new(&model).unwrap();
+    settle(&model, &mut data, 200, 0.01);
+    assert!(data.ncon() > 0, "the state should have contacts");
+    let (ours, mjd) = both(&model, &mut data, false);
+    let (ea, eb) = (rel_err(&ours.a, &mjd.a), rel_err(&ours.b, &mjd.b));
+    assert!(ea < 1e-4 && eb < 1e-4, "A {ea:e}, B {eb:e}");
+}
+
+#[test]
+fn fd_matches_mjd_transition_fd_with_a_free_joint() {
+    let model = Model::from_xml_str(FREE_BODY).unwrap();
+    assert_eq!((model.nq(), model.nv()), (8, 7));
+    let mut data = Data::new(&model).unwrap();
+    // Tilt and spin the box so that the quaternion matters, let it land.
+    data.qvel_mut()[3..6].copy_from_slice(&[0.5, -0.3, 0.8]);
+    settle(&model, &mut data, 40, 0.5);
+    assert!(data.ncon() > 0);
+    for centered in [false, true] {
+        let (ours, mjd) = both(&model, &mut data, centered);
+        let (ea, eb) = (rel_err(&ours.a, &mjd.a), rel_err(&ours.b, &mjd.b));
+        assert!(ea < 1e-4 && eb < 1e-4, "centered={centered}: A {ea:e}, B {eb:e}");
+    }
+}
+
+#[test]
+fn fd_is_exact_on_a_linear_system() {
+    let model = Model::from_xml_str(DAMPED_SLIDER).unwrap();
+    let (h, m, b) = (0.01, 2.0, 0.5);
+    // Semi-implicit Euler with implicit damping: v' = (m v + h u) / (m + h b), q' = q + h v'.
+    let den = m + h * b;
+    let a_exact = [1.0, h * m / den, 0.0, m / den];
+    let b_exact = [h * h / den, h / den];
+    let mut data = Data::new(&model).unwrap();
+    data.qpos_mut()[0] = 0.3;
+    data.qvel_mut()[0] = -1.2;
+    let state = data.state();
+    for centered in [false, true] {
+        let settings = FdSettings {
+            eps: 1e-6,
+            centered,
+            substeps: 1,
+        };
+        let mut lin = Linearizer::new(&model, settings).unwrap();
+        let mut out = Linearization::new(&model, 0);
+        lin.linearize(&model, &state, &[0.7], &NoResidual, &mut out)
+            .unwrap();
+        for (x, y) in out.a.iter().zip(&a_exact) {
+            assert!((x - y).abs() < 1e-9, "A {:?} vs {a_exact:?}", out.a);
+        }
+        for (x, y) in out.b.iter().zip(&b_exact) {
+            assert!((x - y).abs() < 1e-9, "B {:?} vs {b_exact:?}", out.b);
+        }
+    }
+    // k substeps: the k-th power of the one-step map.
+    let mut lin = Linearizer::new(
+        &model,
+        FdSettings {
+            substeps: 3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut out = Linearization::new(&model, 0);
+    lin.linearize(&model, &state, &[0.7], &NoResidual, &mut out)
+        .unwrap();
+    let mul = |x: [f64; 4], y: [f64; 4]| {
+        [
+            x[0] * y[0] + x[1] * y[2],
+            x[0] * y[1] + x[1] * y[3],
+            x[2] * y[0] + x[3] * y[2],
+            x[2] * y[1] + x[3] * y[3],
+        ]
+    };
+    let a2 = mul(a_exact, a_exact);
+    let a3 = mul(a2, a_exact);
+    // B_k = (A² + A + I) B
+    let s = [
+        a2[0] + a_exact[0] + 1.0,
+        a2[1] + a_exact[1],
+        a2[2] + a_exact[2],
+        a2[3] + a_exact[3] + 1.0,
+    ];
+    let b3 = [
+        s[0] * b_exact[0] + s[1] * b_exact[1],
+        s[2] * b_exact[0] + s[3] * b_exact[1],
+    ];
+    for (x, y) in out.a.iter().zip(&a3) {
+        assert!((x - y).abs() < 1e-9, "A3 {:?} vs {a3:?}", out.a);
+    }
+    for (x, y) in out.b.iter().zip(&b3) {
+        assert!((x - y).abs() < 1e-9, "B3 {:?} vs {b3:?}", out.b);
+    }
+}
+
+#[test]
+fn nominal_next_state_equals_a_plain_step() {
+    // The sweep's split step (checks, forward, residual, integrator) equals mj_step bit for bit.
+    for (model, substeps) in [
+        (project_model("cartpole"), 1),
+        (project_model("peg3d"), 5), // RK4
+        (adroit_model("relocate"), 5),
+    ] {
+        let mut data = Data::new(&model).unwrap();
+        settle(&model, &mut data, 20, 0.1);
+        let state = data.state();
+        let ctrl = state.ctrl.clone();
+        let mut lin = Linearizer::new(
+            &model,
+            FdSettings {
+                substeps,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut out = Linearization::new(&model, 0);
+        lin.linearize(&model, &state, &ctrl, &NoResidual, &mut out)
+            .unwrap();
+        data.step_n(&model, substeps).unwrap();
+        assert_eq!(out.next_qpos, data.qpos(), "{}", model.source());
+        assert_eq!(out.next_qvel, data.qvel(), "{}", model.source());
+    }
+}
+
+#[test]
+fn residual_jacobians_come_from_the_same_sweep() {
+    let model = project_model("cartpole");
+    let tip = model.site_id("tip").unwrap();
+    // r = (tip x, tip z, qvel_pole, ctrl²)
+    let residual = FnResidual::new(4, move |_m: &Model, d: &Data, out: &mut [f64]| {
+        let p = d.site_pos(tip).unwrap();
+        out[0] = p[0];
+        out[1] = p[2];
+        out[2] = d.qvel()[1];
+        out[3] = d.ctrl()[0] * d.ctrl()[0];
+    });
+    let mut data = Data::new(&model).unwrap();
+    data.qpos_mut()[0] = 0.2;
+    data.qpos_mut()[1] = 0.7;
+    data.qvel_mut()[1] = 0.3;
+    let state = data.state();
+    let u = 0.4;
+    let mut lin = Linearizer::new(
+        &model,
+        FdSettings {
+            centered: true,
+            substeps: 4,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut out = Linearization::new(&model, 4);
+    lin.linearize(&model, &state, &[u], &residual, &mut out)
+        .unwrap();
+    let (x, th) = (0.2f64, 0.7f64);
+    // Tip of a pole of length 1 hanging from the cart, rotated by th about y.
+    let (l, nx) = (1.0, 4);
+    assert!((out.residual[0] - (x - l * th.sin())).abs() < 1e-9);
+    assert!((out.residual[1] - (-l * th.cos())).abs() < 1e-9);
+    // d(tip x)/d(x, th) = (1, -cos th); d(tip z)/d th = -sin th ... as measured.
+    let rx = |r: usize, c: usize| out.rx[r * nx + c];
+    assert!((rx(0, 0) - 1.0).abs() < 1e-6, "{}", rx(0, 0));
+    assert!((rx(0, 1) + th.cos()).abs() < 1e-6, "{}", rx(0, 1));
+    assert!((rx(1, 1) - th.sin()).abs() < 1e-6, "{}", rx(1, 1));
+    assert!((rx(2, 3) - 1.0).abs() < 1e-6);
+    assert!(rx(2, 0).abs() < 1e-6);
+    assert!((out.ru[3] - 2.0 * u).abs() < 1e-6, "{}", out.ru[3]);
+    assert!(out.ru[0].abs() < 1e-9);
+}
+
+#[test]
+fn control_at_its_limit_is_differenced_inward() {
+    let model = project_model("cartpole");
+    let data = Data::new(&model).unwrap();
+    let state = data.state();
+    let mut lin = Linearizer::new(&model, FdSettings::default()).unwrap();
+    let mut at_limit = Linearization::new(&model, 0);
+    lin.linearize(&model, &state, &[1.0], &NoResidual, &mut at_limit)
+        .unwrap();
+    let mut inside = Linearization::new(&model, 0);
+    lin.linearize(&model, &state, &[0.9], &NoResidual, &mut inside)
+        .unwrap();
+    // The cart velocity responds to the push; at the limit an outward perturbation would be
+    // clamped away and give 0.
+    let row_qvel_cart = 2;
+    assert!(at_limit.b_at(row_qvel_cart, 0) > 0.05);
+    assert!((at_limit.b_at(row_qvel_cart, 0) - inside.b_at(row_qvel_cart, 0)).abs() < 1e-6);
+}
+
+fn relocate_trajectory(model: &Model, knots: usize) -> (Vec<State>, Vec<f64>) {
+    let mut data = Data::new(model).unwrap();
+    let nu = model.nu();
+    let mut states = Vec::new();
+    let mut ctrls = Vec::new();
+    for t in 0..knots {
+        let mut ctrl = vec![0.0; nu];
+        common::noisy_ctrl(model, t, 0.05, &mut ctrl);
+        data.set_ctrl(&ctrl).unwrap();
+        states.push(data.state());
+        ctrls.extend_from_slice(&ctrl);
+        data.step_n(model, 5).unwrap();
+    }
+    (states, ctrls)
+}
+
+#[test]
+fn trajectory_linearization_is_parallel_and_thread_count_independent() {
+    let model = adroit_model("relocate");
+    let (states, ctrls) = relocate_trajectory(&model, 6);
+    let settings = FdSettings {
+        substeps: 5,
+        ..Default::default()
+    };
+    let run = |threads: usize, workers: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut traj = TrajectoryLinearizer::new(&model, settings, workers).unwrap();
+            let mut out = vec![Linearization::new(&model, 0); states.len()];
+            traj.linearize(&model, &states, &ctrls, &NoResidual, &mut out)
+                .unwrap();
+            // Twice with the same workspaces: same numbers.
+            let first = out.clone();
+            traj.linearize(&model, &states, &ctrls, &NoResidual, &mut out)
+                .unwrap();
+            assert_eq!(first, out);
+            out
+        })
+    };
+    let one = run(1, 1);
+    let two = run(2, 2);
+    let three = run(2, 3);
+    assert_eq!(one, two);
+    assert_eq!(one, three);
+    // And each knot equals a single-knot linearization.
+    let mut lin = Linearizer::new(&model, settings).unwrap();
+    let mut out = Linearization::new(&model, 0);
+    lin.linearize(&model, &states[4], &ctrls[4 * 30..5 * 30], &NoResidual, &mut out)
+        .unwrap();
+    assert_eq!(out, one[4]);
+}
+
+#[test]
+fn trajectory_dimension_errors() {
+    let model = project_model("pendulum");
+    let mut traj = TrajectoryLinearizer::new(&model, FdSettings::default(), 2).unwrap();
+    let states = vec![Data::new(&model).unwrap().state(); 3];
+    let mut out = vec![Linearization::new(&model, 0); 3];
+    let err = traj
+        .linearize(&model, &states, &[0.0; 2], &NoResidual, &mut out)
+        .unwrap_err();
+    assert!(matches!(err, apprentice::sim::SimError::Dimension { .. }));
+    let mut wrong = vec![Linearization::new(&model, 2); 3];
+    let err = traj
+        .linearize(&model, &states, &[0.0; 3], &NoResidual, &mut wrong)
+        .unwrap_err();
+    assert!(matches!(err, apprentice::sim::SimError::ModelMismatch(_)));
+}
