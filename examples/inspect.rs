@@ -5,7 +5,9 @@ use apprentice::sim::{Data, Model, ObjectKind};
 
 fn main() -> anyhow::Result<()> {
     let mut args = std::env::args().skip(1);
-    let path = args.next().unwrap_or_else(|| "models/pendulum.xml".to_string());
+    let path = args
+        .next()
+        .unwrap_or_else(|| "models/pendulum.xml".to_string());
     let model = Model::from_xml_path(&path)?;
     let mut data = Data::new(&model)?;
     if let Some(key) = args.next() {

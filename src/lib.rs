@@ -5,6 +5,8 @@
 //! - [`sim`]: the safe simulation layer over MuJoCo 2.2.2 (`mujoco-sys`): models, data, states,
 //!   stepping with typed errors, finite-difference linearization, parallel rollouts.
 //! - [`models`]: where the project's MJCF files and the fetched ADROIT models live.
+//! - [`perf`]: the workloads and timers behind the benchmarks.
 
 pub mod models;
+pub mod perf;
 pub mod sim;

@@ -112,10 +112,7 @@ fn wrong_length_and_nan_ctrl_are_rejected_before_stepping() {
     assert_eq!(data.time(), 0.0, "nothing was stepped");
     // NaN written through the raw slice is caught by step().
     data.ctrl_mut()[0] = f64::NAN;
-    assert!(matches!(
-        data.step(&model),
-        Err(SimError::NonFinite { .. })
-    ));
+    assert!(matches!(data.step(&model), Err(SimError::NonFinite { .. })));
     data.ctrl_mut()[0] = 0.0;
     data.step(&model).unwrap();
 }

@@ -65,7 +65,10 @@ fn fd_matches_mjd_transition_fd_with_a_free_joint() {
     for centered in [false, true] {
         let (ours, mjd) = both(&model, &mut data, centered);
         let (ea, eb) = (rel_err(&ours.a, &mjd.a), rel_err(&ours.b, &mjd.b));
-        assert!(ea < 1e-4 && eb < 1e-4, "centered={centered}: A {ea:e}, B {eb:e}");
+        assert!(
+            ea < 1e-4 && eb < 1e-4,
+            "centered={centered}: A {ea:e}, B {eb:e}"
+        );
     }
 }
 
@@ -283,8 +286,14 @@ fn trajectory_linearization_is_parallel_and_thread_count_independent() {
     // And each knot equals a single-knot linearization.
     let mut lin = Linearizer::new(&model, settings).unwrap();
     let mut out = Linearization::new(&model, 0);
-    lin.linearize(&model, &states[4], &ctrls[4 * 30..5 * 30], &NoResidual, &mut out)
-        .unwrap();
+    lin.linearize(
+        &model,
+        &states[4],
+        &ctrls[4 * 30..5 * 30],
+        &NoResidual,
+        &mut out,
+    )
+    .unwrap();
     assert_eq!(out, one[4]);
 }
 

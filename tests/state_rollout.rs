@@ -38,7 +38,10 @@ fn state_round_trip_is_exact() {
 
 #[test]
 fn restoring_a_state_replays_bit_for_bit_in_contact() {
-    for (model, substeps) in [(adroit_model("relocate"), 5), (project_model("cartpole"), 1)] {
+    for (model, substeps) in [
+        (adroit_model("relocate"), 5),
+        (project_model("cartpole"), 1),
+    ] {
         let mut data = Data::new(&model).unwrap();
         settle(&model, &mut data, 150, 0.3);
         let saved = data.state();

@@ -276,7 +276,11 @@ impl Data {
     }
 
     /// Engine errors and new warnings after an engine call.
-    pub(crate) fn after_call(&mut self, code: std::os::raw::c_int, call: &'static str) -> SimResult<()> {
+    pub(crate) fn after_call(
+        &mut self,
+        code: std::os::raw::c_int,
+        call: &'static str,
+    ) -> SimResult<()> {
         if let Err(e) = engine::check(code, call) {
             if let SimError::Engine { message, .. } = &e {
                 self.broken = Some(message.clone());
@@ -432,8 +436,7 @@ impl Data {
         self.check_model(model)?;
         model.check_index(ObjectKind::Keyframe, key)?;
         // SAFETY: sizes match and key < nkey.
-        let code =
-            unsafe { ffi::apx_reset_data_keyframe(model.raw(), self.raw_mut(), key as i32) };
+        let code = unsafe { ffi::apx_reset_data_keyframe(model.raw(), self.raw_mut(), key as i32) };
         self.broken = None;
         self.warnings_seen = [0; 8];
         self.after_call(code, "mj_resetDataKeyframe")

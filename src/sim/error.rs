@@ -40,7 +40,9 @@ pub enum SimError {
         message: String,
     },
     /// A `Data` was used after an engine error without being reset.
-    #[error("this Data hit an engine error earlier ({message}); call reset() before using it again")]
+    #[error(
+        "this Data hit an engine error earlier ({message}); call reset() before using it again"
+    )]
     NeedsReset {
         /// The message of the earlier error.
         message: String,

@@ -126,7 +126,6 @@ pub(crate) unsafe fn raw_slice_mut<'a, T>(ptr: *mut T, len: usize) -> &'a mut [T
     }
 }
 
-
 impl Model {
     /// Loads and compiles an MJCF (or URDF) file. Included files and meshes are found relative
     /// to the file's directory.

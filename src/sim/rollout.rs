@@ -144,7 +144,11 @@ fn run_one<L: ControlLaw + ?Sized>(
     settings: &RolloutSettings,
 ) -> Rollout {
     let s = model.sizes();
-    let rows = if settings.record { settings.steps + 1 } else { 0 };
+    let rows = if settings.record {
+        settings.steps + 1
+    } else {
+        0
+    };
     let mut r = Rollout {
         steps_done: 0,
         qpos: Vec::with_capacity(rows * s.nq),

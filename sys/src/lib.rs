@@ -12,7 +12,12 @@
 //! process-global and the shim owns the first two.
 //!
 //! Everything here is `unsafe`: see MuJoCo's documentation for each function's contract.
-#![allow(non_upper_case_globals, non_camel_case_types, non_snake_case, missing_docs)]
+#![allow(
+    non_upper_case_globals,
+    non_camel_case_types,
+    non_snake_case,
+    missing_docs
+)]
 #![allow(clippy::all)]
 #![allow(unsafe_op_in_unsafe_fn)]
 

@@ -140,11 +140,26 @@ impl Linearizer {
         // Stage skipping is only valid when the Data's stage results are those of the
         // unperturbed knot state, i.e. with a single substep.
         let single = self.settings.substeps == 1;
-        let skip_vel = if single { ffi::mjSTAGE_VEL } else { ffi::mjSTAGE_NONE };
-        let skip_pos = if single { ffi::mjSTAGE_POS } else { ffi::mjSTAGE_NONE };
+        let skip_vel = if single {
+            ffi::mjSTAGE_VEL
+        } else {
+            ffi::mjSTAGE_NONE
+        };
+        let skip_pos = if single {
+            ffi::mjSTAGE_POS
+        } else {
+            ffi::mjSTAGE_NONE
+        };
 
         // Nominal run (full stages; later runs rely on its stage results).
-        self.run(model, Perturb::None, 0.0, ffi::mjSTAGE_NONE, residual, Slot::Base)?;
+        self.run(
+            model,
+            Perturb::None,
+            0.0,
+            ffi::mjSTAGE_NONE,
+            residual,
+            Slot::Base,
+        )?;
         out.next_qpos.copy_from_slice(&self.base.qpos);
         out.next_qvel.copy_from_slice(&self.base.qvel);
         out.next_act.copy_from_slice(&self.base.act);

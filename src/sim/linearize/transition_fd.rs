@@ -73,7 +73,10 @@ pub fn transition_fd(
         && out.a.len() == nx * nx
         && out.b.len() == nx * s.nu
         && out.c.as_ref().is_none_or(|c| c.len() == s.nsensordata * nx)
-        && out.d.as_ref().is_none_or(|d| d.len() == s.nsensordata * s.nu);
+        && out
+            .d
+            .as_ref()
+            .is_none_or(|d| d.len() == s.nsensordata * s.nu);
     if !shape_ok {
         return Err(SimError::ModelMismatch(format!(
             "transition matrices are for nx={} nu={} ns={}, the model has nx={nx} nu={} ns={}",

@@ -1,0 +1,226 @@
+//! Benchmarks that print ratios measured in one run.
+//!
+//! `cargo run --release --bin bench -- sim` prints one `name: value` line per figure of the
+//! simulation layer (see `bench sim --help`).
+use std::path::PathBuf;
+use std::process::Command;
+
+use anyhow::{Context, Result, bail};
+use apprentice::models;
+use apprentice::perf;
+use apprentice::sim::{Model, mujoco_version};
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    about = "apprentice benchmarks: ratios against raw MuJoCo, mjd_transitionFD and the Python peers"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command_,
+}
+
+#[derive(Subcommand)]
+enum Command_ {
+    /// Simulation layer: step overhead, rollout scaling, trajectory finite differences.
+    ///
+    /// Prints, one `name: value` line each:
+    ///
+    /// - `step_vs_raw`: our Data::step over a raw FFI mj_step loop, same process (target 0.97);
+    /// - `rollout_2t_vs_1t`: two-thread over one-thread rollout throughput (target 1.8);
+    /// - `fd_vs_ideal`: T-knot linearization at the control step against
+    ///   T x (1 + nu + na + 2 nv) x k x step time / threads (target 0.85);
+    /// - `fd_vs_mjd`: T knots of one step each, ours on all threads, against
+    ///   mjd_transitionFD per knot on one thread;
+    /// - `fd_vs_python`: the same against the Python bindings' mjd_transitionFD (MuJoCo
+    ///   4.0.1), when ../shared/peers is set up.
+    Sim(SimArgs),
+}
+
+#[derive(clap::Args)]
+struct SimArgs {
+    /// Model: an ADROIT task name (relocate, door, hammer, pen) or an MJCF path.
+    #[arg(long, default_value = "relocate")]
+    model: String,
+    /// Worker threads for the parallel figures (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Steps per round of the step comparison.
+    #[arg(long, default_value_t = 4000)]
+    steps: usize,
+    /// Interleaved rounds per comparison.
+    #[arg(long, default_value_t = 6)]
+    rounds: usize,
+    /// Knots of the linearized trajectory.
+    #[arg(long, default_value_t = 50)]
+    knots: usize,
+    /// Substeps per control step (ADROIT's frame skip is 5).
+    #[arg(long, default_value_t = 5)]
+    substeps: usize,
+    /// Python interpreter of the peers' environment (default: $PEERS_VENV/bin/python or
+    /// ~/.cache/apprentice/peers-venv/bin/python); the figure is skipped if it is missing.
+    #[arg(long)]
+    python: Option<PathBuf>,
+    /// Directory of the peer scripts.
+    #[arg(long, default_value = "../shared/peers")]
+    peers: PathBuf,
+}
+
+fn load(model: &str) -> Result<(String, Model)> {
+    if models::ADROIT_TASKS.contains(&model) {
+        let path = models::adroit_path(model)?;
+        Ok((model.to_string(), Model::from_xml_path(path)?))
+    } else {
+        let name = PathBuf::from(model)
+            .file_stem()
+            .map_or_else(|| model.to_string(), |s| s.to_string_lossy().into_owned());
+        Ok((name, Model::from_xml_path(model)?))
+    }
+}
+
+fn pool(threads: usize) -> Result<rayon::ThreadPool> {
+    Ok(rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?)
+}
+
+fn python_peer_us(args: &SimArgs, model: &str) -> Result<Option<f64>> {
+    let python = args.python.clone().unwrap_or_else(|| {
+        let venv = std::env::var_os("PEERS_VENV").map_or_else(
+            || {
+                PathBuf::from(std::env::var_os("HOME").unwrap_or_default())
+                    .join(".cache/apprentice/peers-venv")
+            },
+            PathBuf::from,
+        );
+        venv.join("bin/python")
+    });
+    let script = args.peers.join("py_transitionfd.py");
+    if !python.is_file() || !script.is_file() {
+        return Ok(None);
+    }
+    let mut cmd = Command::new(&python);
+    cmd.arg(&script).arg(model);
+    if models::ADROIT_TASKS.contains(&model) {
+        cmd.env("ADROIT_DIR", models::adroit_dir());
+    }
+    let out = cmd.output().context("running the Python peer")?;
+    if !out.status.success() {
+        bail!(
+            "python peer failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let last = text.lines().last().unwrap_or_default();
+    let value = last
+        .split(':')
+        .nth(1)
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .with_context(|| format!("cannot parse the peer's output {last:?}"))?;
+    Ok(Some(value))
+}
+
+fn bench_sim(args: &SimArgs) -> Result<()> {
+    let (name, model) = load(&args.model)?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let s = model.sizes();
+    println!("mujoco_version: {}", mujoco_version());
+    println!(
+        "model: {name} (nq {} nv {} nu {} na {})",
+        s.nq, s.nv, s.nu, s.na
+    );
+    println!("threads: {threads}");
+
+    // 1. Step overhead.
+    let step = perf::compare_step(&model, args.steps, args.rounds)?;
+    println!("raw_steps_per_s: {:.0}", step.raw_steps_per_s);
+    println!("our_steps_per_s: {:.0}", step.ours_steps_per_s);
+    println!("step_vs_raw: {:.3}", step.ratio());
+    let step_time = 1.0 / step.raw_steps_per_s;
+
+    // 2. Rollout scaling, interleaved.
+    let one = pool(1)?;
+    let many = pool(threads)?;
+    let rollouts = 4 * threads.max(2);
+    let (mut t1, mut tn) = (0.0, 0.0);
+    for round in 0..args.rounds.max(2) {
+        let seed = round as u64;
+        let a =
+            one.install(|| perf::rollout_throughput(&model, rollouts, 100, args.substeps, seed))?;
+        let b =
+            many.install(|| perf::rollout_throughput(&model, rollouts, 100, args.substeps, seed))?;
+        t1 += 1.0 / a.0;
+        tn += 1.0 / b.0;
+    }
+    println!(
+        "rollout_steps_per_s_1t: {:.0}",
+        args.rounds.max(2) as f64 / t1
+    );
+    println!(
+        "rollout_steps_per_s_{threads}t: {:.0}",
+        args.rounds.max(2) as f64 / tn
+    );
+    println!("rollout_{threads}t_vs_1t: {:.3}", t1 / tn);
+
+    // 3. Trajectory linearization at the control step.
+    let (states, ctrls) = perf::noisy_trajectory(&model, args.knots, args.substeps, 200)?;
+    let runs_per_knot = (1 + s.nu + s.na + 2 * s.nv) as f64;
+    let fd_secs = many.install(|| -> Result<f64> {
+        let mut lin = perf::trajectory_linearizer(&model, args.substeps)?;
+        Ok(perf::time_trajectory_fd(
+            &model, &mut lin, &states, &ctrls, 3,
+        )?)
+    })?;
+    let ideal =
+        args.knots as f64 * runs_per_knot * args.substeps as f64 * step_time / threads as f64;
+    println!(
+        "fd_seconds_T{}_k{}: {:.4}",
+        args.knots, args.substeps, fd_secs
+    );
+    println!("fd_ideal_seconds: {ideal:.4}");
+    println!("fd_vs_ideal: {:.3}", ideal / fd_secs);
+
+    // 4. One-step linearization (k = 1), ours on all threads against mjd_transitionFD.
+    let fd1_secs = many.install(|| -> Result<f64> {
+        let mut lin = perf::trajectory_linearizer(&model, 1)?;
+        Ok(perf::time_trajectory_fd(
+            &model, &mut lin, &states, &ctrls, 3,
+        )?)
+    })?;
+    let mjd_secs = perf::time_mjd_per_knot(&model, &states, 3)?;
+    println!("fd_seconds_T{}_k1: {:.4}", args.knots, fd1_secs);
+    println!("mjd_seconds_T{}_1t: {:.4}", args.knots, mjd_secs);
+    println!("fd_vs_mjd: {:.3}", mjd_secs / fd1_secs);
+
+    // 5. Python peer (MuJoCo 4.0.1 bindings), if set up.
+    match python_peer_us(args, &args.model) {
+        Ok(Some(us)) => {
+            let python_secs = us * 1e-6 * args.knots as f64;
+            println!("python_mjd_seconds_T{}: {python_secs:.4}", args.knots);
+            println!("fd_vs_python: {:.3}", python_secs / fd1_secs);
+        }
+        Ok(None) => println!(
+            "fd_vs_python: skipped (run `bash ../shared/peers/setup.sh` to set up the peers)"
+        ),
+        Err(e) => println!("fd_vs_python: skipped ({e:#})"),
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match &cli.command {
+        Command_::Sim(args) => bench_sim(args),
+    }
+}
