@@ -250,3 +250,26 @@ fn bad_fd_settings_are_rejected() {
         Err(SimError::InvalidArgument(_))
     ));
 }
+
+#[test]
+fn contact_buffer_full_is_counted_not_fatal_and_nothing_goes_to_mujoco_log() {
+    // A box resting on a plane makes 4 contacts; the buffer holds 1.
+    let model = Model::from_xml_str(
+        r#"<mujoco><size nconmax="1"/><worldbody><geom type="plane" size="1 1 0.1"/>
+           <body pos="0 0 0.099"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
+           </worldbody></mujoco>"#,
+    )
+    .unwrap();
+    let log = std::path::Path::new("MUJOCO_LOG.TXT");
+    let log_existed = log.exists();
+    let mut data = Data::new(&model).unwrap();
+    data.step_n(&model, 5).unwrap();
+    assert!(data.warning_count(Warning::ContactFull) > 0);
+    assert!(data.ncon() <= 1);
+    if !log_existed {
+        assert!(!log.exists(), "MuJoCo wrote MUJOCO_LOG.TXT");
+    }
+    // reset clears the counters
+    data.reset(&model).unwrap();
+    assert_eq!(data.warning_count(Warning::ContactFull), 0);
+}

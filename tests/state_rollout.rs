@@ -166,3 +166,28 @@ fn hash_noise_is_uniformish_and_deterministic() {
     assert_eq!(hash_noise(1, 5, 2, 3), values[5]);
     assert_ne!(hash_noise(2, 5, 2, 3), values[5]);
 }
+
+#[test]
+fn forward_after_restore_keeps_the_replay_exact() {
+    // Rollouts call forward() after restoring their initial state (so the control law sees
+    // current kinematics); that must not disturb the replay.
+    let model = adroit_model("relocate");
+    let mut data = Data::new(&model).unwrap();
+    settle(&model, &mut data, 150, 0.3);
+    let saved = data.state();
+    let first = replay(&model, &mut data, 20, 5);
+    // A plain forward() overwrites the warm start with the new qacc ...
+    data.restore_state(&model, &saved).unwrap();
+    data.forward(&model).unwrap();
+    let after = data.state();
+    assert_ne!(after.qacc_warmstart, saved.qacc_warmstart);
+    assert_eq!(after.qpos, saved.qpos);
+    // ... restore_state_and_forward computes the kinematics and keeps the state exact.
+    data.restore_state_and_forward(&model, &saved).unwrap();
+    assert_eq!(data.state(), saved, "the state changed");
+    let tip = data.site_xpos().to_vec();
+    assert!(first == replay(&model, &mut data, 20, 5));
+    let mut fresh = Data::new(&model).unwrap();
+    fresh.restore_state_and_forward(&model, &saved).unwrap();
+    assert_eq!(fresh.site_xpos(), &tip[..]);
+}

@@ -15,7 +15,8 @@ use super::state::State;
 pub trait ControlLaw: Sync {
     /// Writes the control (nu) for control step `step` of rollout `rollout`, given the state in
     /// `data` (qpos, qvel, act and time are current; derived quantities such as xpos are those
-    /// of the last substep's forward pass, one substep stale, as Gymnasium reads them).
+    /// of the last substep's forward pass, one substep stale, as Gymnasium reads them; at step 0
+    /// they are those of the initial state).
     fn ctrl(&self, rollout: usize, step: usize, model: &Model, data: &Data, ctrl: &mut [f64]);
 }
 
@@ -162,7 +163,7 @@ fn run_one<L: ControlLaw + ?Sized>(
     let mut ctrl = vec![0.0; s.nu];
     let mut step = || -> SimResult<()> {
         data.reset(model)?;
-        data.restore_state(model, initial)?;
+        data.restore_state_and_forward(model, initial)?;
         for t in 0..settings.steps {
             if settings.record {
                 r.qpos.extend_from_slice(data.qpos());

@@ -57,6 +57,22 @@ impl State {
         }
     }
 
+    /// Makes `self` a copy of `other`, reusing its buffers (no allocation once the lengths
+    /// match; `clone_from` of a derived `Clone` would allocate).
+    pub fn copy_from(&mut self, other: &State) {
+        self.time = other.time;
+        copy_into(&mut self.qpos, &other.qpos);
+        copy_into(&mut self.qvel, &other.qvel);
+        copy_into(&mut self.act, &other.act);
+        copy_into(&mut self.ctrl, &other.ctrl);
+        copy_into(&mut self.qacc_warmstart, &other.qacc_warmstart);
+        copy_into(&mut self.mocap_pos, &other.mocap_pos);
+        copy_into(&mut self.mocap_quat, &other.mocap_quat);
+        copy_into(&mut self.userdata, &other.userdata);
+        copy_into(&mut self.qfrc_applied, &other.qfrc_applied);
+        copy_into(&mut self.xfrc_applied, &other.xfrc_applied);
+    }
+
     /// Checks every length against the model sizes. Errors: [`SimError::Dimension`] naming the
     /// first field that does not fit.
     pub fn check_sizes(&self, s: &Sizes) -> SimResult<()> {
@@ -132,6 +148,21 @@ impl Data {
         state.check_sizes(self.sizes())?;
         state.check_finite()?;
         self.restore_state_unchecked(state);
+        Ok(())
+    }
+
+    /// Restores a full physical state and runs the forward dynamics, so that kinematics
+    /// (xpos, site_xpos), contacts and sensors are those of the restored state, without changing
+    /// the state itself: `mj_forward` overwrites the solver warm start with the new qacc, which
+    /// would make the next step differ in the last bits, so the warm start is put back.
+    /// Restoring this way and stepping reproduces the original trajectory bit for bit.
+    ///
+    /// Errors: as [`Data::restore_state`] and [`Data::forward`].
+    pub fn restore_state_and_forward(&mut self, model: &Model, state: &State) -> SimResult<()> {
+        self.restore_state(model, state)?;
+        self.forward(model)?;
+        self.qacc_warmstart_mut()
+            .copy_from_slice(&state.qacc_warmstart);
         Ok(())
     }
 

@@ -116,7 +116,7 @@ impl Linearizer {
         let nr = residual.dim();
         out.check_shape(model, nr)?;
         self.resize_residual(nr);
-        self.nominal.clone_from(state);
+        self.nominal.copy_from(state);
         self.nominal.ctrl.copy_from_slice(ctrl);
         let result = self.sweep(model, residual, out);
         if let Err(SimError::Engine { .. }) = &result {
