@@ -2,10 +2,7 @@
 //! cores, and print the throughput against raw MuJoCo on one core.
 //!
 //! `cargo run --release --bin apprentice -- throughput`
-use std::path::PathBuf;
-
 use anyhow::Result;
-use apprentice::models;
 use apprentice::perf;
 use apprentice::sim::Model;
 use clap::{Parser, Subcommand};
@@ -50,13 +47,7 @@ enum Job {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    apprentice::cli::init_logging();
     match Cli::parse().command {
         Job::Throughput {
             model,
@@ -66,11 +57,7 @@ fn main() -> Result<()> {
             substeps,
             seed,
         } => {
-            let path = if models::ADROIT_TASKS.contains(&model.as_str()) {
-                models::adroit_path(&model)?
-            } else {
-                PathBuf::from(&model)
-            };
+            let (_, path) = apprentice::cli::resolve_model(&model)?;
             let model = Model::from_xml_path(&path)?;
             let threads = threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

@@ -66,16 +66,9 @@ struct SimArgs {
     peers: PathBuf,
 }
 
-fn load(model: &str) -> Result<(String, Model)> {
-    if models::ADROIT_TASKS.contains(&model) {
-        let path = models::adroit_path(model)?;
-        Ok((model.to_string(), Model::from_xml_path(path)?))
-    } else {
-        let name = PathBuf::from(model)
-            .file_stem()
-            .map_or_else(|| model.to_string(), |s| s.to_string_lossy().into_owned());
-        Ok((name, Model::from_xml_path(model)?))
-    }
+fn load(arg: &str) -> Result<(String, Model)> {
+    let (name, path) = apprentice::cli::resolve_model(arg)?;
+    Ok((name, Model::from_xml_path(path)?))
 }
 
 fn pool(threads: usize) -> Result<rayon::ThreadPool> {
@@ -212,13 +205,7 @@ fn bench_sim(args: &SimArgs) -> Result<()> {
 }
 
 fn main() -> Result<()> {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    apprentice::cli::init_logging();
     let cli = Cli::parse();
     match &cli.command {
         Command_::Sim(args) => bench_sim(args),

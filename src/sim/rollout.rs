@@ -51,6 +51,18 @@ impl Default for RolloutSettings {
     }
 }
 
+impl RolloutSettings {
+    fn validate(&self) -> SimResult<()> {
+        if self.substeps == 0 || self.substeps > i32::MAX as usize {
+            return Err(SimError::InvalidArgument(format!(
+                "substeps must be at least 1, got {}",
+                self.substeps
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// The result of one rollout. With `record`, `qpos` holds `(steps_done + 1) × nq` values (the
 /// initial configuration first), likewise `qvel`, `act` and `time`, and `ctrl` holds
 /// `steps_done × nu`.
@@ -86,9 +98,7 @@ pub fn rollout<L: ControlLaw + ?Sized>(
     law: &L,
     settings: RolloutSettings,
 ) -> SimResult<Vec<Rollout>> {
-    if settings.substeps == 0 {
-        return Err(SimError::InvalidArgument("0 substeps".to_string()));
-    }
+    settings.validate()?;
     let sizes = model.sizes();
     for state in initial {
         state.check_sizes(&sizes)?;
@@ -122,9 +132,7 @@ pub fn rollout_sequential<L: ControlLaw + ?Sized>(
     law: &L,
     settings: RolloutSettings,
 ) -> SimResult<Vec<Rollout>> {
-    if settings.substeps == 0 {
-        return Err(SimError::InvalidArgument("0 substeps".to_string()));
-    }
+    settings.validate()?;
     let mut data = Data::new(model)?;
     initial
         .iter()
