@@ -266,6 +266,14 @@ fn contact_buffer_full_is_counted_not_fatal_and_nothing_goes_to_mujoco_log() {
     data.step_n(&model, 5).unwrap();
     assert!(data.warning_count(Warning::ContactFull) > 0);
     assert!(data.ncon() <= 1);
+    let floor = 0;
+    let contacts: Vec<_> = data.contacts().collect();
+    assert_eq!(contacts.len(), data.ncon());
+    for c in &contacts {
+        assert!(c.geom1 == floor || c.geom2 == floor);
+        assert!(c.dist < 0.01, "{c:?}");
+        assert!((c.normal[2].abs() - 1.0).abs() < 1e-6, "{c:?}");
+    }
     if !log_existed {
         assert!(!log.exists(), "MuJoCo wrote MUJOCO_LOG.TXT");
     }
