@@ -265,7 +265,7 @@ fn contact_buffer_full_is_counted_not_fatal_and_nothing_goes_to_mujoco_log() {
     let mut data = Data::new(&model).unwrap();
     data.step_n(&model, 5).unwrap();
     assert!(data.warning_count(Warning::ContactFull) > 0);
-    assert!(data.ncon() <= 1);
+    assert_eq!(data.ncon(), 1, "the one-contact buffer is full");
     let floor = 0;
     let contacts: Vec<_> = data.contacts().collect();
     assert_eq!(contacts.len(), data.ncon());
