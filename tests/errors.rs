@@ -59,14 +59,19 @@ fn unknown_attribute_is_a_load_error() {
 
 #[test]
 fn range_without_limited_is_rejected_by_2_2_2() {
-    let err = Model::from_xml_str(
-        r#"<mujoco><worldbody><body><joint type="hinge" range="-1 1"/>
+    let result = Model::from_xml_str(
+        r#"<mujoco><compiler angle="radian"/><worldbody><body><joint type="hinge" range="-1 1"/>
            <geom type="sphere" size="0.1"/></body></worldbody></mujoco>"#,
-    )
-    .unwrap_err();
-    match err {
-        SimError::Load { message, .. } => assert!(message.contains("limited"), "{message}"),
-        other => panic!("unexpected {other:?}"),
+    );
+    if cfg!(feature = "mujoco4") {
+        // MuJoCo 4 infers `limited` from the range (autolimits defaults to true).
+        let model = result.unwrap();
+        assert_eq!(model.joint_range(0).unwrap(), Some((-1.0, 1.0)));
+    } else {
+        match result.unwrap_err() {
+            SimError::Load { message, .. } => assert!(message.contains("limited"), "{message}"),
+            other => panic!("unexpected {other:?}"),
+        }
     }
 }
 
@@ -164,26 +169,33 @@ fn state_of_another_model_is_rejected() {
     ));
 }
 
-/// A box above a floor with a tiny stack (`nstack` 150 mjtNums): it compiles and steps in the
-/// air, but mjd_transitionFD overflows the stack, and so does a step in contact.
-const TINY_STACK: &str = r#"
-<mujoco>
-  <size nstack="150"/>
-  <worldbody>
-    <geom type="plane" size="1 1 0.1"/>
-    <body pos="0 0 0.5"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
-  </worldbody>
-</mujoco>
-"#;
-
+/// A box above a floor with a tiny scratch memory: it compiles and steps in the air, but a step
+/// in contact overflows the engine's stack ("Stack overflow" in 2.2.2's `nstack` of 150
+/// mjtNums; "mj_stackAlloc: out of memory" in MuJoCo 4's 8 KB arena).
 fn tiny_stack_model() -> Model {
-    Model::from_xml_str(TINY_STACK).unwrap()
+    let size = if cfg!(feature = "mujoco4") {
+        r#"<size memory="8K"/>"#
+    } else {
+        r#"<size nstack="150"/>"#
+    };
+    Model::from_xml_str(&format!(
+        r#"<mujoco>{size}<worldbody><geom type="plane" size="1 1 0.1"/>
+           <body pos="0 0 0.5"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
+           </worldbody></mujoco>"#
+    ))
+    .unwrap()
 }
 
 #[test]
 fn engine_error_under_linearization_is_an_error_and_the_process_lives() {
     let model = tiny_stack_model();
     let mut data = Data::new(&model).unwrap();
+    data.step_n(&model, 10).unwrap();
+    let in_air = data.state();
+    let mut in_contact = in_air.clone();
+    in_contact.qpos[2] = 0.095;
+
+    data.restore_state(&model, &in_contact).unwrap();
     let mut out = TransitionMatrices::new(&model, false);
     let err = transition_fd(&model, &mut data, 1e-6, false, &mut out).unwrap_err();
     match &err {
@@ -202,21 +214,16 @@ fn engine_error_under_linearization_is_an_error_and_the_process_lives() {
     data.reset(&model).unwrap();
     data.step_n(&model, 10).unwrap();
 
-    // Our own linearizer, at a state in contact (the step itself overflows), reports it too
-    // and stays usable: the same call fails the same way, and a state in the air works.
+    // Our own linearizer reports it too and stays usable: the same call fails the same way,
+    // and a state in the air works.
     let mut lin = Linearizer::new(&model, FdSettings::default()).unwrap();
-    let in_air = data.state();
-    let mut state = in_air.clone();
-    state.qpos[2] = 0.095;
     let mut out = Linearization::new(&model, 0);
-    let err = lin
-        .linearize(&model, &state, &[], &NoResidual, &mut out)
-        .unwrap_err();
-    assert!(matches!(err, SimError::Engine { .. }), "{err:?}");
-    let err2 = lin
-        .linearize(&model, &state, &[], &NoResidual, &mut out)
-        .unwrap_err();
-    assert!(matches!(err2, SimError::Engine { .. }), "{err2:?}");
+    for _ in 0..2 {
+        let err = lin
+            .linearize(&model, &in_contact, &[], &NoResidual, &mut out)
+            .unwrap_err();
+        assert!(matches!(err, SimError::Engine { .. }), "{err:?}");
+    }
     lin.linearize(&model, &in_air, &[], &NoResidual, &mut out)
         .unwrap();
     assert!(out.a.iter().all(|v| v.is_finite()));
@@ -253,19 +260,25 @@ fn bad_fd_settings_are_rejected() {
 
 #[test]
 fn contact_buffer_full_is_counted_not_fatal_and_nothing_goes_to_mujoco_log() {
-    // A box resting on a plane makes 4 contacts; the buffer holds 1.
-    let model = Model::from_xml_str(
-        r#"<mujoco><size nconmax="1"/><worldbody><geom type="plane" size="1 1 0.1"/>
+    // A box resting on a plane makes 4 contacts; the buffer holds 1 (2.2.2's nconmax), or the
+    // 2 KB arena of MuJoCo 4 holds fewer than 4.
+    let size = if cfg!(feature = "mujoco4") {
+        r#"<size memory="2K"/>"#
+    } else {
+        r#"<size nconmax="1"/>"#
+    };
+    let model = Model::from_xml_str(&format!(
+        r#"<mujoco>{size}<worldbody><geom type="plane" size="1 1 0.1"/>
            <body pos="0 0 0.099"><freejoint/><geom type="box" size="0.1 0.1 0.1"/></body>
-           </worldbody></mujoco>"#,
-    )
+           </worldbody></mujoco>"#
+    ))
     .unwrap();
     let log = std::path::Path::new("MUJOCO_LOG.TXT");
     let log_existed = log.exists();
     let mut data = Data::new(&model).unwrap();
     data.step_n(&model, 5).unwrap();
     assert!(data.warning_count(Warning::ContactFull) > 0);
-    assert_eq!(data.ncon(), 1, "the one-contact buffer is full");
+    assert!(data.ncon() >= 1 && data.ncon() < 4, "ncon {}", data.ncon());
     let floor = 0;
     let contacts: Vec<_> = data.contacts().collect();
     assert_eq!(contacts.len(), data.ncon());

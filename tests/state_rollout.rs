@@ -176,11 +176,14 @@ fn forward_after_restore_keeps_the_replay_exact() {
     settle(&model, &mut data, 150, 0.3);
     let saved = data.state();
     let first = replay(&model, &mut data, 20, 5);
-    // A plain forward() overwrites the warm start with the new qacc ...
+    // A plain forward() overwrites the warm start with the new qacc in MuJoCo 2.2.2 (MuJoCo 4
+    // copies it at the end of the step instead) ...
     data.restore_state(&model, &saved).unwrap();
     data.forward(&model).unwrap();
     let after = data.state();
-    assert_ne!(after.qacc_warmstart, saved.qacc_warmstart);
+    if !cfg!(feature = "mujoco4") {
+        assert_ne!(after.qacc_warmstart, saved.qacc_warmstart);
+    }
     assert_eq!(after.qpos, saved.qpos);
     // ... restore_state_and_forward computes the kinematics and keeps the state exact.
     data.restore_state_and_forward(&model, &saved).unwrap();

@@ -6,6 +6,8 @@ use mujoco_sys as ffi;
 
 use super::engine;
 use super::error::{SimError, SimResult, Warning};
+#[cfg(feature = "mujoco4")]
+use super::model::Flag;
 use super::model::{Model, Sizes, check_finite, check_len, raw_slice, raw_slice_mut};
 use super::names::ObjectKind;
 
@@ -266,7 +268,16 @@ impl Data {
     /// How many times the engine raised warning `kind` since the last reset.
     pub fn warning_count(&self, kind: Warning) -> usize {
         let i = Warning::ALL.iter().position(|k| *k == kind).expect("known");
-        self.d().warning[i].number.max(0) as usize
+        self.warning_numbers()[i].max(0) as usize
+    }
+
+    /// The engine's warning counters in [`Warning::ALL`] order (the shim maps the engines'
+    /// different `mjtWarning` enums onto it).
+    fn warning_numbers(&self) -> [i32; 8] {
+        let mut out = [0i32; 8];
+        // SAFETY: the shim reads d->warning and writes 8 ints.
+        unsafe { ffi::apx_data_warnings(self.ptr.as_ptr(), out.as_mut_ptr()) };
+        out
     }
 
     /// The largest number of contacts seen since the last reset, against the buffer size
@@ -288,8 +299,9 @@ impl Data {
             return Err(e);
         }
         let mut unstable = None;
+        let numbers = self.warning_numbers();
         for (i, kind) in Warning::ALL.iter().enumerate() {
-            let number = self.d().warning[i].number;
+            let number = numbers[i];
             if number != self.warnings_seen[i] {
                 if kind.is_instability() {
                     unstable.get_or_insert(*kind);
@@ -440,6 +452,53 @@ impl Data {
         self.broken = None;
         self.warnings_seen = [0; 8];
         self.after_call(code, "mj_resetDataKeyframe")
+    }
+}
+
+impl Data {
+    /// Copies the engine-specific state (see [`crate::sim::State::extra`]) into `out`:
+    /// history, plastic state, plugin state, then equality activation as 0.0 / 1.0.
+    pub(crate) fn save_extra_state(&self, out: &mut Vec<f64>) {
+        out.clear();
+        #[cfg(feature = "mujoco4")]
+        {
+            let s = self.sizes;
+            let d = self.d();
+            // SAFETY: MuJoCo allocated these arrays with these lengths for this model layout.
+            unsafe {
+                out.extend_from_slice(raw_slice(d.history, s.nhistory));
+                out.extend_from_slice(raw_slice(d.plastic, s.nplastic));
+                out.extend_from_slice(raw_slice(d.plugin_state, s.npluginstate));
+                out.extend(
+                    raw_slice(d.eq_active, s.neq)
+                        .iter()
+                        .map(|&b| if b.is_set() { 1.0 } else { 0.0 }),
+                );
+            }
+        }
+    }
+
+    /// The inverse of [`Data::save_extra_state`]; `extra` has [`Sizes::nextra`] values.
+    pub(crate) fn restore_extra_state(&mut self, extra: &[f64]) {
+        #[cfg(feature = "mujoco4")]
+        {
+            let s = self.sizes;
+            let d = self.d_mut();
+            let (history, rest) = extra.split_at(s.nhistory);
+            let (plastic, rest) = rest.split_at(s.nplastic);
+            let (plugin, eq) = rest.split_at(s.npluginstate);
+            // SAFETY: as above, and &mut self is exclusive.
+            unsafe {
+                raw_slice_mut(d.history, s.nhistory).copy_from_slice(history);
+                raw_slice_mut(d.plastic, s.nplastic).copy_from_slice(plastic);
+                raw_slice_mut(d.plugin_state, s.npluginstate).copy_from_slice(plugin);
+                for (dst, v) in raw_slice_mut(d.eq_active, s.neq).iter_mut().zip(eq) {
+                    *dst = Flag::from_bool(*v != 0.0);
+                }
+            }
+        }
+        #[cfg(not(feature = "mujoco4"))]
+        let _ = extra;
     }
 }
 

@@ -30,9 +30,10 @@ unsafe impl Send for Model {}
 // SAFETY: see above; MuJoCo documents mjModel as safe to read concurrently.
 unsafe impl Sync for Model {}
 
-/// The model's dimensions (`nq`, `nv`, …), as `usize`.
+/// The model's dimensions (`nq`, `nv`, …), as `usize`. Two `Sizes` are equal only if every
+/// size field of the engine's model agrees (a private fingerprint covers the engine-specific
+/// ones, such as buffer capacities), i.e. if a `Data` made for one fits the other.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(missing_docs)] // each field is MuJoCo's size of the same name
 pub struct Sizes {
     /// Number of generalized coordinates, the length of `qpos`.
     pub nq: usize,
@@ -44,31 +45,39 @@ pub struct Sizes {
     pub na: usize,
     /// Number of bodies, including the world body 0.
     pub nbody: usize,
+    /// Number of joints.
     pub njnt: usize,
+    /// Number of geoms.
     pub ngeom: usize,
+    /// Number of sites.
     pub nsite: usize,
+    /// Number of cameras.
     pub ncam: usize,
+    /// Number of lights.
     pub nlight: usize,
+    /// Number of meshes.
     pub nmesh: usize,
+    /// Number of tendons.
     pub ntendon: usize,
-    pub nwrap: usize,
+    /// Number of sensors.
     pub nsensor: usize,
     /// Length of `sensordata`.
     pub nsensordata: usize,
+    /// Number of mocap bodies.
     pub nmocap: usize,
     /// Length of `userdata`.
     pub nuserdata: usize,
+    /// Number of keyframes.
     pub nkey: usize,
+    /// Number of equality constraints.
     pub neq: usize,
-    pub nm: usize,
-    pub nd: usize,
-    pub nemax: usize,
-    /// Rows of the constraint Jacobian (`<size njmax>`).
-    pub njmax: usize,
-    /// Capacity of the contact buffer (`<size nconmax>`).
-    pub nconmax: usize,
-    /// mjtNums in the Data stack (`<size nstack>`).
-    pub nstack: usize,
+    /// Length of the engine-specific part of a [`crate::sim::State`] (MuJoCo 4: history,
+    /// equality activation, plugin and plastic state; always 0 on 2.2.2).
+    pub nextra: usize,
+    pub(crate) nhistory: usize,
+    pub(crate) nplastic: usize,
+    pub(crate) npluginstate: usize,
+    layout: u64,
 }
 
 impl Sizes {
@@ -101,6 +110,38 @@ pub enum JointType {
     Slide,
     /// Rotation about an axis (rad): 1 qpos, 1 dof.
     Hinge,
+}
+
+/// A MuJoCo boolean flag: `mjtByte` (u8) in 2.2.2, `mjtBool` (C bool) in 4.0.
+pub(crate) trait Flag: Copy {
+    /// Whether the flag is set.
+    fn is_set(self) -> bool;
+    /// The flag for `value`.
+    #[cfg_attr(not(feature = "mujoco4"), allow(dead_code))]
+    fn from_bool(value: bool) -> Self;
+}
+
+impl Flag for u8 {
+    fn is_set(self) -> bool {
+        self != 0
+    }
+    fn from_bool(value: bool) -> Self {
+        u8::from(value)
+    }
+}
+
+impl Flag for bool {
+    fn is_set(self) -> bool {
+        self
+    }
+    fn from_bool(value: bool) -> Self {
+        value
+    }
+}
+
+/// A MuJoCo size field (`int` in 2.2.2, `int64` in 4.0) as usize; negative values become 0.
+pub(crate) fn size<T: TryInto<usize>>(value: T) -> usize {
+    value.try_into().unwrap_or(0)
 }
 
 /// # Safety
@@ -156,7 +197,7 @@ impl Model {
                 reason: "path contains a NUL byte".to_string(),
             }
         })?;
-        Self::load(&c_path, None, source)
+        Self::load(&c_path, source)
     }
 
     /// Compiles an MJCF model given as a string. Files it includes or meshes it names are looked
@@ -166,65 +207,81 @@ impl Model {
     pub fn from_xml_str(xml: &str) -> SimResult<Model> {
         engine::ensure_initialized()?;
         let source = "<xml string>".to_string();
-        let name = c"apprentice_inline_model.xml";
-        let load_error = |message: &str| SimError::Load {
+        let len = i32::try_from(xml.len()).map_err(|_| SimError::Load {
             source_name: source.clone(),
-            message: message.to_string(),
-        };
-        let size = i32::try_from(xml.len()).map_err(|_| load_error("XML string too large"))?;
-        let vfs = Vfs::new();
-        // SAFETY: vfs.ptr is a valid, initialized (mj_defaultVFS) heap mjVFS; name is
-        // NUL-terminated.
-        let status = unsafe { ffi::mj_makeEmptyFileVFS(vfs.ptr, name.as_ptr(), size) };
-        if status != 0 {
-            return Err(load_error("could not create the in-memory file"));
-        }
-        // SAFETY: as above.
-        let index = unsafe { ffi::mj_findFileVFS(vfs.ptr, name.as_ptr()) };
-        if index < 0 {
-            return Err(load_error("in-memory file not found"));
-        }
-        // SAFETY: mj_makeEmptyFileVFS allocated `size` bytes at filedata[index]; we copy exactly
-        // xml.len() == size bytes into it.
-        unsafe {
-            let dst = (*vfs.ptr).filedata[index as usize] as *mut u8;
-            std::ptr::copy_nonoverlapping(xml.as_ptr(), dst, xml.len());
-        }
-        Self::load(name, Some(&vfs), source)
-    }
-
-    fn load(path: &std::ffi::CStr, vfs: Option<&Vfs>, source: String) -> SimResult<Model> {
+            message: "XML string too large".to_string(),
+        })?;
         let mut error = vec![0 as std::os::raw::c_char; LOAD_ERROR_LEN];
-        let vfs_ptr = vfs.map_or(std::ptr::null(), |v| v.ptr as *const ffi::mjVFS);
-        // SAFETY: path is NUL-terminated; vfs_ptr is null or a valid mjVFS; the error buffer has
-        // LOAD_ERROR_LEN bytes, as we tell MuJoCo. Load errors are reported through the buffer,
-        // never through mju_error (the compiler installs its own thread-local handler).
+        // SAFETY: xml points to len bytes; the error buffer has LOAD_ERROR_LEN bytes, as we tell
+        // the shim. Load errors come back through the buffer, never through mju_error.
         let raw = unsafe {
-            ffi::mj_loadXML(
-                path.as_ptr(),
-                vfs_ptr,
+            ffi::apx_load_xml_string(
+                xml.as_ptr() as *const std::os::raw::c_char,
+                len,
                 error.as_mut_ptr(),
                 LOAD_ERROR_LEN as i32,
             )
         };
-        match NonNull::new(raw) {
-            Some(ptr) => Ok(Model { ptr, source }),
-            None => {
-                // SAFETY: MuJoCo NUL-terminates the message within the buffer.
-                let message = unsafe { std::ffi::CStr::from_ptr(error.as_ptr()) }
-                    .to_string_lossy()
-                    .trim()
-                    .to_string();
-                Err(SimError::Load {
-                    source_name: source,
-                    message: if message.is_empty() {
-                        "unknown error".to_string()
-                    } else {
-                        message
-                    },
-                })
-            }
+        Self::finish_load(raw, &error, source)
+    }
+
+    fn load(path: &std::ffi::CStr, source: String) -> SimResult<Model> {
+        let mut error = vec![0 as std::os::raw::c_char; LOAD_ERROR_LEN];
+        // SAFETY: path is NUL-terminated; the error buffer has LOAD_ERROR_LEN bytes, as we tell
+        // MuJoCo. Load errors are reported through the buffer, never through mju_error (the
+        // compiler installs its own thread-local handler).
+        let raw = unsafe {
+            ffi::mj_loadXML(
+                path.as_ptr(),
+                std::ptr::null(),
+                error.as_mut_ptr(),
+                LOAD_ERROR_LEN as i32,
+            )
+        };
+        Self::finish_load(raw, &error, source)
+    }
+
+    fn finish_load(
+        raw: *mut ffi::mjModel,
+        error: &[std::os::raw::c_char],
+        source: String,
+    ) -> SimResult<Model> {
+        let Some(ptr) = NonNull::new(raw) else {
+            // SAFETY: MuJoCo NUL-terminates the message within the buffer (zeroed beforehand).
+            let message = unsafe { std::ffi::CStr::from_ptr(error.as_ptr()) }
+                .to_string_lossy()
+                .trim()
+                .to_string();
+            return Err(SimError::Load {
+                source_name: source,
+                message: if message.is_empty() {
+                    "unknown error".to_string()
+                } else {
+                    message
+                },
+            });
+        };
+        let model = Model { ptr, source };
+        model.check_supported()?;
+        Ok(model)
+    }
+
+    /// Refuses what this layer does not model: actuators with several scalar controls
+    /// (MuJoCo 4 distinguishes `nactuator` from `nu`).
+    fn check_supported(&self) -> SimResult<()> {
+        #[cfg(feature = "mujoco4")]
+        if self.m().nactuator != self.m().nu {
+            return Err(SimError::Load {
+                source_name: self.source.clone(),
+                message: format!(
+                    "{} actuators drive {} controls; actuators with several controls are not \
+                     supported",
+                    self.m().nactuator,
+                    self.m().nu
+                ),
+            });
         }
+        Ok(())
     }
 
     /// Where the model came from: the file path, or `<xml string>`.
@@ -249,51 +306,60 @@ impl Model {
     /// The model's dimensions.
     pub fn sizes(&self) -> Sizes {
         let m = self.m();
-        let u = |v: i32| v.max(0) as usize;
+        // SAFETY: the shim reads the model's size fields only.
+        let layout = unsafe { ffi::apx_model_layout(self.raw()) };
+        #[cfg(feature = "mujoco4")]
+        let (nhistory, nplastic, npluginstate) =
+            (size(m.nhistory), size(m.nplastic), size(m.npluginstate));
+        #[cfg(not(feature = "mujoco4"))]
+        let (nhistory, nplastic, npluginstate) = (0, 0, 0);
+        let neq_extra = if cfg!(feature = "mujoco4") {
+            size(m.neq)
+        } else {
+            0
+        };
         Sizes {
-            nq: u(m.nq),
-            nv: u(m.nv),
-            nu: u(m.nu),
-            na: u(m.na),
-            nbody: u(m.nbody),
-            njnt: u(m.njnt),
-            ngeom: u(m.ngeom),
-            nsite: u(m.nsite),
-            ncam: u(m.ncam),
-            nlight: u(m.nlight),
-            nmesh: u(m.nmesh),
-            ntendon: u(m.ntendon),
-            nwrap: u(m.nwrap),
-            nsensor: u(m.nsensor),
-            nsensordata: u(m.nsensordata),
-            nmocap: u(m.nmocap),
-            nuserdata: u(m.nuserdata),
-            nkey: u(m.nkey),
-            neq: u(m.neq),
-            nm: u(m.nM),
-            nd: u(m.nD),
-            nemax: u(m.nemax),
-            njmax: u(m.njmax),
-            nconmax: u(m.nconmax),
-            nstack: u(m.nstack),
+            nq: size(m.nq),
+            nv: size(m.nv),
+            nu: size(m.nu),
+            na: size(m.na),
+            nbody: size(m.nbody),
+            njnt: size(m.njnt),
+            ngeom: size(m.ngeom),
+            nsite: size(m.nsite),
+            ncam: size(m.ncam),
+            nlight: size(m.nlight),
+            nmesh: size(m.nmesh),
+            ntendon: size(m.ntendon),
+            nsensor: size(m.nsensor),
+            nsensordata: size(m.nsensordata),
+            nmocap: size(m.nmocap),
+            nuserdata: size(m.nuserdata),
+            nkey: size(m.nkey),
+            neq: size(m.neq),
+            nextra: nhistory + nplastic + npluginstate + neq_extra,
+            nhistory,
+            nplastic,
+            npluginstate,
+            layout,
         }
     }
 
     /// Number of generalized coordinates (length of `qpos`).
     pub fn nq(&self) -> usize {
-        self.m().nq as usize
+        size(self.m().nq)
     }
     /// Number of degrees of freedom (length of `qvel`).
     pub fn nv(&self) -> usize {
-        self.m().nv as usize
+        size(self.m().nv)
     }
     /// Number of actuators (length of `ctrl`).
     pub fn nu(&self) -> usize {
-        self.m().nu as usize
+        size(self.m().nu)
     }
     /// Number of activation states (length of `act`).
     pub fn na(&self) -> usize {
-        self.m().na as usize
+        size(self.m().na)
     }
 
     /// The simulation timestep (s).
@@ -331,6 +397,14 @@ impl Model {
         } as i32;
     }
 
+    /// Whether the step can be split where the forward dynamics are complete (checks +
+    /// forward, then the integrator) and still equal `mj_step` bit for bit: true for the
+    /// Euler, RK4 and implicit integrators.
+    pub(crate) fn step_split_supported(&self) -> bool {
+        // SAFETY: reads opt.integrator only.
+        unsafe { ffi::apx_step_split_supported(self.raw()) != 0 }
+    }
+
     /// Gravity (m/s²).
     pub fn gravity(&self) -> [f64; 3] {
         self.m().opt.gravity
@@ -357,7 +431,7 @@ impl Model {
                 raw_slice(m.actuator_ctrlrange.add(2 * index), 2),
             )
         };
-        Ok((limited != 0).then(|| (range[0], range[1])))
+        Ok(limited.is_set().then(|| (range[0], range[1])))
     }
 
     /// The control ranges of all actuators (see [`Model::ctrl_range`]).
@@ -406,7 +480,7 @@ impl Model {
                 raw_slice(m.jnt_range.add(2 * index), 2),
             )
         };
-        Ok((limited != 0).then(|| (range[0], range[1])))
+        Ok(limited.is_set().then(|| (range[0], range[1])))
     }
 
     /// The values of sensor `index` occupy `sensordata[range]`. Errors:
@@ -581,36 +655,5 @@ impl std::fmt::Debug for Model {
             .field("na", &s.na)
             .field("timestep", &self.timestep())
             .finish()
-    }
-}
-
-/// A heap-allocated MuJoCo virtual file system (about 2 MB: never on the stack).
-struct Vfs {
-    ptr: *mut ffi::mjVFS,
-}
-
-impl Vfs {
-    fn new() -> Vfs {
-        let layout = std::alloc::Layout::new::<ffi::mjVFS>();
-        // SAFETY: layout has non-zero size; zeroed memory is a valid (empty) mjVFS, and
-        // mj_defaultVFS initializes it properly.
-        let ptr = unsafe { std::alloc::alloc_zeroed(layout) } as *mut ffi::mjVFS;
-        if ptr.is_null() {
-            std::alloc::handle_alloc_error(layout);
-        }
-        // SAFETY: ptr is a valid, writable mjVFS.
-        unsafe { ffi::mj_defaultVFS(ptr) };
-        Vfs { ptr }
-    }
-}
-
-impl Drop for Vfs {
-    fn drop(&mut self) {
-        // SAFETY: frees the files MuJoCo allocated, then the block we allocated with the same
-        // layout.
-        unsafe {
-            ffi::mj_deleteVFS(self.ptr);
-            std::alloc::dealloc(self.ptr as *mut u8, std::alloc::Layout::new::<ffi::mjVFS>());
-        }
     }
 }

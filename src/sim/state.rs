@@ -10,7 +10,7 @@ use super::model::{Model, Sizes, check_finite, check_len};
 ///
 /// Lengths follow the model: `qpos` nq, `qvel` nv, `act` na, `ctrl` nu, `qacc_warmstart` nv,
 /// `mocap_pos` 3·nmocap, `mocap_quat` 4·nmocap, `userdata` nuserdata, `qfrc_applied` nv,
-/// `xfrc_applied` 6·nbody.
+/// `xfrc_applied` 6·nbody, `extra` [`Sizes::nextra`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct State {
     /// Simulation time (s).
@@ -35,6 +35,9 @@ pub struct State {
     pub qfrc_applied: Vec<f64>,
     /// Applied Cartesian forces and torques (6·nbody).
     pub xfrc_applied: Vec<f64>,
+    /// Engine-specific state beyond the fields above, opaque (MuJoCo 4: history buffers,
+    /// equality-constraint activation, plugin and plastic state; empty on MuJoCo 2.2.2).
+    pub extra: Vec<f64>,
 }
 
 impl State {
@@ -54,6 +57,7 @@ impl State {
             userdata: vec![0.0; s.nuserdata],
             qfrc_applied: vec![0.0; s.nv],
             xfrc_applied: vec![0.0; 6 * s.nbody],
+            extra: vec![0.0; s.nextra],
         }
     }
 
@@ -71,6 +75,7 @@ impl State {
         copy_into(&mut self.userdata, &other.userdata);
         copy_into(&mut self.qfrc_applied, &other.qfrc_applied);
         copy_into(&mut self.xfrc_applied, &other.xfrc_applied);
+        copy_into(&mut self.extra, &other.extra);
     }
 
     /// Checks every length against the model sizes. Errors: [`SimError::Dimension`] naming the
@@ -85,7 +90,8 @@ impl State {
         check_len("state.mocap_quat", 4 * s.nmocap, self.mocap_quat.len())?;
         check_len("state.userdata", s.nuserdata, self.userdata.len())?;
         check_len("state.qfrc_applied", s.nv, self.qfrc_applied.len())?;
-        check_len("state.xfrc_applied", 6 * s.nbody, self.xfrc_applied.len())
+        check_len("state.xfrc_applied", 6 * s.nbody, self.xfrc_applied.len())?;
+        check_len("state.extra", s.nextra, self.extra.len())
     }
 
     /// Checks that the dynamic fields are finite. Errors: [`SimError::NonFinite`].
@@ -103,7 +109,8 @@ impl State {
         check_finite("state.ctrl", &self.ctrl)?;
         check_finite("state.qacc_warmstart", &self.qacc_warmstart)?;
         check_finite("state.qfrc_applied", &self.qfrc_applied)?;
-        check_finite("state.xfrc_applied", &self.xfrc_applied)
+        check_finite("state.xfrc_applied", &self.xfrc_applied)?;
+        check_finite("state.extra", &self.extra)
     }
 }
 
@@ -134,6 +141,7 @@ impl Data {
         copy_into(&mut state.userdata, self.userdata());
         copy_into(&mut state.qfrc_applied, self.qfrc_applied());
         copy_into(&mut state.xfrc_applied, self.xfrc_applied());
+        self.save_extra_state(&mut state.extra);
     }
 
     /// Restores a full physical state. Derived quantities (xpos, contacts, sensors) are not
@@ -180,5 +188,6 @@ impl Data {
         self.userdata_mut().copy_from_slice(&state.userdata);
         self.qfrc_applied_mut().copy_from_slice(&state.qfrc_applied);
         self.xfrc_applied_mut().copy_from_slice(&state.xfrc_applied);
+        self.restore_extra_state(&state.extra);
     }
 }

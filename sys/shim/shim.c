@@ -2,13 +2,19 @@
 // the setjmp frame is always one of the apx_* functions below, never Rust code.
 #include "shim.h"
 
+#include <mujoco/mjxmacro.h>
+
 #include <setjmp.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#define APX_MUJOCO4 (mjVERSION_HEADER >= 4000000)
+
+#if !APX_MUJOCO4
 // Exported by libmujoco 2.2.2 but missing from its public header (public from 2.3.3 on).
 extern void mj_implicit(const mjModel* m, mjData* d);
+#endif
 
 #define APX_MSG_SIZE 1024
 
@@ -62,6 +68,87 @@ const char* apx_last_warning(void) { return apx_warning_msg; }
     apx_trap = previous;               \
     return APX_OK;                     \
   } while (0)
+
+int apx_engine_major(void) { return APX_MUJOCO4 ? 4 : 2; }
+
+static const char apx_inline_name[] = "apprentice_inline_model.xml";
+
+mjModel* apx_load_xml_string(const char* xml, int len, char* error, int error_sz) {
+#if APX_MUJOCO4
+  mjVFS vfs;
+  mj_defaultVFS(&vfs);
+  if (mj_addBufferVFS(&vfs, apx_inline_name, xml, len) != 0) {
+    snprintf(error, error_sz, "could not create the in-memory file");
+    mj_deleteVFS(&vfs);
+    return NULL;
+  }
+  mjModel* m = mj_loadXML(apx_inline_name, &vfs, error, error_sz);
+  mj_deleteVFS(&vfs);
+  return m;
+#else
+  // mjVFS is about 2 MB in 2.2.2: never on the stack.
+  mjVFS* vfs = (mjVFS*)calloc(1, sizeof(mjVFS));
+  if (!vfs) {
+    snprintf(error, error_sz, "out of memory");
+    return NULL;
+  }
+  mj_defaultVFS(vfs);
+  mjModel* m = NULL;
+  if (mj_makeEmptyFileVFS(vfs, apx_inline_name, len) != 0) {
+    snprintf(error, error_sz, "could not create the in-memory file");
+  } else {
+    int index = mj_findFileVFS(vfs, apx_inline_name);
+    memcpy(vfs->filedata[index], xml, (size_t)len);
+    m = mj_loadXML(apx_inline_name, vfs, error, error_sz);
+  }
+  mj_deleteVFS(vfs);
+  free(vfs);
+  return m;
+#endif
+}
+
+unsigned long long apx_model_layout(const mjModel* m) {
+  unsigned long long h = 1469598103934665603ULL;
+#define X(name)                                 \
+  h ^= (unsigned long long)(long long)m->name;   \
+  h *= 1099511628211ULL;
+#if APX_MUJOCO4
+  MJMODEL_SIZES
+#else
+  MJMODEL_INTS
+#endif
+#undef X
+  return h;
+}
+
+void apx_data_warnings(const mjData* d, int out[8]) {
+  out[0] = d->warning[mjWARN_INERTIA].number;
+  out[1] = d->warning[mjWARN_CONTACTFULL].number;
+  out[2] = d->warning[mjWARN_CNSTRFULL].number;
+#if APX_MUJOCO4
+  out[3] = 0;
+#else
+  out[3] = d->warning[mjWARN_VGEOMFULL].number;
+#endif
+  out[4] = d->warning[mjWARN_BADQPOS].number;
+  out[5] = d->warning[mjWARN_BADQVEL].number;
+  out[6] = d->warning[mjWARN_BADQACC].number;
+  out[7] = d->warning[mjWARN_BADCTRL].number;
+}
+
+int apx_step_split_supported(const mjModel* m) {
+  switch (m->opt.integrator) {
+    case mjINT_EULER:
+    case mjINT_RK4:
+    case mjINT_IMPLICIT:
+#if APX_MUJOCO4
+    case mjINT_IMPLICITFAST:
+#endif
+      return 1;
+    default:
+      return 0;
+  }
+}
 
 int apx_make_data(const mjModel* m, mjData** out) {
   *out = NULL;
@@ -128,6 +215,9 @@ static void apx_step_finish_body(const mjModel* m, mjData* d) {
       mj_RungeKutta(m, d, 4);
       break;
     case mjINT_IMPLICIT:
+#if APX_MUJOCO4
+    case mjINT_IMPLICITFAST:
+#endif
       mj_implicit(m, d);
       break;
     default:

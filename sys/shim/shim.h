@@ -1,4 +1,7 @@
-// apprentice's C shim over MuJoCo 2.2.2: engine errors become return codes instead of exit(1).
+// apprentice's C shim over MuJoCo (2.2.2 from Debian, or 4.0.x from the PyPI wheel): engine
+// errors become return codes instead of exit(1), and the API differences between the two
+// engines are absorbed here (loading from a string, warning kinds, size fingerprints, the split
+// step, engine-specific state).
 //
 // Every apx_* entry point that runs engine code sets a thread-local setjmp trap first. The
 // process-wide mju_user_error handler installed by apx_install_handlers() copies the message and
@@ -24,6 +27,23 @@ unsigned long apx_warning_count(void);
 
 // The text of the last engine warning seen on this thread ("" if none).
 const char* apx_last_warning(void);
+
+// 1 when built against MuJoCo 4.x, 0 for 2.2.x.
+int apx_engine_major(void);
+
+// Compiles an MJCF model from memory (the string need not be NUL-terminated). Returns NULL and
+// writes MuJoCo's message into `error` on failure.
+mjModel* apx_load_xml_string(const char* xml, int len, char* error, int error_sz);
+
+// A fingerprint of every size field of the model (the layout of an mjData made for it).
+unsigned long long apx_model_layout(const mjModel* m);
+
+// The warning counters of d in a fixed, engine-independent order: inertia, contact full,
+// constraint full, visual geoms full (always 0 on 4.x), bad qpos, bad qvel, bad qacc, bad ctrl.
+void apx_data_warnings(const mjData* d, int out[8]);
+
+// 1 if apx_step_begin + apx_step_finish reproduce mj_step for this model's integrator.
+int apx_step_split_supported(const mjModel* m);
 
 int apx_make_data(const mjModel* m, mjData** out);
 int apx_copy_model(const mjModel* src, mjModel** out);

@@ -138,8 +138,8 @@ impl Linearizer {
         let eps = self.settings.eps;
         let centered = self.settings.centered;
         // Stage skipping is only valid when the Data's stage results are those of the
-        // unperturbed knot state, i.e. with a single substep.
-        let single = self.settings.substeps == 1;
+        // unperturbed knot state, i.e. with a single substep, and when the step can be split.
+        let single = self.settings.substeps == 1 && model.step_split_supported();
         let skip_vel = if single {
             ffi::mjSTAGE_VEL
         } else {
@@ -273,14 +273,30 @@ impl Linearizer {
             Slot::Plus => &mut self.plus,
             Slot::Minus => &mut self.minus,
         };
-        self.data.step_begin(model, skip, skip_sensors)?;
-        if nr > 0 {
-            residual.eval(model, &self.data, &mut outcome.residual);
-        }
-        self.data.step_finish(model)?;
-        if self.settings.substeps > 1 {
+        if model.step_split_supported() {
+            self.data.step_begin(model, skip, skip_sensors)?;
+            if nr > 0 {
+                residual.eval(model, &self.data, &mut outcome.residual);
+            }
+            self.data.step_finish(model)?;
+            if self.settings.substeps > 1 {
+                self.data
+                    .step_n_unchecked(model, (self.settings.substeps - 1) as i32)?;
+            }
+        } else {
+            // An integrator whose step cannot be split: an extra forward pass for the residual
+            // (it leaves the state, and so the step, unchanged but for the warm start, which is
+            // put back).
+            if nr > 0 {
+                self.data
+                    .step_begin(model, ffi::mjSTAGE_NONE, skip_sensors)?;
+                residual.eval(model, &self.data, &mut outcome.residual);
+                self.data
+                    .qacc_warmstart_mut()
+                    .copy_from_slice(&self.nominal.qacc_warmstart);
+            }
             self.data
-                .step_n_unchecked(model, (self.settings.substeps - 1) as i32)?;
+                .step_n_unchecked(model, self.settings.substeps as i32)?;
         }
         outcome.qpos.copy_from_slice(self.data.qpos());
         outcome.qvel.copy_from_slice(self.data.qvel());
