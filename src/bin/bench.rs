@@ -33,8 +33,23 @@ enum Command_ {
     /// - `fd_vs_mjd`: T knots of one step each, ours on all threads, against
     ///   mjd_transitionFD per knot on one thread;
     /// - `fd_vs_python`: the same against the Python bindings' mjd_transitionFD (MuJoCo
-    ///   4.0.1), when ../shared/peers is set up.
+    ///   4.0.1), when ../shared/peers is set up;
+    /// - `engine4_vs_engine2`: step throughput of this build's engine against the other
+    ///   engine's build of this benchmark (MuJoCo 4.0.1 over 2.2.2), interleaved, when that
+    ///   build exists: `target/engine2/release/bench` for a `mujoco4` build,
+    ///   `target/mujoco4/release/bench` for a default build (or `--other-engine PATH`).
     Sim(SimArgs),
+    /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
+    /// two engine builds in one run).
+    #[command(hide = true)]
+    StepRate {
+        /// An ADROIT task name or an MJCF path.
+        #[arg(long, default_value = "relocate")]
+        model: String,
+        /// Steps to time.
+        #[arg(long, default_value_t = 4000)]
+        steps: usize,
+    },
 }
 
 #[derive(clap::Args)]
@@ -64,6 +79,74 @@ struct SimArgs {
     /// Directory of the peer scripts.
     #[arg(long, default_value = "../shared/peers")]
     peers: PathBuf,
+    /// The other engine's build of this benchmark, for `engine4_vs_engine2`.
+    #[arg(long)]
+    other_engine: Option<PathBuf>,
+}
+
+const ENGINE4: bool = cfg!(feature = "mujoco4");
+
+/// Where the other engine's build of this binary is by default.
+fn other_engine_default() -> PathBuf {
+    let dir = if ENGINE4 { "engine2" } else { "mujoco4" };
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("target")
+        .join(dir)
+        .join("release/bench")
+}
+
+/// Runs `bench step-rate` of another build and parses its rate.
+fn other_engine_rate(bench: &PathBuf, model: &str, steps: usize) -> Result<f64> {
+    let out = Command::new(bench)
+        .args(["step-rate", "--model", model, "--steps", &steps.to_string()])
+        .output()
+        .with_context(|| format!("running {}", bench.display()))?;
+    if !out.status.success() {
+        bail!(
+            "{} failed: {}",
+            bench.display(),
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    text.lines()
+        .find_map(|l| l.strip_prefix("steps_per_s: "))
+        .and_then(|v| v.trim().parse().ok())
+        .with_context(|| format!("no steps_per_s in {text:?}"))
+}
+
+/// Our step rate on this engine, one thread.
+fn own_rate(model: &Model, steps: usize) -> Result<f64> {
+    Ok(perf::compare_step(model, steps, 1)?.ours_steps_per_s)
+}
+
+fn engine_comparison(args: &SimArgs, model: &Model) -> Result<Option<f64>> {
+    let bench = args
+        .other_engine
+        .clone()
+        .unwrap_or_else(other_engine_default);
+    if !bench.is_file() {
+        return Ok(None);
+    }
+    let (mut own_secs, mut other_secs) = (0.0, 0.0);
+    for round in 0..args.rounds.max(2) {
+        let (a, b) = if round % 2 == 0 {
+            let a = own_rate(model, args.steps)?;
+            (a, other_engine_rate(&bench, &args.model, args.steps)?)
+        } else {
+            let b = other_engine_rate(&bench, &args.model, args.steps)?;
+            (own_rate(model, args.steps)?, b)
+        };
+        own_secs += 1.0 / a;
+        other_secs += 1.0 / b;
+    }
+    // engine 4 over engine 2, whichever this build is
+    let ratio = if ENGINE4 {
+        other_secs / own_secs
+    } else {
+        own_secs / other_secs
+    };
+    Ok(Some(ratio))
 }
 
 fn load(arg: &str) -> Result<(String, Model)> {
@@ -201,6 +284,20 @@ fn bench_sim(args: &SimArgs) -> Result<()> {
         ),
         Err(e) => println!("fd_vs_python: skipped ({e:#})"),
     }
+
+    // 6. The two engines, both from this library.
+    match engine_comparison(args, &model)? {
+        Some(ratio) => println!("engine4_vs_engine2: {ratio:.3}"),
+        None => println!(
+            "engine4_vs_engine2: skipped (build the other engine first: {})",
+            if ENGINE4 {
+                "cargo build --release --bin bench --target-dir target/engine2"
+            } else {
+                "scripts/fetch-mujoco4 && cargo build --release --features mujoco4 --bin bench \
+                 --target-dir target/mujoco4"
+            }
+        ),
+    }
     Ok(())
 }
 
@@ -209,5 +306,10 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match &cli.command {
         Command_::Sim(args) => bench_sim(args),
+        Command_::StepRate { model, steps } => {
+            let (_, model) = load(model)?;
+            println!("steps_per_s: {:.1}", own_rate(&model, *steps)?);
+            Ok(())
+        }
     }
 }
