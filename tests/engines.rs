@@ -65,10 +65,9 @@ fn smooth_models_agree_with_the_mujoco_2_2_2_trajectories() {
     let mut ours = trajectory("pendulum");
     ours.extend(trajectory("cartpole"));
     if std::env::var_os("APPRENTICE_WRITE_GOLDEN").is_some() {
-        assert!(
-            !cfg!(feature = "mujoco4"),
-            "the reference trajectories come from MuJoCo 2.2.2 (the default engine)"
-        );
+        if cfg!(feature = "mujoco4") {
+            panic!("the reference trajectories come from MuJoCo 2.2.2 (the default engine)");
+        }
         std::fs::write(GOLDEN, render(&ours)).unwrap();
     }
     let golden = parse(&std::fs::read_to_string(GOLDEN).unwrap());
