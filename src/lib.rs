@@ -5,10 +5,12 @@
 //! - [`cli`]: what the binaries share (logging, `--model` resolution).
 //! - [`sim`]: the safe simulation layer over MuJoCo 2.2.2 (`mujoco-sys`): models, data, states,
 //!   stepping with typed errors, finite-difference linearization, parallel rollouts.
+//! - [`control`]: optimal control (box QP, iLQG, …) over the simulation layer.
 //! - [`models`]: where the project's MJCF files and the fetched ADROIT models live.
 //! - [`perf`]: the workloads and timers behind the benchmarks.
 
 pub mod cli;
+pub mod control;
 pub mod models;
 pub mod perf;
 pub mod sim;
