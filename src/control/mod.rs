@@ -2,8 +2,16 @@
 //!
 //! - [`boxqp`]: projected-Newton box QP (solution, free set, free-block Cholesky);
 //! - [`qp`]: general QPs (linear inequalities on a knot's controls) behind a trait, Clarabel first;
+//! - [`cost`]: costs as named terms over residuals, Gauss-Newton quadratization;
+//! - [`problem`]: a trajectory-optimization problem on a MuJoCo model;
+//! - [`ilqg`]: iLQG with box-constrained controls and parallel line search;
+//! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
 
 pub mod boxqp;
+pub mod cost;
+pub mod ilqg;
 pub mod linalg;
+pub mod norm;
+pub mod problem;
 pub mod qp;

@@ -28,6 +28,7 @@ use super::names::ObjectKind;
 pub struct Data {
     ptr: NonNull<ffi::mjData>,
     sizes: Sizes,
+    warmstart_scratch: Vec<f64>,
     broken: Option<String>,
     warnings_seen: [i32; 8],
     shim_warnings: u64,
@@ -134,9 +135,11 @@ impl Data {
             call: "mj_makeData",
             message: "allocation failed".to_string(),
         })?;
+        let sizes = model.sizes();
         Ok(Data {
             ptr,
-            sizes: model.sizes(),
+            warmstart_scratch: vec![0.0; sizes.nv],
+            sizes,
             broken: None,
             warnings_seen: [0; 8],
             shim_warnings: engine::warning_count(),
@@ -358,6 +361,69 @@ impl Data {
     pub fn control_step(&mut self, model: &Model, ctrl: &[f64], substeps: usize) -> SimResult<()> {
         self.set_ctrl(ctrl)?;
         self.step_n(model, substeps)
+    }
+
+    /// One control step like [`Data::control_step`], calling `observe(model, data)` once, at
+    /// the point where the forward dynamics of the knot state under `ctrl` are complete
+    /// (kinematics, contacts, sensors, `qacc` and actuator forces current; nothing integrated
+    /// yet). This is where costs `r(x, u)` are read: the finite-difference sweep reads its
+    /// residuals at the same point, so rollouts and linearizations agree. The trajectory is
+    /// bit-identical to `control_step`.
+    ///
+    /// Errors: as [`Data::control_step`].
+    pub fn control_step_observed(
+        &mut self,
+        model: &Model,
+        ctrl: &[f64],
+        substeps: usize,
+        observe: impl FnOnce(&Model, &Data),
+    ) -> SimResult<()> {
+        self.set_ctrl(ctrl)?;
+        self.ready(model)?;
+        if substeps == 0 || substeps > i32::MAX as usize {
+            return Err(SimError::InvalidArgument(format!("substeps = {substeps}")));
+        }
+        self.step_observed(model, ffi::mjSTAGE_NONE, false, substeps, Some(observe))
+    }
+
+    /// The step used by [`Data::control_step_observed`] and the finite-difference sweep:
+    /// `substeps` steps, the first split at the end of its forward dynamics (skipping stages
+    /// below `skip_stage`, which is only valid when the Data's stage results are those of the
+    /// current state) with `observe` called there. Integrators whose step cannot be split get
+    /// an extra forward pass for `observe` instead (the warm start is put back, so the
+    /// trajectory is unchanged). The caller has checked model, controls and `substeps`.
+    pub(crate) fn step_observed<F: FnOnce(&Model, &Data)>(
+        &mut self,
+        model: &Model,
+        skip_stage: u32,
+        skip_sensors: bool,
+        substeps: usize,
+        observe: Option<F>,
+    ) -> SimResult<()> {
+        if model.step_split_supported() {
+            self.step_begin(model, skip_stage, skip_sensors)?;
+            if let Some(observe) = observe {
+                observe(model, self);
+            }
+            self.step_finish(model)?;
+            if substeps > 1 {
+                self.step_n_unchecked(model, (substeps - 1) as i32)?;
+            }
+        } else {
+            if let Some(observe) = observe {
+                let mut saved = std::mem::take(&mut self.warmstart_scratch);
+                saved.copy_from_slice(self.qacc_warmstart());
+                let result = self.step_begin(model, ffi::mjSTAGE_NONE, skip_sensors);
+                if result.is_ok() {
+                    observe(model, self);
+                    self.qacc_warmstart_mut().copy_from_slice(&saved);
+                }
+                self.warmstart_scratch = saved;
+                result?;
+            }
+            self.step_n_unchecked(model, substeps as i32)?;
+        }
+        Ok(())
     }
 
     /// First half of a step (`mj_step1`): position and velocity stages, before the controls

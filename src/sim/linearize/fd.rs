@@ -92,6 +92,76 @@ impl Linearizer {
         }
     }
 
+    /// The Jacobian of `residual` alone at `state` (no dynamics: for terminal costs), by finite
+    /// differences in tangent space with this workspace's eps and mode: `rx` (nr × nx,
+    /// row-major) and the value `r` (nr). The residual is read after a forward pass at each
+    /// perturbed state. Errors: as [`Linearizer::linearize`], and [`SimError::Dimension`] for
+    /// buffers of the wrong length.
+    pub fn residual_jacobian<R: Residual + ?Sized>(
+        &mut self,
+        model: &Model,
+        state: &State,
+        residual: &R,
+        rx: &mut [f64],
+        r: &mut [f64],
+    ) -> SimResult<()> {
+        self.data.ensure_ready(model)?;
+        state.check_sizes(self.data.sizes())?;
+        state.check_finite()?;
+        let s = model.sizes();
+        let (nv, nx) = (s.nv, s.nx());
+        let nr = residual.dim();
+        check_len("residual", nr, r.len())?;
+        check_len("residual jacobian", nr * nx, rx.len())?;
+        self.resize_residual(nr);
+        self.nominal.copy_from(state);
+        let eps = self.settings.eps;
+        let centered = self.settings.centered;
+        let result = (|| -> SimResult<()> {
+            self.data.restore_state_unchecked(&self.nominal);
+            self.data.forward(model)?;
+            residual.eval(model, &self.data, r);
+            for col in 0..nx {
+                for (sign, slot) in [(1.0, 0), (-1.0, 1)] {
+                    if slot == 1 && !centered {
+                        break;
+                    }
+                    self.data.restore_state_unchecked(&self.nominal);
+                    let h = sign * eps;
+                    if col < nv {
+                        self.dq.fill(0.0);
+                        self.dq[col] = h;
+                        model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
+                    } else if col < 2 * nv {
+                        self.data.qvel_mut()[col - nv] += h;
+                    } else {
+                        self.data.act_mut()[col - 2 * nv] += h;
+                    }
+                    self.data.forward(model)?;
+                    let out = if slot == 0 {
+                        &mut self.plus.residual
+                    } else {
+                        &mut self.minus.residual
+                    };
+                    residual.eval(model, &self.data, out);
+                }
+                let (reference, span) = if centered {
+                    (&self.minus.residual[..], 2.0 * eps)
+                } else {
+                    (&*r, eps)
+                };
+                for i in 0..nr {
+                    rx[i * nx + col] = (self.plus.residual[i] - reference[i]) / span;
+                }
+            }
+            Ok(())
+        })();
+        if let Err(SimError::Engine { .. }) = &result {
+            let _ = self.data.reset(model);
+        }
+        result
+    }
+
     /// Linearizes the control step at `state` under control `ctrl` (nu; it replaces
     /// `state.ctrl`), writing A, B, the residual Jacobians and the unperturbed next state into
     /// `out` (make it with [`Linearization::new`] for this model and residual).
@@ -273,31 +343,11 @@ impl Linearizer {
             Slot::Plus => &mut self.plus,
             Slot::Minus => &mut self.minus,
         };
-        if model.step_split_supported() {
-            self.data.step_begin(model, skip, skip_sensors)?;
-            if nr > 0 {
-                residual.eval(model, &self.data, &mut outcome.residual);
-            }
-            self.data.step_finish(model)?;
-            if self.settings.substeps > 1 {
-                self.data
-                    .step_n_unchecked(model, (self.settings.substeps - 1) as i32)?;
-            }
-        } else {
-            // An integrator whose step cannot be split: an extra forward pass for the residual
-            // (it leaves the state, and so the step, unchanged but for the warm start, which is
-            // put back).
-            if nr > 0 {
-                self.data
-                    .step_begin(model, ffi::mjSTAGE_NONE, skip_sensors)?;
-                residual.eval(model, &self.data, &mut outcome.residual);
-                self.data
-                    .qacc_warmstart_mut()
-                    .copy_from_slice(&self.nominal.qacc_warmstart);
-            }
-            self.data
-                .step_n_unchecked(model, self.settings.substeps as i32)?;
-        }
+        let observe = (nr > 0).then_some(|model: &Model, data: &Data| {
+            residual.eval(model, data, &mut outcome.residual)
+        });
+        self.data
+            .step_observed(model, skip, skip_sensors, self.settings.substeps, observe)?;
         outcome.qpos.copy_from_slice(self.data.qpos());
         outcome.qvel.copy_from_slice(self.data.qvel());
         outcome.act.copy_from_slice(self.data.act());

@@ -1,0 +1,283 @@
+//! The backward pass: a Riccati sweep from the terminal knot, with the box QP at every knot.
+
+use nalgebra::{DMatrix, DVector};
+
+use crate::control::boxqp::BoxQp;
+use crate::control::cost::Terms;
+use crate::sim::linearize::Linearization;
+
+/// Where the regularization μ enters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Regularization {
+    /// `Quu + μI` (Levenberg-Marquardt on the controls).
+    Control,
+    /// `Vxx + μI` inside `Quu` and `Qux` (penalizes state deviations; Tassa 2012).
+    Value,
+}
+
+/// Why a backward pass failed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct BackwardFailure {
+    pub knot: usize,
+}
+
+/// Buffers of the backward pass, allocated once per problem.
+pub(crate) struct Backward {
+    nx: usize,
+    nu: usize,
+    a: DMatrix<f64>,
+    b: DMatrix<f64>,
+    vx: DVector<f64>,
+    vxx: DMatrix<f64>,
+    vxx_reg: DMatrix<f64>,
+    qx: DVector<f64>,
+    qu: DVector<f64>,
+    qxx: DMatrix<f64>,
+    quu: DMatrix<f64>,
+    qux: DMatrix<f64>,
+    quu_reg: DMatrix<f64>,
+    qux_reg: DMatrix<f64>,
+    va: DMatrix<f64>,
+    vb: DMatrix<f64>,
+    gain: DMatrix<f64>,
+    quu_gain: DMatrix<f64>,
+    k: DVector<f64>,
+    tmp_u: DVector<f64>,
+    lx: Vec<f64>,
+    lu: Vec<f64>,
+    lxx: Vec<f64>,
+    luu: Vec<f64>,
+    lux: Vec<f64>,
+    h: Vec<f64>,
+    lo: Vec<f64>,
+    hi: Vec<f64>,
+    x: Vec<f64>,
+    rhs: Vec<f64>,
+    pub qp: BoxQp,
+    /// Expected cost change coefficients: ΔJ(α) = α·dv[0] + α²·dv[1].
+    pub dv: [f64; 2],
+    /// Controls at an active bound, summed over knots.
+    pub active: usize,
+}
+
+/// Per-knot outputs of the backward pass (row-major).
+pub(crate) struct Gains<'a> {
+    /// T × nu × nx.
+    pub gains: &'a mut [f64],
+    /// T × nu.
+    pub feedforward: &'a mut [f64],
+    /// T × nu × nu: the regularized Quu.
+    pub quu: &'a mut [f64],
+}
+
+impl Backward {
+    pub fn new(nx: usize, nu: usize) -> Backward {
+        let z = |r, c| DMatrix::<f64>::zeros(r, c);
+        Backward {
+            nx,
+            nu,
+            a: z(nx, nx),
+            b: z(nx, nu),
+            vx: DVector::zeros(nx),
+            vxx: z(nx, nx),
+            vxx_reg: z(nx, nx),
+            qx: DVector::zeros(nx),
+            qu: DVector::zeros(nu),
+            qxx: z(nx, nx),
+            quu: z(nu, nu),
+            qux: z(nu, nx),
+            quu_reg: z(nu, nu),
+            qux_reg: z(nu, nx),
+            va: z(nx, nx),
+            vb: z(nx, nu),
+            gain: z(nu, nx),
+            quu_gain: z(nu, nx),
+            k: DVector::zeros(nu),
+            tmp_u: DVector::zeros(nu),
+            lx: vec![0.0; nx],
+            lu: vec![0.0; nu],
+            lxx: vec![0.0; nx * nx],
+            luu: vec![0.0; nu * nu],
+            lux: vec![0.0; nu * nx],
+            h: vec![0.0; nu * nu],
+            lo: vec![0.0; nu],
+            hi: vec![0.0; nu],
+            x: vec![0.0; nu],
+            rhs: vec![0.0; nu],
+            qp: BoxQp::new(nu),
+            dv: [0.0; 2],
+            active: 0,
+        }
+    }
+
+    /// Runs the sweep. `terminal_r`/`terminal_rx` are the terminal residual and its Jacobian;
+    /// `lin[t]` the knot linearizations (with running residuals); `ctrls` the nominal controls;
+    /// `lower`/`upper` the control bounds. Warm-starts each knot's QP with the previous `k`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn run(
+        &mut self,
+        running: &mut Terms,
+        terminal: &mut Terms,
+        terminal_r: &[f64],
+        terminal_rx: &[f64],
+        lin: &[Linearization],
+        ctrls: &[f64],
+        lower: &[f64],
+        upper: &[f64],
+        mu: f64,
+        kind: Regularization,
+        out: &mut Gains<'_>,
+    ) -> Result<f64, BackwardFailure> {
+        let (nx, nu) = (self.nx, self.nu);
+        let horizon = lin.len();
+        self.dv = [0.0; 2];
+        self.active = 0;
+        // Terminal value: V = l_T.
+        let terminal_cost = terminal.quadratize(
+            terminal_r,
+            terminal_rx,
+            &[],
+            nx,
+            0,
+            &mut self.lx,
+            &mut [],
+            &mut self.lxx,
+            &mut [],
+            &mut [],
+        );
+        copy_vec(&mut self.vx, &self.lx);
+        copy_mat_row_major(&mut self.vxx, &self.lxx);
+        let mut total = terminal_cost;
+        for t in (0..horizon).rev() {
+            let l = &lin[t];
+            total += running.quadratize(
+                &l.residual,
+                &l.rx,
+                &l.ru,
+                nx,
+                nu,
+                &mut self.lx,
+                &mut self.lu,
+                &mut self.lxx,
+                &mut self.luu,
+                &mut self.lux,
+            );
+            copy_mat_row_major(&mut self.a, &l.a);
+            copy_mat_row_major(&mut self.b, &l.b);
+            // Qx = lx + Aᵀ Vx, Qu = lu + Bᵀ Vx
+            copy_vec(&mut self.qx, &self.lx);
+            self.qx.gemv_tr(1.0, &self.a, &self.vx, 1.0);
+            copy_vec(&mut self.qu, &self.lu);
+            self.qu.gemv_tr(1.0, &self.b, &self.vx, 1.0);
+            // Qxx = lxx + Aᵀ Vxx A, Quu = luu + Bᵀ Vxx B, Qux = lux + Bᵀ Vxx A
+            self.va.gemm(1.0, &self.vxx, &self.a, 0.0);
+            self.vb.gemm(1.0, &self.vxx, &self.b, 0.0);
+            copy_mat_row_major(&mut self.qxx, &self.lxx);
+            self.qxx.gemm_tr(1.0, &self.a, &self.va, 1.0);
+            copy_mat_row_major(&mut self.quu, &self.luu);
+            self.quu.gemm_tr(1.0, &self.b, &self.vb, 1.0);
+            copy_mat_row_major(&mut self.qux, &self.lux);
+            self.qux.gemm_tr(1.0, &self.b, &self.va, 1.0);
+            // Regularized Quu, Qux.
+            match kind {
+                Regularization::Control => {
+                    self.quu_reg.copy_from(&self.quu);
+                    for i in 0..nu {
+                        self.quu_reg[(i, i)] += mu;
+                    }
+                    self.qux_reg.copy_from(&self.qux);
+                }
+                Regularization::Value => {
+                    self.vxx_reg.copy_from(&self.vxx);
+                    for i in 0..nx {
+                        self.vxx_reg[(i, i)] += mu;
+                    }
+                    self.vb.gemm(1.0, &self.vxx_reg, &self.b, 0.0);
+                    self.va.gemm(1.0, &self.vxx_reg, &self.a, 0.0);
+                    copy_mat_row_major(&mut self.quu_reg, &self.luu);
+                    self.quu_reg.gemm_tr(1.0, &self.b, &self.vb, 1.0);
+                    copy_mat_row_major(&mut self.qux_reg, &self.lux);
+                    self.qux_reg.gemm_tr(1.0, &self.b, &self.va, 1.0);
+                }
+            }
+            // Box QP for k: min ½ δuᵀ Quu_reg δu + Quᵀ δu, lower − ū ≤ δu ≤ upper − ū.
+            for i in 0..nu {
+                for j in 0..nu {
+                    // symmetrize against rounding
+                    self.h[i * nu + j] = 0.5 * (self.quu_reg[(i, j)] + self.quu_reg[(j, i)]);
+                }
+                let u = ctrls[t * nu + i];
+                self.lo[i] = lower[i] - u;
+                self.hi[i] = upper[i] - u;
+                self.x[i] = out.feedforward[t * nu + i];
+            }
+            let qu: &[f64] = self.qu.as_slice();
+            let outcome = self.qp.solve(&self.h, qu, &self.lo, &self.hi, &mut self.x);
+            if !outcome.status.is_solved() {
+                return Err(BackwardFailure { knot: t });
+            }
+            self.active += nu - outcome.n_free;
+            // K: free rows −H_FF⁻¹ Qux_F, clamped rows 0.
+            self.gain.fill(0.0);
+            let free = self.qp.free_indices().len();
+            for c in 0..nx {
+                for (a, &i) in self.qp.free_indices().iter().enumerate() {
+                    self.rhs[a] = self.qux_reg[(i, c)];
+                }
+                self.qp.solve_free(&mut self.rhs[..free]);
+                for (a, &i) in self.qp.free_indices().iter().enumerate() {
+                    self.gain[(i, c)] = -self.rhs[a];
+                }
+            }
+            for i in 0..nu {
+                self.k[i] = self.x[i];
+            }
+            // Value update with the unregularized Q's:
+            // Vx = Qx + Kᵀ(Quu k + Qu) + Quxᵀ k; Vxx = Qxx + KᵀQuuK + KᵀQux + QuxᵀK.
+            self.tmp_u.copy_from(&self.qu);
+            self.tmp_u.gemv(1.0, &self.quu, &self.k, 1.0);
+            self.dv[0] += self.k.dot(&self.qu);
+            self.dv[1] += 0.5 * (self.k.dot(&self.tmp_u) - self.k.dot(&self.qu));
+            self.vx.copy_from(&self.qx);
+            self.vx.gemv_tr(1.0, &self.gain, &self.tmp_u, 1.0);
+            self.vx.gemv_tr(1.0, &self.qux, &self.k, 1.0);
+            self.quu_gain.gemm(1.0, &self.quu, &self.gain, 0.0);
+            self.vxx.copy_from(&self.qxx);
+            self.vxx.gemm_tr(1.0, &self.gain, &self.quu_gain, 1.0);
+            self.vxx.gemm_tr(1.0, &self.gain, &self.qux, 1.0);
+            self.vxx.gemm_tr(1.0, &self.qux, &self.gain, 1.0);
+            for i in 0..nx {
+                for j in i + 1..nx {
+                    let m = 0.5 * (self.vxx[(i, j)] + self.vxx[(j, i)]);
+                    self.vxx[(i, j)] = m;
+                    self.vxx[(j, i)] = m;
+                }
+            }
+            // Store K, k, Quu_reg (row-major).
+            let gains = &mut out.gains[t * nu * nx..(t + 1) * nu * nx];
+            for i in 0..nu {
+                for c in 0..nx {
+                    gains[i * nx + c] = self.gain[(i, c)];
+                }
+                out.feedforward[t * nu + i] = self.k[i];
+            }
+            out.quu[t * nu * nu..(t + 1) * nu * nu].copy_from_slice(&self.h);
+        }
+        Ok(total)
+    }
+}
+
+fn copy_vec(dst: &mut DVector<f64>, src: &[f64]) {
+    dst.as_mut_slice().copy_from_slice(src);
+}
+
+/// Copies a row-major matrix into a column-major nalgebra matrix of the same shape.
+fn copy_mat_row_major(dst: &mut DMatrix<f64>, src: &[f64]) {
+    let (rows, cols) = dst.shape();
+    for r in 0..rows {
+        for c in 0..cols {
+            dst[(r, c)] = src[r * cols + c];
+        }
+    }
+}

@@ -1,0 +1,611 @@
+//! iLQG (Gauss-Newton DDP) with box-constrained controls: Tassa, Mansard & Todorov 2014, with
+//! MJPC's parallel line search.
+//!
+//! One iteration: linearize the nominal trajectory (finite differences, parallel over knots,
+//! residual Jacobians in the same sweep) → backward pass (a box QP per knot; clamped rows of K
+//! are zero) → line search over step sizes α, evaluated as parallel rollouts of
+//! `u = clamp(ū + α k + K (x ⊖ x̄))` (or sequential Armijo backtracking) → regularization
+//! update from the ratio of actual to expected improvement.
+//!
+//! All buffers are allocated by [`Ilqg::new`]; iterations reuse them.
+
+mod backward;
+mod rollout;
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+pub use backward::Regularization;
+pub use rollout::Trajectory;
+
+use backward::{Backward, Gains};
+use rollout::{Policy, Rollout};
+
+use super::cost::Residual;
+use super::problem::{Problem, ctrl_bounds};
+use crate::sim::linearize::{FdSettings, Linearization, Linearizer, TrajectoryLinearizer};
+use crate::sim::{SimError, SimResult};
+
+/// How the step size is chosen.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum LineSearch {
+    /// `steps` step sizes log-spaced from 1 down to `min_step`, rolled out in parallel; the
+    /// cheapest wins (ties go to the larger step). MJPC's choice; uses every core.
+    Parallel {
+        /// Number of step sizes. Default 10.
+        steps: usize,
+    },
+    /// Backtracking from α = 1 by `factor` until the actual improvement is at least `armijo`
+    /// times the expected one (one rollout at a time; cheap when α = 1 is usually accepted).
+    Armijo {
+        /// Backtracking factor in (0, 1). Default 0.5.
+        factor: f64,
+        /// Required fraction of the expected improvement. Default 0.1.
+        armijo: f64,
+    },
+}
+
+/// Settings of [`Ilqg`]; defaults after MJPC and Tassa's `iLQG.m`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IlqgSettings {
+    /// Maximum iterations. Default 100.
+    pub max_iterations: usize,
+    /// Converged when an accepted step improves the cost by less than this, relative. Default
+    /// 1e-7.
+    pub tolerance_cost: f64,
+    /// Converged when the mean over knots of `max_i |k_i| / (|ū_i| + 1)` is below this.
+    /// Default 1e-4.
+    pub tolerance_gradient: f64,
+    /// Line-search mode. Default parallel with 10 steps.
+    pub line_search: LineSearch,
+    /// Smallest step size. Default 1e-3.
+    pub min_step: f64,
+    /// Initial regularization μ. Default 1.
+    pub regularization_initial: f64,
+    /// Multiplicative change of μ. Default 2.
+    pub regularization_factor: f64,
+    /// Smallest non-zero μ (a decrease below it sets μ = 0). Default 1e-6.
+    pub regularization_min: f64,
+    /// Largest μ before giving up. Default 1e10.
+    pub regularization_max: f64,
+    /// Where μ enters. Default [`Regularization::Control`].
+    pub regularization: Regularization,
+    /// Finite-difference step (tangent units). Default 1e-6.
+    pub fd_eps: f64,
+    /// Centered finite differences. Default false.
+    pub fd_centered: bool,
+}
+
+impl Default for IlqgSettings {
+    fn default() -> Self {
+        IlqgSettings {
+            max_iterations: 100,
+            tolerance_cost: 1e-7,
+            tolerance_gradient: 1e-4,
+            line_search: LineSearch::Parallel { steps: 10 },
+            min_step: 1e-3,
+            regularization_initial: 1.0,
+            regularization_factor: 2.0,
+            regularization_min: 1e-6,
+            regularization_max: 1e10,
+            regularization: Regularization::Control,
+            fd_eps: 1e-6,
+            fd_centered: false,
+        }
+    }
+}
+
+/// How a solve ended (a status, not an error).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IlqgStatus {
+    /// The cost or gradient tolerance was met.
+    Converged,
+    /// `max_iterations` reached.
+    MaxIterations,
+    /// No step improved the cost even at the largest regularization.
+    NoImprovement,
+    /// The backward pass failed even at the largest regularization.
+    BackwardFailed,
+}
+
+/// Statistics of one iteration.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct IterationStats {
+    /// Iteration number, from 1.
+    pub iteration: usize,
+    /// Cost after the iteration.
+    pub cost: f64,
+    /// Expected reduction at the chosen step, −ΔJ(α).
+    pub expected_reduction: f64,
+    /// Actual reduction.
+    pub actual_reduction: f64,
+    /// Chosen step size (0 if none was accepted).
+    pub step: f64,
+    /// Regularization μ used by the accepted backward pass.
+    pub regularization: f64,
+    /// Controls at an active bound, summed over knots.
+    pub active_constraints: usize,
+    /// The gradient measure (see [`IlqgSettings::tolerance_gradient`]).
+    pub gradient: f64,
+    /// Seconds in finite differences.
+    pub time_fd: f64,
+    /// Seconds in backward passes.
+    pub time_backward: f64,
+    /// Seconds in the line search.
+    pub time_line_search: f64,
+}
+
+/// The result of [`Ilqg::solve`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct IlqgOutcome {
+    /// How it ended.
+    pub status: IlqgStatus,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Final cost.
+    pub cost: f64,
+}
+
+/// The iLQG solver with all its workspaces.
+pub struct Ilqg<'p, 'm, R: Residual, RT: Residual> {
+    problem: &'p mut Problem<'m, R, RT>,
+    /// Settings; may be changed between calls.
+    pub settings: IlqgSettings,
+    nu: usize,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+    linearizer: TrajectoryLinearizer,
+    terminal_linearizer: Linearizer,
+    lin: Vec<Linearization>,
+    terminal_r: Vec<f64>,
+    terminal_rx: Vec<f64>,
+    nominal: Trajectory,
+    rollouts: Vec<Rollout>,
+    alphas: Vec<f64>,
+    backward: Backward,
+    gains: Vec<f64>,
+    feedforward: Vec<f64>,
+    quu: Vec<f64>,
+    mu: f64,
+    stats: Vec<IterationStats>,
+}
+
+impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
+    /// Allocates every workspace for `problem` and rolls out its initial controls.
+    ///
+    /// Errors: [`SimError`] if a Data cannot be made or the initial rollout fails.
+    pub fn new(problem: &'p mut Problem<'m, R, RT>, settings: IlqgSettings) -> SimResult<Self> {
+        let model = problem.model;
+        let s = model.sizes();
+        let (nx, nu, horizon) = (s.nx(), s.nu, problem.horizon);
+        let (lower, upper) = ctrl_bounds(model);
+        let fd = FdSettings {
+            eps: settings.fd_eps,
+            centered: settings.fd_centered,
+            substeps: problem.substeps,
+        };
+        let workers = rayon::current_num_threads().max(1);
+        let linearizer = TrajectoryLinearizer::new(model, fd, workers)?;
+        let terminal_linearizer = Linearizer::new(model, fd)?;
+        let nr = problem.running_residual.dim();
+        let nrt = problem.terminal_residual.dim();
+        let n_rollouts = match settings.line_search {
+            LineSearch::Parallel { steps } => steps.max(1),
+            LineSearch::Armijo { .. } => 1,
+        };
+        let rollouts = (0..n_rollouts.max(1))
+            .map(|_| Rollout::new(model, &problem.initial_state, horizon, nr, nrt))
+            .collect::<SimResult<Vec<_>>>()?;
+        let mut solver = Ilqg {
+            nu,
+            lower,
+            upper,
+            linearizer,
+            terminal_linearizer,
+            lin: vec![Linearization::new(model, nr); horizon],
+            terminal_r: vec![0.0; nrt],
+            terminal_rx: vec![0.0; nrt * nx],
+            nominal: Trajectory::new(&problem.initial_state, horizon, nu),
+            rollouts,
+            alphas: Vec::new(),
+            backward: Backward::new(nx, nu),
+            gains: vec![0.0; horizon * nu * nx],
+            feedforward: vec![0.0; horizon * nu],
+            quu: vec![0.0; horizon * nu * nu],
+            mu: settings.regularization_initial,
+            stats: Vec::with_capacity(settings.max_iterations),
+            settings,
+            problem,
+        };
+        solver.set_alphas();
+        solver
+            .nominal
+            .ctrls
+            .copy_from_slice(&solver.problem.initial_ctrls);
+        solver.roll(0, 0.0, true);
+        let r = &solver.rollouts[0];
+        if let Some(e) = &r.error {
+            return Err(e.clone());
+        }
+        solver.nominal.copy_from(&solver.rollouts[0].trajectory);
+        Ok(solver)
+    }
+
+    fn set_alphas(&mut self) {
+        self.alphas.clear();
+        let n = self.rollouts.len();
+        let min = self.settings.min_step.clamp(1e-12, 1.0);
+        for i in 0..n {
+            let f = if n > 1 {
+                i as f64 / (n - 1) as f64
+            } else {
+                0.0
+            };
+            self.alphas.push(min.powf(f));
+        }
+    }
+
+    /// Rolls out rollout `i` with step `alpha`; `open_loop` ignores the gains.
+    fn roll(&mut self, i: usize, alpha: f64, open_loop: bool) {
+        let p = &*self.problem;
+        let zero_gains;
+        let gains: &[f64] = if open_loop {
+            zero_gains = vec![0.0; self.gains.len()];
+            &zero_gains
+        } else {
+            &self.gains
+        };
+        let policy = Policy {
+            nominal: &self.nominal,
+            gains,
+            feedforward: &self.feedforward,
+            alpha,
+            lower: &self.lower,
+            upper: &self.upper,
+        };
+        self.rollouts[i].run(
+            p.model,
+            &p.initial_state,
+            p.substeps,
+            &p.running,
+            &p.running_residual,
+            &p.terminal,
+            &p.terminal_residual,
+            &policy,
+        );
+    }
+
+    /// The current nominal trajectory (the best found so far).
+    pub fn nominal(&self) -> &Trajectory {
+        &self.nominal
+    }
+
+    /// Feedback gains K (T × nu × nx, row-major per knot) of the last backward pass, in the
+    /// tangent state `(dq, qvel, act)`.
+    pub fn gains(&self) -> &[f64] {
+        &self.gains
+    }
+
+    /// Feedforward terms k (T × nu) of the last backward pass.
+    pub fn feedforward(&self) -> &[f64] {
+        &self.feedforward
+    }
+
+    /// Regularized `Quu` per knot (T × nu × nu) of the last backward pass.
+    pub fn quu(&self) -> &[f64] {
+        &self.quu
+    }
+
+    /// Per-iteration statistics so far.
+    pub fn stats(&self) -> &[IterationStats] {
+        &self.stats
+    }
+
+    /// Current regularization μ.
+    pub fn regularization(&self) -> f64 {
+        self.mu
+    }
+
+    /// The problem being solved.
+    pub fn problem(&self) -> &Problem<'m, R, RT> {
+        self.problem
+    }
+
+    /// Replaces the start state (MPC) and the nominal controls, and rolls them out open-loop.
+    /// Errors: as the rollout.
+    pub fn reset_start(&mut self, state: &crate::sim::State, ctrls: &[f64]) -> SimResult<()> {
+        state.check_sizes(&self.problem.model.sizes())?;
+        self.problem.initial_state.copy_from(state);
+        self.nominal.ctrls.copy_from_slice(ctrls);
+        self.roll(0, 0.0, true);
+        if let Some(e) = &self.rollouts[0].error {
+            return Err(e.clone());
+        }
+        self.nominal.copy_from(&self.rollouts[0].trajectory);
+        Ok(())
+    }
+
+    /// Linearizes the nominal trajectory (all knots plus the terminal residual).
+    fn linearize(&mut self) -> SimResult<()> {
+        let p = &*self.problem;
+        let horizon = p.horizon;
+        self.linearizer.linearize(
+            p.model,
+            &self.nominal.states[..horizon],
+            &self.nominal.ctrls,
+            &p.running_residual,
+            &mut self.lin,
+        )?;
+        self.terminal_linearizer.residual_jacobian(
+            p.model,
+            &self.nominal.states[horizon],
+            &p.terminal_residual,
+            &mut self.terminal_rx,
+            &mut self.terminal_r,
+        )
+    }
+
+    fn backward_pass(&mut self) -> Result<f64, backward::BackwardFailure> {
+        let p = &mut *self.problem;
+        let mut out = Gains {
+            gains: &mut self.gains,
+            feedforward: &mut self.feedforward,
+            quu: &mut self.quu,
+        };
+        self.backward.run(
+            &mut p.running,
+            &mut p.terminal,
+            &self.terminal_r,
+            &self.terminal_rx,
+            &self.lin,
+            &self.nominal.ctrls,
+            &self.lower,
+            &self.upper,
+            self.mu,
+            self.settings.regularization,
+            &mut out,
+        )
+    }
+
+    fn increase_mu(&mut self) {
+        let s = &self.settings;
+        self.mu = (self.mu * s.regularization_factor).max(s.regularization_min);
+    }
+
+    fn decrease_mu(&mut self) {
+        let s = &self.settings;
+        self.mu /= s.regularization_factor;
+        if self.mu < s.regularization_min {
+            self.mu = 0.0;
+        }
+    }
+
+    fn gradient_measure(&self) -> f64 {
+        let (nu, horizon) = (self.nu, self.problem.horizon);
+        let total: f64 = (0..horizon)
+            .map(|t| {
+                (0..nu)
+                    .map(|j| {
+                        self.feedforward[t * nu + j].abs()
+                            / (self.nominal.ctrls[t * nu + j].abs() + 1.0)
+                    })
+                    .fold(0.0, f64::max)
+            })
+            .sum();
+        total / horizon as f64
+    }
+
+    /// Line search: returns (index of the chosen rollout, step) or None.
+    fn line_search(&mut self) -> Option<(usize, f64)> {
+        let cost = self.nominal.cost;
+        match self.settings.line_search {
+            LineSearch::Parallel { .. } => {
+                let p = &*self.problem;
+                let policy_parts = (&self.nominal, &self.gains, &self.feedforward);
+                let (lower, upper) = (&self.lower, &self.upper);
+                self.rollouts
+                    .par_iter_mut()
+                    .zip(self.alphas.par_iter())
+                    .for_each(|(r, &alpha)| {
+                        let policy = Policy {
+                            nominal: policy_parts.0,
+                            gains: policy_parts.1,
+                            feedforward: policy_parts.2,
+                            alpha,
+                            lower,
+                            upper,
+                        };
+                        r.run(
+                            p.model,
+                            &p.initial_state,
+                            p.substeps,
+                            &p.running,
+                            &p.running_residual,
+                            &p.terminal,
+                            &p.terminal_residual,
+                            &policy,
+                        );
+                    });
+                let mut best: Option<(usize, f64)> = None;
+                for (i, r) in self.rollouts.iter().enumerate() {
+                    let c = r.trajectory.cost;
+                    if c < cost && best.is_none_or(|(_, b)| c < b) {
+                        best = Some((i, c));
+                    }
+                }
+                best.map(|(i, _)| (i, self.alphas[i]))
+            }
+            LineSearch::Armijo { factor, armijo } => {
+                let mut alpha = 1.0;
+                while alpha >= self.settings.min_step {
+                    self.roll(0, alpha, false);
+                    let new = self.rollouts[0].trajectory.cost;
+                    let expected =
+                        -(alpha * self.backward.dv[0] + alpha * alpha * self.backward.dv[1]);
+                    let actual = cost - new;
+                    if actual > 0.0 && (expected <= 0.0 || actual >= armijo * expected) {
+                        return Some((0, alpha));
+                    }
+                    alpha *= factor;
+                }
+                None
+            }
+        }
+    }
+
+    /// One iteration. Returns the status if the solve should stop.
+    pub fn iterate(&mut self) -> SimResult<Option<IlqgStatus>> {
+        let iteration = self.stats.len() + 1;
+        let start = Instant::now();
+        self.linearize()?;
+        let time_fd = start.elapsed().as_secs_f64();
+        let mut time_backward = 0.0;
+        let mut time_line_search = 0.0;
+        loop {
+            // Backward pass, raising μ until it succeeds.
+            let t0 = Instant::now();
+            let ok = loop {
+                match self.backward_pass() {
+                    Ok(_) => break true,
+                    Err(_) => {
+                        self.increase_mu();
+                        if self.mu > self.settings.regularization_max {
+                            break false;
+                        }
+                    }
+                }
+            };
+            time_backward += t0.elapsed().as_secs_f64();
+            if !ok {
+                return Ok(Some(IlqgStatus::BackwardFailed));
+            }
+            let gradient = self.gradient_measure();
+            if gradient < self.settings.tolerance_gradient && iteration > 1 {
+                self.push_stats(
+                    iteration,
+                    0.0,
+                    0.0,
+                    0.0,
+                    gradient,
+                    time_fd,
+                    time_backward,
+                    time_line_search,
+                );
+                return Ok(Some(IlqgStatus::Converged));
+            }
+            let t1 = Instant::now();
+            let chosen = self.line_search();
+            time_line_search += t1.elapsed().as_secs_f64();
+            match chosen {
+                Some((i, alpha)) => {
+                    let old = self.nominal.cost;
+                    let new = self.rollouts[i].trajectory.cost;
+                    let expected =
+                        -(alpha * self.backward.dv[0] + alpha * alpha * self.backward.dv[1]);
+                    let actual = old - new;
+                    let mu_used = self.mu;
+                    // Regularization schedule from the surprise z = actual / expected.
+                    let z = if expected > 0.0 {
+                        actual / expected
+                    } else {
+                        1.0
+                    };
+                    if z > 0.5 || alpha > 0.3 {
+                        self.decrease_mu();
+                    } else if z < 0.1 || alpha < 0.06 {
+                        self.increase_mu();
+                    }
+                    self.nominal.copy_from(&self.rollouts[i].trajectory);
+                    self.push_stats(
+                        iteration,
+                        expected,
+                        actual,
+                        alpha,
+                        gradient,
+                        time_fd,
+                        time_backward,
+                        time_line_search,
+                    );
+                    if let Some(last) = self.stats.last_mut() {
+                        last.regularization = mu_used;
+                    }
+                    if actual < self.settings.tolerance_cost * old.abs().max(1e-12) {
+                        return Ok(Some(IlqgStatus::Converged));
+                    }
+                    return Ok(None);
+                }
+                None => {
+                    self.increase_mu();
+                    if self.mu > self.settings.regularization_max {
+                        self.push_stats(
+                            iteration,
+                            0.0,
+                            0.0,
+                            0.0,
+                            gradient,
+                            time_fd,
+                            time_backward,
+                            time_line_search,
+                        );
+                        return Ok(Some(IlqgStatus::NoImprovement));
+                    }
+                }
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn push_stats(
+        &mut self,
+        iteration: usize,
+        expected: f64,
+        actual: f64,
+        step: f64,
+        gradient: f64,
+        time_fd: f64,
+        time_backward: f64,
+        time_line_search: f64,
+    ) {
+        self.stats.push(IterationStats {
+            iteration,
+            cost: self.nominal.cost,
+            expected_reduction: expected,
+            actual_reduction: actual,
+            step,
+            regularization: self.mu,
+            active_constraints: self.backward.active,
+            gradient,
+            time_fd,
+            time_backward,
+            time_line_search,
+        });
+    }
+
+    /// Iterates until convergence or `max_iterations`.
+    ///
+    /// Errors: a [`SimError`] from the finite differences (an engine error or an unstable
+    /// nominal trajectory); line-search rollouts that fail only count as rejected steps.
+    pub fn solve(&mut self) -> SimResult<IlqgOutcome> {
+        let mut status = IlqgStatus::MaxIterations;
+        for _ in 0..self.settings.max_iterations {
+            if let Some(s) = self.iterate()? {
+                status = s;
+                break;
+            }
+        }
+        Ok(IlqgOutcome {
+            status,
+            iterations: self.stats.len(),
+            cost: self.nominal.cost,
+        })
+    }
+}
+
+impl From<backward::BackwardFailure> for SimError {
+    fn from(f: backward::BackwardFailure) -> Self {
+        SimError::InvalidArgument(format!("backward pass failed at knot {}", f.knot))
+    }
+}

@@ -1,0 +1,220 @@
+//! iLQG against closed-form LQR, and swing-ups that must respect the torque limits.
+mod common;
+
+use apprentice::control::cost::Term;
+use apprentice::control::ilqg::{Ilqg, IlqgSettings, IlqgStatus, LineSearch};
+use apprentice::control::norm::Norm;
+use apprentice::control::problem::Problem;
+use apprentice::sim::linearize::FnResidual;
+use apprentice::sim::{Data, Model};
+use common::{DAMPED_SLIDER, project_model};
+
+#[test]
+fn one_iteration_on_a_linear_quadratic_problem_is_the_lqr_solution() {
+    let model = Model::from_xml_str(DAMPED_SLIDER).unwrap();
+    let (h, m, b) = (0.01, 2.0, 0.5);
+    let den = m + h * b;
+    let a_mat = [[1.0, h * m / den], [0.0, m / den]];
+    let b_mat = [h * h / den, h / den];
+    let (wq, wv, wu, wt) = (3.0f64, 0.5f64, 0.2f64, 50.0f64);
+    let horizon = 60;
+
+    let running = FnResidual::new(3, move |_: &Model, d: &Data, r: &mut [f64]| {
+        r[0] = wq.sqrt() * d.qpos()[0];
+        r[1] = wv.sqrt() * d.qvel()[0];
+        r[2] = wu.sqrt() * d.ctrl()[0];
+    });
+    let terminal = FnResidual::new(2, move |_: &Model, d: &Data, r: &mut [f64]| {
+        r[0] = wt.sqrt() * d.qpos()[0];
+        r[1] = wt.sqrt() * d.qvel()[0];
+    });
+    let mut data = Data::new(&model).unwrap();
+    data.qpos_mut()[0] = 0.8;
+    data.qvel_mut()[0] = -0.3;
+    let x0 = data.state();
+    let mut problem = Problem::new(
+        &model,
+        vec![Term::new("state_and_effort", 3, Norm::Quadratic, 1.0)],
+        running,
+        vec![Term::new("final", 2, Norm::Quadratic, 1.0)],
+        terminal,
+        horizon,
+        1,
+        x0,
+        vec![],
+    )
+    .unwrap();
+    // The dynamics are exactly linear, so a large FD step has no truncation error and less
+    // rounding error.
+    let settings = IlqgSettings {
+        max_iterations: 1,
+        regularization_initial: 0.0,
+        fd_eps: 1e-3,
+        ..IlqgSettings::default()
+    };
+    let mut solver = Ilqg::new(&mut problem, settings).unwrap();
+    solver.solve().unwrap();
+
+    // Closed-form finite-horizon LQR.
+    let mut p = [[wt, 0.0], [0.0, wt]];
+    let mut gains = vec![[0.0; 2]; horizon];
+    for t in (0..horizon).rev() {
+        let pb = [
+            p[0][0] * b_mat[0] + p[0][1] * b_mat[1],
+            p[1][0] * b_mat[0] + p[1][1] * b_mat[1],
+        ];
+        let s = wu + b_mat[0] * pb[0] + b_mat[1] * pb[1];
+        // BᵀPA
+        let bpa = [
+            pb[0] * a_mat[0][0] + pb[1] * a_mat[1][0],
+            pb[0] * a_mat[0][1] + pb[1] * a_mat[1][1],
+        ];
+        let k = [-bpa[0] / s, -bpa[1] / s];
+        gains[t] = k;
+        // P = Q + AᵀPA + AᵀPB K  (= Q + AᵀPA − (BᵀPA)ᵀ(BᵀPA)/s)
+        let mut pa = [[0.0; 2]; 2];
+        for i in 0..2 {
+            for j in 0..2 {
+                pa[i][j] = (0..2).map(|l| p[i][l] * a_mat[l][j]).sum();
+            }
+        }
+        let mut next = [[0.0; 2]; 2];
+        for i in 0..2 {
+            for j in 0..2 {
+                let apa: f64 = (0..2).map(|l| a_mat[l][i] * pa[l][j]).sum();
+                next[i][j] = apa - bpa[i] * bpa[j] / s;
+            }
+        }
+        next[0][0] += wq;
+        next[1][1] += wv;
+        p = next;
+    }
+    let x0 = [0.8, -0.3];
+    let optimal = 0.5
+        * (x0[0] * (p[0][0] * x0[0] + p[0][1] * x0[1])
+            + x0[1] * (p[1][0] * x0[0] + p[1][1] * x0[1]));
+
+    let ours = solver.gains();
+    for t in 0..horizon {
+        for c in 0..2 {
+            let diff = (ours[t * 2 + c] - gains[t][c]).abs();
+            assert!(
+                diff < 1e-8 * (1.0 + gains[t][c].abs()),
+                "K[{t}][{c}]: {} vs {}",
+                ours[t * 2 + c],
+                gains[t][c]
+            );
+        }
+    }
+    let cost = solver.nominal().cost;
+    assert!(
+        (cost - optimal).abs() < 1e-8 * optimal,
+        "cost {cost} vs closed form {optimal}"
+    );
+}
+
+fn wrap(angle: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    (angle + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI
+}
+
+/// The result of a pendulum swing-up solve.
+struct SwingUp {
+    status: IlqgStatus,
+    theta: f64,
+    omega: f64,
+    ctrls: Vec<f64>,
+    costs: Vec<f64>,
+    limit: (f64, f64),
+}
+
+/// Pendulum swing-up: θ = 0 hangs down, π is upright. Running residual (1 + cos θ, sin θ, θ̇,
+/// u), terminal (1 + cos θ, sin θ, θ̇).
+fn swing_up(settings: IlqgSettings) -> SwingUp {
+    let model = project_model("pendulum");
+    let limit = model.ctrl_range(0).unwrap().unwrap();
+    assert!(limit.1 < 1.0 * 9.81 * 0.5, "the limit must be below m·g·l");
+    let running = FnResidual::new(4, |_: &Model, d: &Data, r: &mut [f64]| {
+        let th = d.qpos()[0];
+        r[0] = 1.0 + th.cos();
+        r[1] = th.sin();
+        r[2] = d.qvel()[0];
+        r[3] = d.ctrl()[0];
+    });
+    let terminal = FnResidual::new(3, |_: &Model, d: &Data, r: &mut [f64]| {
+        let th = d.qpos()[0];
+        r[0] = 1.0 + th.cos();
+        r[1] = th.sin();
+        r[2] = d.qvel()[0];
+    });
+    let data = Data::new(&model).unwrap();
+    let horizon = 400;
+    let mut problem = Problem::new(
+        &model,
+        vec![
+            Term::new("upright", 2, Norm::Quadratic, 0.5),
+            Term::new("velocity", 1, Norm::Quadratic, 0.001),
+            Term::new("effort", 1, Norm::Quadratic, 0.01),
+        ],
+        running,
+        vec![
+            Term::new("upright", 2, Norm::Quadratic, 200.0),
+            Term::new("velocity", 1, Norm::Quadratic, 20.0),
+        ],
+        terminal,
+        horizon,
+        1,
+        data.state(),
+        // Hanging still is a stationary point of the cost: start from a small push.
+        vec![0.3; horizon],
+    )
+    .unwrap();
+    let mut solver = Ilqg::new(&mut problem, settings).unwrap();
+    let outcome = solver.solve().unwrap();
+    let last = &solver.nominal().states[horizon];
+    eprintln!("{outcome:?}: θ = {}, θ̇ = {}", last.qpos[0], last.qvel[0]);
+    SwingUp {
+        status: outcome.status,
+        theta: last.qpos[0],
+        omega: last.qvel[0],
+        ctrls: solver.nominal().ctrls.clone(),
+        costs: solver.stats().iter().map(|s| s.cost).collect(),
+        limit,
+    }
+}
+
+#[test]
+fn pendulum_swings_up_within_the_torque_limit() {
+    let r = swing_up(IlqgSettings {
+        max_iterations: 200,
+        ..IlqgSettings::default()
+    });
+    assert!(
+        wrap(r.theta - std::f64::consts::PI).abs() < 0.05,
+        "not upright: θ = {}",
+        r.theta
+    );
+    assert!(r.omega.abs() < 0.1, "still moving: θ̇ = {}", r.omega);
+    assert!(r.ctrls.iter().all(|u| (r.limit.0..=r.limit.1).contains(u)));
+    // It had to pump: the torque saturates somewhere.
+    assert!(r.ctrls.iter().any(|u| (u.abs() - r.limit.1).abs() < 1e-9));
+    assert_ne!(r.status, IlqgStatus::BackwardFailed);
+}
+
+#[test]
+fn armijo_line_search_also_solves_the_swing_up() {
+    let r = swing_up(IlqgSettings {
+        max_iterations: 300,
+        line_search: LineSearch::Armijo {
+            factor: 0.5,
+            armijo: 0.1,
+        },
+        ..IlqgSettings::default()
+    });
+    assert!(wrap(r.theta - std::f64::consts::PI).abs() < 0.05);
+    assert!(r.omega.abs() < 0.1);
+    assert!(
+        r.costs.windows(2).all(|w| w[1] <= w[0]),
+        "costs must not increase"
+    );
+}
