@@ -5,6 +5,7 @@ use apprentice::control::cost::Term;
 use apprentice::control::ilqg::{Ilqg, IlqgSettings, IlqgStatus, LineSearch};
 use apprentice::control::norm::Norm;
 use apprentice::control::problem::Problem;
+use apprentice::control::tvlg::{ControllerError, LinearGaussianController, smooth_noise};
 use apprentice::sim::linearize::FnResidual;
 use apprentice::sim::{Data, Model};
 use common::{DAMPED_SLIDER, project_model};
@@ -126,6 +127,8 @@ struct SwingUp {
     ctrls: Vec<f64>,
     costs: Vec<f64>,
     limit: (f64, f64),
+    controller: LinearGaussianController,
+    final_qpos: Vec<f64>,
 }
 
 /// Pendulum swing-up: θ = 0 hangs down, π is upright. Running residual (1 + cos θ, sin θ, θ̇,
@@ -180,6 +183,8 @@ fn swing_up(settings: IlqgSettings) -> SwingUp {
         ctrls: solver.nominal().ctrls.clone(),
         costs: solver.stats().iter().map(|s| s.cost).collect(),
         limit,
+        controller: LinearGaussianController::from_ilqg(&solver, 1.0).unwrap(),
+        final_qpos: last.qpos.clone(),
     }
 }
 
@@ -216,5 +221,98 @@ fn armijo_line_search_also_solves_the_swing_up() {
     assert!(
         r.costs.windows(2).all(|w| w[1] <= w[0]),
         "costs must not increase"
+    );
+}
+
+#[test]
+fn the_linear_gaussian_controller_reproduces_the_plan_and_round_trips() {
+    let r = swing_up(IlqgSettings {
+        max_iterations: 60,
+        ..IlqgSettings::default()
+    });
+    let c = &r.controller;
+    let model = project_model("pendulum");
+    // Deterministic execution from x0 follows the nominal exactly.
+    let mut data = Data::new(&model).unwrap();
+    let mut u = [0.0];
+    for t in 0..c.horizon {
+        c.act(&model, t, data.qpos(), data.qvel(), data.act(), &mut u)
+            .unwrap();
+        assert_eq!(u[0], r.ctrls[t], "knot {t}");
+        data.control_step(&model, &u, c.substeps).unwrap();
+    }
+    assert_eq!(data.qpos(), &r.final_qpos[..]);
+
+    // Save / load round trip, and corrupt files are errors.
+    let dir = std::env::temp_dir().join(format!("apprentice-tvlg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("controller.json");
+    c.save(&path).unwrap();
+    let loaded = LinearGaussianController::load(&path).unwrap();
+    assert_eq!(&loaded, c);
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, &text[..text.len() / 2]).unwrap();
+    assert!(matches!(
+        LinearGaussianController::load(&path),
+        Err(ControllerError::Parse { .. })
+    ));
+    let mut broken = c.clone();
+    broken.gains.pop();
+    broken.save(&path).unwrap();
+    assert!(matches!(
+        LinearGaussianController::load(&path),
+        Err(ControllerError::Dimension(_))
+    ));
+    assert!(matches!(
+        LinearGaussianController::load(dir.join("missing.json")),
+        Err(ControllerError::Io { .. })
+    ));
+    std::fs::remove_dir_all(&dir).ok();
+    // The controller refuses another model.
+    assert!(c.check_model(&project_model("cartpole")).is_err());
+}
+
+#[test]
+fn samples_have_the_controller_covariance_and_smoothing_keeps_unit_variance() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    let r = swing_up(IlqgSettings {
+        max_iterations: 40,
+        ..IlqgSettings::default()
+    });
+    let mut c = r.controller.clone();
+    // Widen the bounds so that clamping does not bias the samples.
+    c.lower = vec![None];
+    c.upper = vec![None];
+    let model = project_model("pendulum");
+    let t = 10;
+    let (q, v) = (c.qpos[t..t + 1].to_vec(), c.qvel[t..t + 1].to_vec());
+    let mut mean = [0.0];
+    c.act(&model, t, &q, &v, &[], &mut mean).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let n = 20_000;
+    let mut var = 0.0;
+    let mut u = [0.0];
+    for _ in 0..n {
+        let eps: f64 = StandardNormal.sample(&mut rng);
+        c.sample(&model, t, &q, &v, &[], &[eps], &mut u).unwrap();
+        var += (u[0] - mean[0]).powi(2);
+    }
+    var /= n as f64;
+    let expected = c.covariance(t)[0];
+    assert!((var / expected - 1.0).abs() < 0.05, "{var} vs {expected}");
+
+    let steps = 5000;
+    let mut noise: Vec<f64> = (0..steps * 2)
+        .map(|_| StandardNormal.sample(&mut rng))
+        .collect();
+    smooth_noise(&mut noise, steps, 2, 2.0);
+    let col0: Vec<f64> = (0..steps).map(|t| noise[t * 2]).collect();
+    let var0 = col0.iter().map(|x| x * x).sum::<f64>() / steps as f64;
+    let lag1 = col0.windows(2).map(|w| w[0] * w[1]).sum::<f64>() / (steps - 1) as f64;
+    assert!((var0 - 1.0).abs() < 0.1, "variance {var0}");
+    assert!(
+        lag1 / var0 > 0.8,
+        "smoothed noise should be correlated in time: {lag1}"
     );
 }

@@ -5,6 +5,7 @@
 //! - [`cost`]: costs as named terms over residuals, Gauss-Newton quadratization;
 //! - [`problem`]: a trajectory-optimization problem on a MuJoCo model;
 //! - [`ilqg`]: iLQG with box-constrained controls and parallel line search;
+//! - [`tvlg`]: time-varying linear-Gaussian controllers (act, sample, save, load);
 //! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
 
@@ -15,3 +16,4 @@ pub mod linalg;
 pub mod norm;
 pub mod problem;
 pub mod qp;
+pub mod tvlg;
