@@ -5,6 +5,7 @@
 //! - [`cost`]: costs as named terms over residuals, Gauss-Newton quadratization;
 //! - [`problem`]: a trajectory-optimization problem on a MuJoCo model;
 //! - [`ilqg`]: iLQG with box-constrained controls and parallel line search;
+//! - [`mpc`]: receding-horizon iLQG against the simulator, with pushes and sensor noise;
 //! - [`tvlg`]: time-varying linear-Gaussian controllers (act, sample, save, load);
 //! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
@@ -13,6 +14,7 @@ pub mod boxqp;
 pub mod cost;
 pub mod ilqg;
 pub mod linalg;
+pub mod mpc;
 pub mod norm;
 pub mod problem;
 pub mod qp;

@@ -328,6 +328,43 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
         Ok(())
     }
 
+    /// MPC warm start: shifts the plan by one knot (the last knot's control, gains and
+    /// feedforward are held), makes `state` the new start, and re-rolls the shifted policy
+    /// with its feedback from that state, `u = ū + K (x ⊖ x̄)`, as the new nominal.
+    ///
+    /// Errors: [`SimError`] if the state does not fit or the re-roll fails.
+    pub fn shift_and_reroll(&mut self, state: &crate::sim::State) -> SimResult<()> {
+        state.check_sizes(&self.problem.model.sizes())?;
+        state.check_finite()?;
+        let nu = self.nu;
+        let horizon = self.problem.horizon;
+        let per_knot = self.gains.len() / horizon;
+        if horizon > 1 {
+            self.nominal.states[..horizon].rotate_left(1);
+            let last = horizon - 1;
+            let (head, tail) = self.nominal.states.split_at_mut(last);
+            tail[0].copy_from(&head[last - 1]);
+            self.nominal.ctrls.rotate_left(nu);
+            self.nominal
+                .ctrls
+                .copy_within((last - 1) * nu..last * nu, last * nu);
+            self.gains.rotate_left(per_knot);
+            self.gains
+                .copy_within((last - 1) * per_knot..last * per_knot, last * per_knot);
+            self.feedforward.rotate_left(nu);
+            self.feedforward
+                .copy_within((last - 1) * nu..last * nu, last * nu);
+            self.quu.rotate_left(nu * nu);
+        }
+        self.problem.initial_state.copy_from(state);
+        self.roll(0, 0.0, false);
+        if let Some(e) = &self.rollouts[0].error {
+            return Err(e.clone());
+        }
+        self.nominal.copy_from(&self.rollouts[0].trajectory);
+        Ok(())
+    }
+
     /// Linearizes the nominal trajectory (all knots plus the terminal residual).
     fn linearize(&mut self) -> SimResult<()> {
         let p = &*self.problem;
