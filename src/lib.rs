@@ -6,6 +6,7 @@
 //! - [`sim`]: the safe simulation layer over MuJoCo 2.2.2 (`mujoco-sys`): models, data, states,
 //!   stepping with typed errors, finite-difference linearization, parallel rollouts.
 //! - [`control`]: optimal control (box QP, iLQG, …) over the simulation layer.
+//! - [`task`]: planning tasks (model + residuals + horizon + success): pendulum, cartpole, pegs.
 //! - [`models`]: where the project's MJCF files and the fetched ADROIT models live.
 //! - [`perf`]: the workloads and timers behind the benchmarks.
 
@@ -14,3 +15,4 @@ pub mod control;
 pub mod models;
 pub mod perf;
 pub mod sim;
+pub mod task;

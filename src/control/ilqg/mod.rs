@@ -55,8 +55,8 @@ pub struct IlqgSettings {
     /// Converged when an accepted step improves the cost by less than this, relative. Default
     /// 1e-7.
     pub tolerance_cost: f64,
-    /// Converged when the mean over knots of `max_i |k_i| / (|ū_i| + 1)` is below this.
-    /// Default 1e-4.
+    /// Converged when the mean over knots of `max_i |k_i| / (|ū_i| + 1)` is below this while
+    /// μ ≤ 10 · `regularization_min`. Default 1e-4.
     pub tolerance_gradient: f64,
     /// Line-search mode. Default parallel with 10 steps.
     pub line_search: LineSearch,
@@ -520,7 +520,10 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
                 return Ok(Some(IlqgStatus::BackwardFailed));
             }
             let gradient = self.gradient_measure();
-            if gradient < self.settings.tolerance_gradient && iteration > 1 {
+            // A small step only means convergence at small regularization (with a large μ
+            // every step is small).
+            let small_mu = self.mu <= 10.0 * self.settings.regularization_min;
+            if gradient < self.settings.tolerance_gradient && iteration > 1 && small_mu {
                 self.push_stats(
                     iteration,
                     0.0,

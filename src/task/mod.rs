@@ -1,0 +1,163 @@
+//! Tasks: what to do on a model. A planning task is a model (possibly edited per condition), a
+//! start state, cost residuals and terms, a horizon, and a success test — MJPC's "task = model +
+//! residual".
+//!
+//! - [`pendulum`] and [`cartpole`]: swing-up and balance;
+//! - [`peg`]: 2D and 3D peg insertion (GPS's benchmark), with hole offsets as conditions.
+
+pub mod cartpole;
+pub mod pendulum;
+pub mod peg;
+
+use crate::control::cost::{Residual, Term};
+use crate::control::problem::{Problem, ProblemError};
+use crate::sim::{Model, State};
+
+/// A trajectory-optimization task.
+pub trait PlanningTask: Sync {
+    /// The running residual type.
+    type Running: Residual + Clone;
+    /// The terminal residual type.
+    type Terminal: Residual + Clone;
+
+    /// Short name (`pendulum`, `peg3d`, …).
+    fn name(&self) -> &'static str;
+    /// The model to plan and simulate on.
+    fn model(&self) -> &Model;
+    /// The start state.
+    fn initial_state(&self) -> State;
+    /// Control steps in a plan.
+    fn horizon(&self) -> usize;
+    /// Physics steps per control step.
+    fn substeps(&self) -> usize;
+    /// Initial guess of the controls (T × nu; empty = zeros).
+    fn initial_ctrls(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    /// Running cost terms and their residual.
+    fn running(&self) -> (Vec<Term>, Self::Running);
+    /// Terminal cost terms and their residual.
+    fn terminal(&self) -> (Vec<Term>, Self::Terminal);
+    /// The iLQG settings this task plans best with (defaults otherwise).
+    fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
+        crate::control::ilqg::IlqgSettings::default()
+    }
+    /// Number of planning stages (continuation): stage 0 is the easiest version of the task,
+    /// the last is the task itself; each stage starts from the previous stage's plan.
+    /// Default 1.
+    fn stages(&self) -> usize {
+        1
+    }
+    /// Selects a planning stage (see [`PlanningTask::stages`]); the last one by default.
+    fn set_stage(&mut self, _stage: usize) {}
+    /// Whether the final state of an episode counts as success.
+    fn success(&self, final_state: &State) -> bool;
+    /// Named scalar measures of the final state, for reports (distances, angles …).
+    fn measures(&self, final_state: &State) -> Vec<(&'static str, f64)>;
+
+    /// The iLQG problem of this task.
+    fn problem(&self) -> Result<Problem<'_, Self::Running, Self::Terminal>, ProblemError> {
+        let (running, running_residual) = self.running();
+        let (terminal, terminal_residual) = self.terminal();
+        Problem::new(
+            self.model(),
+            running,
+            running_residual,
+            terminal,
+            terminal_residual,
+            self.horizon(),
+            self.substeps(),
+            self.initial_state(),
+            self.initial_ctrls(),
+        )
+    }
+}
+
+/// Angle wrapped into (−π, π].
+pub fn wrap_angle(angle: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    let wrapped = (angle + pi).rem_euclid(std::f64::consts::TAU) - pi;
+    if wrapped <= -pi { wrapped + std::f64::consts::TAU } else { wrapped }
+}
+
+/// The result of [`plan`].
+pub struct Plan {
+    /// How the last stage's solve ended.
+    pub outcome: crate::control::ilqg::IlqgOutcome,
+    /// Statistics of every iteration, all stages in order.
+    pub stats: Vec<crate::control::ilqg::IterationStats>,
+    /// The planned controls (T × nu).
+    pub ctrls: Vec<f64>,
+    /// The planned states (T + 1).
+    pub states: Vec<State>,
+    /// The time-varying linear-Gaussian controller of the plan.
+    pub controller: crate::control::tvlg::LinearGaussianController,
+    /// Whether the plan's final state is a success.
+    pub success: bool,
+    /// The task's measures of the final state.
+    pub measures: Vec<(&'static str, f64)>,
+}
+
+/// Errors of [`plan`].
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// The problem could not be built.
+    #[error(transparent)]
+    Problem(#[from] ProblemError),
+    /// The simulator failed.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    /// The controller could not be formed.
+    #[error(transparent)]
+    Controller(#[from] crate::control::tvlg::ControllerError),
+}
+
+/// Iterations at most for a planning stage before the last.
+pub const EARLY_STAGE_ITERATIONS: usize = 40;
+
+/// Offline iLQG from the task's start state, through its planning stages.
+pub fn plan<T: PlanningTask>(
+    task: &mut T,
+    settings: crate::control::ilqg::IlqgSettings,
+    covariance_scale: f64,
+) -> Result<Plan, PlanError> {
+    let stages = task.stages().max(1);
+    let mut ctrls = task.initial_ctrls();
+    let mut stats = Vec::new();
+    let mut last = None;
+    for stage in 0..stages {
+        task.set_stage(stage);
+        let mut problem = task.problem()?;
+        if !ctrls.is_empty() {
+            problem.initial_ctrls.copy_from_slice(&ctrls);
+        }
+        // Earlier stages only have to bring the plan near: fewer iterations.
+        let mut stage_settings = settings;
+        if stage + 1 < stages {
+            stage_settings.max_iterations = settings.max_iterations.min(EARLY_STAGE_ITERATIONS);
+        }
+        let mut solver = crate::control::ilqg::Ilqg::new(&mut problem, stage_settings)?;
+        let outcome = solver.solve()?;
+        stats.extend_from_slice(solver.stats());
+        ctrls = solver.nominal().ctrls.clone();
+        if stage + 1 == stages {
+            let controller =
+                crate::control::tvlg::LinearGaussianController::from_ilqg(&solver, covariance_scale)?;
+            let states = solver.nominal().states.clone();
+            last = Some((outcome, controller, states));
+        }
+    }
+    let (outcome, controller, states) = last.expect("at least one stage");
+    let final_state = states.last().expect("T + 1 states");
+    let success = task.success(final_state);
+    let measures = task.measures(final_state);
+    Ok(Plan {
+        outcome,
+        stats,
+        ctrls,
+        states,
+        controller,
+        success,
+        measures,
+    })
+}

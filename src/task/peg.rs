@@ -1,0 +1,297 @@
+//! Peg insertion (GPS, Levine & Abbeel 2014; cbfinn/gps' MuJoCo example): bring the bottom of
+//! a peg held by an arm to the floor of a hole, the peg upright. Conditions move the hole.
+//!
+//! Costs after GPS: the two end-effector points (peg bottom and top) against their targets with
+//! per-axis weights (2, 2, 1) under the l1-l2 norm `l2·d² + l1·log(d² + α)` (running: l1 0.1,
+//! l2 10, α 1e-5; terminal: l1 1, ×10), and an effort term `½ Σ wᵤ u²`. Success: at the last
+//! step the peg bottom is inside the opening (each horizontal offset below half the opening)
+//! and less than 0.05 above the hole floor.
+
+use super::PlanningTask;
+use crate::control::cost::{Residual, Term};
+use crate::control::norm::Norm;
+use crate::sim::{Data, Model, SimResult, State};
+
+/// Which peg model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PegKind {
+    /// `models/peg2d.xml`: a planar 3-link arm whose last link is the peg; a slot in x.
+    Planar,
+    /// `models/peg3d.xml`: a 7-joint PR2-like arm holding a peg; a square hole.
+    Arm3d,
+}
+
+/// The insertion task for one hole offset.
+pub struct Peg {
+    kind: PegKind,
+    model: Model,
+    bottom: usize,
+    top: usize,
+    targets: [f64; 6],
+    floor_targets: [f64; 6],
+    stage: usize,
+    half_opening: f64,
+    initial_qpos: Vec<f64>,
+    /// Control steps (0.05 s each: 5 substeps of 0.01 s). Default 100.
+    pub horizon: usize,
+    effort: Vec<f64>,
+}
+
+/// Per-axis weights of the end-effector residual (GPS's wp).
+const AXIS_WEIGHTS: [f64; 3] = [2.0, 2.0, 1.0];
+
+impl Peg {
+    /// The task on `model` with the hole moved by `offset` (m, world frame; the planar slot only
+    /// moves along x and z).
+    ///
+    /// Errors: [`crate::sim::SimError::UnknownName`] if the model lacks the bodies and sites of the task
+    /// (`slot`/`hole`, `slot_floor`/`hole_floor`, `peg_bottom`, `peg_top`).
+    pub fn new(kind: PegKind, mut model: Model, offset: [f64; 3]) -> SimResult<Peg> {
+        let (hole_body, floor_site, half_opening, peg_length) = match kind {
+            PegKind::Planar => ("slot", "slot_floor", 0.023, 0.5),
+            PegKind::Arm3d => ("hole", "hole_floor", 0.033, 0.3),
+        };
+        let hole = model.body_id(hole_body)?;
+        let mut pos = model.body_pos(hole)?;
+        for i in 0..3 {
+            pos[i] += offset[i];
+        }
+        model.set_body_pos(hole, pos)?;
+        let bottom = model.site_id("peg_bottom")?;
+        let top = model.site_id("peg_top")?;
+        let floor = model.site_id(floor_site)?;
+        let mut data = Data::new(&model)?;
+        let initial_qpos = match kind {
+            PegKind::Planar => vec![0.0; model.nq()],
+            PegKind::Arm3d => {
+                if model.sizes().nkey > 0 {
+                    data.reset_to_keyframe(&model, 0)?;
+                }
+                data.qpos().to_vec()
+            }
+        };
+        data.forward(&model)?;
+        let f = data.site_pos(floor)?;
+        let targets = [f[0], f[1], f[2], f[0], f[1], f[2] + peg_length];
+        let nu = model.nu();
+        let effort = match kind {
+            PegKind::Planar => vec![1e-3; nu],
+            // GPS: 1e-3 / PR2 gains.
+            PegKind::Arm3d => {
+                let gains = [3.09, 1.08, 0.393, 0.674, 0.111, 0.152, 0.098];
+                (0..nu).map(|j| 1e-3 / gains.get(j).copied().unwrap_or(1.0)).collect()
+            }
+        };
+        Ok(Peg {
+            kind,
+            model,
+            bottom,
+            top,
+            targets,
+            floor_targets: targets,
+            stage: Self::STAGE_HEIGHTS.len() - 1,
+            half_opening,
+            initial_qpos,
+            horizon: 100,
+            effort,
+        })
+    }
+
+    /// The four training conditions (hole offsets, m) of each kind.
+    pub fn conditions(kind: PegKind) -> Vec<[f64; 3]> {
+        match kind {
+            PegKind::Planar => vec![
+                [-0.1, 0.0, 0.0],
+                [-0.05, 0.0, 0.0],
+                [0.05, 0.0, 0.0],
+                [0.1, 0.0, 0.0],
+            ],
+            PegKind::Arm3d => vec![
+                [0.1, 0.1, 0.0],
+                [0.1, -0.1, 0.0],
+                [-0.1, 0.1, 0.0],
+                [-0.1, -0.1, 0.0],
+            ],
+        }
+    }
+
+    /// World positions of the peg bottom and top at `state` (after a forward pass).
+    pub fn end_effector(&self, state: &State) -> SimResult<([f64; 3], [f64; 3])> {
+        let mut data = Data::new(&self.model)?;
+        data.restore_state_and_forward(&self.model, state)?;
+        Ok((data.site_pos(self.bottom)?, data.site_pos(self.top)?))
+    }
+
+    /// The hole floor centre (m, world).
+    pub fn floor(&self) -> [f64; 3] {
+        [
+            self.floor_targets[0],
+            self.floor_targets[1],
+            self.floor_targets[2],
+        ]
+    }
+
+    /// Heights (m) above the floor of the targets in the planning stages: the peg first
+    /// learns to hover above the opening, then to enter it, then to reach the floor, each stage
+    /// started from the previous plan (descending straight at the rim from afar gets stuck on
+    /// it).
+    pub const STAGE_HEIGHTS: [f64; 3] = [0.15, 0.05, 0.0];
+}
+
+/// End-effector residual: `√wp ⊙ (p_bottom − target_bottom, p_top − target_top)`, then
+/// `√wᵤ ⊙ u` (running) or `qvel` (terminal).
+#[derive(Debug, Clone)]
+pub struct PegResidual {
+    bottom: usize,
+    top: usize,
+    targets: [f64; 6],
+    effort: Vec<f64>,
+    velocities: usize,
+}
+
+impl Residual for PegResidual {
+    fn dim(&self) -> usize {
+        6 + self.effort.len() + self.velocities
+    }
+    fn needs_sensors(&self) -> bool {
+        false
+    }
+    fn eval(&self, _: &Model, d: &Data, r: &mut [f64]) {
+        let sites = d.site_xpos();
+        for (k, site) in [self.bottom, self.top].into_iter().enumerate() {
+            for i in 0..3 {
+                r[3 * k + i] =
+                    AXIS_WEIGHTS[i].sqrt() * (sites[3 * site + i] - self.targets[3 * k + i]);
+            }
+        }
+        for (j, w) in self.effort.iter().enumerate() {
+            r[6 + j] = w.sqrt() * d.ctrl()[j];
+        }
+        for j in 0..self.velocities {
+            r[6 + j] = d.qvel()[j];
+        }
+    }
+}
+
+impl PlanningTask for Peg {
+    type Running = PegResidual;
+    type Terminal = PegResidual;
+
+    fn name(&self) -> &'static str {
+        match self.kind {
+            PegKind::Planar => "peg2d",
+            PegKind::Arm3d => "peg3d",
+        }
+    }
+    fn model(&self) -> &Model {
+        &self.model
+    }
+    fn initial_state(&self) -> State {
+        let mut data = Data::new(&self.model).expect("Data");
+        data.qpos_mut().copy_from_slice(&self.initial_qpos);
+        data.state()
+    }
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+    fn substeps(&self) -> usize {
+        5
+    }
+    fn running(&self) -> (Vec<Term>, PegResidual) {
+        let nu = self.model.nu();
+        (
+            vec![
+                Term::new(
+                    "end_effector",
+                    6,
+                    Norm::L1L2Log {
+                        l1: 0.1,
+                        l2: 10.0,
+                        alpha: 1e-5,
+                    },
+                    1.0,
+                ),
+                Term::new("effort", nu, Norm::Quadratic, 1.0),
+            ],
+            PegResidual {
+                bottom: self.bottom,
+                top: self.top,
+                targets: self.targets,
+                effort: self.effort.clone(),
+                velocities: 0,
+            },
+        )
+    }
+    fn terminal(&self) -> (Vec<Term>, PegResidual) {
+        let nv = self.model.nv();
+        (
+            vec![
+                Term::new(
+                    "end_effector",
+                    6,
+                    Norm::L1L2Log {
+                        l1: 1.0,
+                        l2: 10.0,
+                        alpha: 1e-5,
+                    },
+                    10.0,
+                ),
+                Term::new("velocity", nv, Norm::Quadratic, 0.1),
+            ],
+            PegResidual {
+                bottom: self.bottom,
+                top: self.top,
+                targets: self.targets,
+                effort: Vec::new(),
+                velocities: nv,
+            },
+        )
+    }
+    fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
+        // Contacts with the walls make one-sided differences too noisy to slide the peg in.
+        crate::control::ilqg::IlqgSettings {
+            fd_centered: true,
+            max_iterations: 150,
+            ..Default::default()
+        }
+    }
+    fn stages(&self) -> usize {
+        Self::STAGE_HEIGHTS.len()
+    }
+    fn set_stage(&mut self, stage: usize) {
+        self.stage = stage.min(Self::STAGE_HEIGHTS.len() - 1);
+        self.targets = self.floor_targets;
+        let lift = Self::STAGE_HEIGHTS[self.stage];
+        self.targets[2] += lift;
+        self.targets[5] += lift;
+    }
+    fn success(&self, x: &State) -> bool {
+        let Ok((bottom, _)) = self.end_effector(x) else {
+            return false;
+        };
+        let floor = self.floor();
+        let inside = match self.kind {
+            PegKind::Planar => (bottom[0] - floor[0]).abs() < self.half_opening,
+            PegKind::Arm3d => {
+                (bottom[0] - floor[0]).abs() < self.half_opening
+                    && (bottom[1] - floor[1]).abs() < self.half_opening
+            }
+        };
+        inside && bottom[2] - floor[2] < 0.05
+    }
+    fn measures(&self, x: &State) -> Vec<(&'static str, f64)> {
+        let Ok((bottom, _)) = self.end_effector(x) else {
+            return vec![];
+        };
+        let floor = self.floor();
+        let horizontal = ((bottom[0] - floor[0]).powi(2) + (bottom[1] - floor[1]).powi(2)).sqrt();
+        vec![
+            ("height_above_floor", bottom[2] - floor[2]),
+            ("horizontal_offset", horizontal),
+            (
+                "distance_to_floor_centre",
+                (horizontal.powi(2) + (bottom[2] - floor[2]).powi(2)).sqrt(),
+            ),
+        ]
+    }
+}
