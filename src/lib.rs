@@ -7,11 +7,13 @@
 //!   stepping with typed errors, finite-difference linearization, parallel rollouts.
 //! - [`control`]: optimal control (box QP, iLQG, …) over the simulation layer.
 //! - [`task`]: planning tasks (model + residuals + horizon + success): pendulum, cartpole, pegs.
+//! - [`io`]: run directories (configs, metrics, results) and plots.
 //! - [`models`]: where the project's MJCF files and the fetched ADROIT models live.
 //! - [`perf`]: the workloads and timers behind the benchmarks.
 
 pub mod cli;
 pub mod control;
+pub mod io;
 pub mod models;
 pub mod perf;
 pub mod sim;

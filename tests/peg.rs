@@ -7,12 +7,23 @@ use apprentice::task::{PlanningTask, plan};
 
 fn insert_every_condition(kind: PegKind, file: &str) {
     for offset in Peg::conditions(kind) {
-        let mut task = Peg::new(kind, Model::from_xml_path(models::path(file)).unwrap(), offset)
-            .unwrap();
+        let mut task = Peg::new(
+            kind,
+            Model::from_xml_path(models::path(file)).unwrap(),
+            offset,
+        )
+        .unwrap();
         let settings = task.ilqg_settings();
         let result = plan(&mut task, settings, 1.0).unwrap();
-        eprintln!("{file} {offset:?}: {:?} {:?}", result.outcome.status, result.measures);
-        assert!(result.success, "{file} offset {offset:?}: {:?}", result.measures);
+        eprintln!(
+            "{file} {offset:?}: {:?} {:?}",
+            result.outcome.status, result.measures
+        );
+        assert!(
+            result.success,
+            "{file} offset {offset:?}: {:?}",
+            result.measures
+        );
         // Every control within the motor limits.
         let ranges = task.model().ctrl_ranges();
         let nu = ranges.len();

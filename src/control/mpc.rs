@@ -8,8 +8,9 @@ use super::ilqg::{Ilqg, IlqgSettings};
 use super::problem::Problem;
 use crate::sim::{Data, Model, SimResult, State};
 
-/// Settings of [`Mpc`].
+/// Settings of [`Mpc`]. In a config file, missing fields take their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MpcSettings {
     /// iLQG iterations per control step. Default 1 (MJPC's choice).
     pub iterations_per_step: usize,

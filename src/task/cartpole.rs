@@ -81,6 +81,9 @@ impl PlanningTask for Cartpole {
     fn horizon(&self) -> usize {
         self.horizon
     }
+    fn set_horizon(&mut self, horizon: usize) {
+        self.horizon = horizon;
+    }
     fn substeps(&self) -> usize {
         1
     }
@@ -120,7 +123,10 @@ impl PlanningTask for Cartpole {
     }
     fn measures(&self, x: &State) -> Vec<(&'static str, f64)> {
         vec![
-            ("angle_from_upright", wrap_angle(x.qpos[1] - std::f64::consts::PI).abs()),
+            (
+                "angle_from_upright",
+                wrap_angle(x.qpos[1] - std::f64::consts::PI).abs(),
+            ),
             ("cart_position", x.qpos[0]),
         ]
     }

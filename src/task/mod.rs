@@ -6,8 +6,8 @@
 //! - [`peg`]: 2D and 3D peg insertion (GPS's benchmark), with hole offsets as conditions.
 
 pub mod cartpole;
-pub mod pendulum;
 pub mod peg;
+pub mod pendulum;
 
 use crate::control::cost::{Residual, Term};
 use crate::control::problem::{Problem, ProblemError};
@@ -30,6 +30,8 @@ pub trait PlanningTask: Sync {
     fn horizon(&self) -> usize;
     /// Physics steps per control step.
     fn substeps(&self) -> usize;
+    /// Sets the number of control steps in a plan.
+    fn set_horizon(&mut self, horizon: usize);
     /// Initial guess of the controls (T × nu; empty = zeros).
     fn initial_ctrls(&self) -> Vec<f64> {
         Vec::new()
@@ -77,7 +79,11 @@ pub trait PlanningTask: Sync {
 pub fn wrap_angle(angle: f64) -> f64 {
     let pi = std::f64::consts::PI;
     let wrapped = (angle + pi).rem_euclid(std::f64::consts::TAU) - pi;
-    if wrapped <= -pi { wrapped + std::f64::consts::TAU } else { wrapped }
+    if wrapped <= -pi {
+        wrapped + std::f64::consts::TAU
+    } else {
+        wrapped
+    }
 }
 
 /// The result of [`plan`].
@@ -121,6 +127,16 @@ pub fn plan<T: PlanningTask>(
     settings: crate::control::ilqg::IlqgSettings,
     covariance_scale: f64,
 ) -> Result<Plan, PlanError> {
+    plan_with_progress(task, settings, covariance_scale, |_, _| {})
+}
+
+/// [`plan`], calling `progress(stage, stats)` after every iteration.
+pub fn plan_with_progress<T: PlanningTask>(
+    task: &mut T,
+    settings: crate::control::ilqg::IlqgSettings,
+    covariance_scale: f64,
+    mut progress: impl FnMut(usize, &crate::control::ilqg::IterationStats),
+) -> Result<Plan, PlanError> {
     let stages = task.stages().max(1);
     let mut ctrls = task.initial_ctrls();
     let mut stats = Vec::new();
@@ -137,12 +153,14 @@ pub fn plan<T: PlanningTask>(
             stage_settings.max_iterations = settings.max_iterations.min(EARLY_STAGE_ITERATIONS);
         }
         let mut solver = crate::control::ilqg::Ilqg::new(&mut problem, stage_settings)?;
-        let outcome = solver.solve()?;
+        let outcome = solver.solve_with_progress(|s| progress(stage, s))?;
         stats.extend_from_slice(solver.stats());
         ctrls = solver.nominal().ctrls.clone();
         if stage + 1 == stages {
-            let controller =
-                crate::control::tvlg::LinearGaussianController::from_ilqg(&solver, covariance_scale)?;
+            let controller = crate::control::tvlg::LinearGaussianController::from_ilqg(
+                &solver,
+                covariance_scale,
+            )?;
             let states = solver.nominal().states.clone();
             last = Some((outcome, controller, states));
         }

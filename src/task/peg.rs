@@ -79,7 +79,9 @@ impl Peg {
             // GPS: 1e-3 / PR2 gains.
             PegKind::Arm3d => {
                 let gains = [3.09, 1.08, 0.393, 0.674, 0.111, 0.152, 0.098];
-                (0..nu).map(|j| 1e-3 / gains.get(j).copied().unwrap_or(1.0)).collect()
+                (0..nu)
+                    .map(|j| 1e-3 / gains.get(j).copied().unwrap_or(1.0))
+                    .collect()
             }
         };
         Ok(Peg {
@@ -193,6 +195,9 @@ impl PlanningTask for Peg {
     }
     fn horizon(&self) -> usize {
         self.horizon
+    }
+    fn set_horizon(&mut self, horizon: usize) {
+        self.horizon = horizon;
     }
     fn substeps(&self) -> usize {
         5

@@ -74,6 +74,9 @@ impl PlanningTask for Pendulum {
     fn horizon(&self) -> usize {
         self.horizon
     }
+    fn set_horizon(&mut self, horizon: usize) {
+        self.horizon = horizon;
+    }
     fn substeps(&self) -> usize {
         1
     }
@@ -105,7 +108,10 @@ impl PlanningTask for Pendulum {
     }
     fn measures(&self, x: &State) -> Vec<(&'static str, f64)> {
         vec![
-            ("angle_from_upright", wrap_angle(x.qpos[0] - std::f64::consts::PI).abs()),
+            (
+                "angle_from_upright",
+                wrap_angle(x.qpos[0] - std::f64::consts::PI).abs(),
+            ),
             ("angular_velocity", x.qvel[0]),
         ]
     }

@@ -29,7 +29,7 @@ use crate::sim::{SimError, SimResult};
 
 /// How the step size is chosen.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum LineSearch {
     /// `steps` step sizes log-spaced from 1 down to `min_step`, rolled out in parallel; the
     /// cheapest wins (ties go to the larger step). MJPC's choice; uses every core.
@@ -47,8 +47,10 @@ pub enum LineSearch {
     },
 }
 
-/// Settings of [`Ilqg`]; defaults after MJPC and Tassa's `iLQG.m`.
+/// Settings of [`Ilqg`]; defaults after MJPC and Tassa's `iLQG.m`. In a config file, missing
+/// fields take their defaults and unknown fields are an error.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct IlqgSettings {
     /// Maximum iterations. Default 100.
     pub max_iterations: usize,
@@ -624,23 +626,39 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
         });
     }
 
-    /// Iterates until convergence or `max_iterations`.
+    /// Iterates until convergence or `max_iterations`, calling `progress` after each
+    /// iteration with its statistics.
     ///
-    /// Errors: a [`SimError`] from the finite differences (an engine error or an unstable
-    /// nominal trajectory); line-search rollouts that fail only count as rejected steps.
-    pub fn solve(&mut self) -> SimResult<IlqgOutcome> {
+    /// Errors: as [`Ilqg::solve`].
+    pub fn solve_with_progress(
+        &mut self,
+        mut progress: impl FnMut(&IterationStats),
+    ) -> SimResult<IlqgOutcome> {
         let mut status = IlqgStatus::MaxIterations;
+        let start = self.stats.len();
         for _ in 0..self.settings.max_iterations {
-            if let Some(s) = self.iterate()? {
+            let stop = self.iterate()?;
+            if let Some(s) = self.stats.last() {
+                progress(s);
+            }
+            if let Some(s) = stop {
                 status = s;
                 break;
             }
         }
         Ok(IlqgOutcome {
             status,
-            iterations: self.stats.len(),
+            iterations: self.stats.len() - start,
             cost: self.nominal.cost,
         })
+    }
+
+    /// Iterates until convergence or `max_iterations`.
+    ///
+    /// Errors: a [`SimError`] from the finite differences (an engine error or an unstable
+    /// nominal trajectory); line-search rollouts that fail only count as rejected steps.
+    pub fn solve(&mut self) -> SimResult<IlqgOutcome> {
+        self.solve_with_progress(|_| {})
     }
 }
 

@@ -1,0 +1,21 @@
+//! `peg3d`: plan (offline iLQG) and mpc (receding horizon) for peg insertion on
+//! models/peg3d.xml; `--condition 0..3` picks the hole offset. `--help` lists the flags.
+#[path = "common/planning.rs"]
+mod planning;
+
+use anyhow::bail;
+use apprentice::task::peg::{Peg, PegKind};
+
+fn main() -> anyhow::Result<()> {
+    planning::main(
+        "peg3d",
+        apprentice::models::path("peg3d"),
+        |model, condition| {
+            let conditions = Peg::conditions(PegKind::Arm3d);
+            let Some(offset) = conditions.get(condition) else {
+                bail!("--condition must be 0..{}", conditions.len() - 1);
+            };
+            Ok(Peg::new(PegKind::Arm3d, model, *offset)?)
+        },
+    )
+}

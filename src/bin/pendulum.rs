@@ -1,0 +1,14 @@
+//! `pendulum`: plan (offline iLQG) and mpc (receding horizon) on models/pendulum.xml.
+//! `cargo run --release --bin pendulum -- plan`; `--help` lists the flags.
+#[path = "common/planning.rs"]
+mod planning;
+
+use apprentice::task::pendulum::Pendulum;
+
+fn main() -> anyhow::Result<()> {
+    planning::main(
+        "pendulum",
+        apprentice::models::path("pendulum"),
+        |model, _condition| Ok(Pendulum::new(model)?),
+    )
+}

@@ -1,0 +1,4 @@
+//! Files a run leaves behind: run directories with configs, metrics as JSON lines, plots.
+
+pub mod plot;
+pub mod run_dir;
