@@ -169,9 +169,8 @@ impl Residual for PegResidual {
         for (j, w) in self.effort.iter().enumerate() {
             r[6 + j] = w.sqrt() * d.ctrl()[j];
         }
-        for j in 0..self.velocities {
-            r[6 + j] = d.qvel()[j];
-        }
+        let nv = self.velocities;
+        r[6..6 + nv].copy_from_slice(&d.qvel()[..nv]);
     }
 }
 
