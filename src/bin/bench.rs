@@ -39,6 +39,36 @@ enum Command_ {
     ///   build exists: `target/engine2/release/bench` for a `mujoco4` build,
     ///   `target/mujoco4/release/bench` for a default build (or `--other-engine PATH`).
     Sim(SimArgs),
+    /// One iLQG iteration on ../shared/peers/ilqr_numpy.py's problem (ADROIT relocate, T = 50
+    /// stages, tangent-space state, quadratic posture tracking): the time split into finite
+    /// differences, backward pass and line search; `ilqg_vs_ideal` (the iteration against the
+    /// FD and line-search step-equivalents at the raw step rate over the threads; target 0.8);
+    /// `ilqg_vs_numpy` (against ilqr_numpy.py's whole iteration, run in the same benchmark);
+    /// and the same split at the ADROIT control period (5 substeps).
+    Ilqg {
+        /// Stages.
+        #[arg(long, default_value_t = 50)]
+        knots: usize,
+        /// Iterations timed (medians are printed).
+        #[arg(long, default_value_t = 5)]
+        iterations: usize,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Python interpreter of the peers' environment (default as for `sim`).
+        #[arg(long)]
+        python: Option<PathBuf>,
+        /// Directory of the peer scripts.
+        #[arg(long, default_value = "../shared/peers")]
+        peers: PathBuf,
+    },
+    /// Microseconds per solve of random box QPs (n = 2, 4, 8, 16, 30) for the native box QP
+    /// and Clarabel (and OSQP with the `osqp` feature), in the same run.
+    Qp {
+        /// Random problems per size.
+        #[arg(long, default_value_t = 200)]
+        problems: usize,
+    },
     /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
     /// two engine builds in one run).
     #[command(hide = true)]
@@ -160,8 +190,8 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool> {
         .build()?)
 }
 
-fn python_peer_us(args: &SimArgs, model: &str) -> Result<Option<f64>> {
-    let python = args.python.clone().unwrap_or_else(|| {
+fn peer_python(python: Option<&PathBuf>) -> PathBuf {
+    python.cloned().unwrap_or_else(|| {
         let venv = std::env::var_os("PEERS_VENV").map_or_else(
             || {
                 PathBuf::from(std::env::var_os("HOME").unwrap_or_default())
@@ -170,7 +200,39 @@ fn python_peer_us(args: &SimArgs, model: &str) -> Result<Option<f64>> {
             PathBuf::from,
         );
         venv.join("bin/python")
-    });
+    })
+}
+
+/// Runs a peer script and parses the number after the colon on its last line.
+fn run_peer(python: &PathBuf, script: &PathBuf, args: &[&str]) -> Result<Option<f64>> {
+    if !python.is_file() || !script.is_file() {
+        return Ok(None);
+    }
+    let out = Command::new(python)
+        .arg(script)
+        .args(args)
+        .env("ADROIT_DIR", models::adroit_dir())
+        .output()
+        .context("running the Python peer")?;
+    if !out.status.success() {
+        bail!(
+            "python peer failed: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let last = text.lines().last().unwrap_or_default();
+    let value = last
+        .split(':')
+        .nth(1)
+        .and_then(|v| v.split_whitespace().next())
+        .and_then(|v| v.parse::<f64>().ok())
+        .with_context(|| format!("cannot parse the peer's output {last:?}"))?;
+    Ok(Some(value))
+}
+
+fn python_peer_us(args: &SimArgs, model: &str) -> Result<Option<f64>> {
+    let python = peer_python(args.python.as_ref());
     let script = args.peers.join("py_transitionfd.py");
     if !python.is_file() || !script.is_file() {
         return Ok(None);
@@ -306,10 +368,145 @@ fn main() -> Result<()> {
     let cli = Cli::parse();
     match &cli.command {
         Command_::Sim(args) => bench_sim(args),
+        Command_::Ilqg {
+            knots,
+            iterations,
+            threads,
+            python,
+            peers,
+        } => bench_ilqg(*knots, *iterations, *threads, python.as_ref(), peers),
+        Command_::Qp { problems } => bench_qp(*problems),
         Command_::StepRate { model, steps } => {
             let (_, model) = load(model)?;
             println!("steps_per_s: {:.1}", own_rate(&model, *steps)?);
             Ok(())
         }
     }
+}
+
+fn bench_ilqg(
+    knots: usize,
+    iterations: usize,
+    threads: Option<usize>,
+    python: Option<&PathBuf>,
+    peers: &std::path::Path,
+) -> Result<()> {
+    use apprentice::control::ilqg::{IlqgSettings, LineSearch};
+    let (_, model) = load("relocate")?;
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let s = model.sizes();
+    println!("mujoco_version: {}", mujoco_version());
+    println!("threads: {threads}");
+    let step = perf::compare_step(&model, 3000, 2)?;
+    let step_time = 1.0 / step.raw_steps_per_s;
+    println!("raw_steps_per_s: {:.0}", step.raw_steps_per_s);
+    let pool = pool(threads)?;
+    let settings = IlqgSettings {
+        max_iterations: iterations + 1,
+        // One rollout per thread, in parallel.
+        line_search: LineSearch::Parallel { steps: threads },
+        tolerance_cost: 0.0,
+        tolerance_gradient: 0.0,
+        ..IlqgSettings::default()
+    };
+    let mut ours_k1 = f64::NAN;
+    for substeps in [1usize, 5] {
+        let times = pool.install(|| -> Result<perf::ilqg::IterationTimes> {
+            let mut problem = perf::ilqg::relocate_problem(&model, knots, substeps)?;
+            Ok(perf::ilqg::time_iterations(
+                &mut problem,
+                settings,
+                iterations,
+            )?)
+        })?;
+        let suffix = format!("T{knots}_k{substeps}");
+        let fd_steps = knots * (1 + s.nu + s.na + 2 * s.nv) * substeps;
+        let ls_steps = threads * knots * substeps;
+        let ideal = (fd_steps + ls_steps) as f64 * step_time / threads as f64;
+        println!("ilqg_fd_ms_{suffix}: {:.2}", 1e3 * times.fd);
+        println!("ilqg_backward_ms_{suffix}: {:.2}", 1e3 * times.backward);
+        println!(
+            "ilqg_line_search_ms_{suffix}: {:.2}",
+            1e3 * times.line_search
+        );
+        println!("ilqg_iteration_ms_{suffix}: {:.2}", 1e3 * times.total);
+        println!("ilqg_ideal_ms_{suffix}: {:.2}", 1e3 * ideal);
+        if substeps == 1 {
+            println!("ilqg_vs_ideal: {:.3}", ideal / times.total);
+            ours_k1 = times.total;
+        } else {
+            println!("ilqg_vs_ideal_{suffix}: {:.3}", ideal / times.total);
+        }
+    }
+    let python = peer_python(python);
+    let script = peers.join("ilqr_numpy.py");
+    match run_peer(
+        &python,
+        &script,
+        &["--what", "iteration", "--T", &knots.to_string()],
+    ) {
+        Ok(Some(ms)) => {
+            println!("numpy_iteration_ms_T{knots}: {ms:.2}");
+            println!("ilqg_vs_numpy: {:.3}", ms / (1e3 * ours_k1));
+        }
+        Ok(None) => println!(
+            "ilqg_vs_numpy: skipped (run `bash ../shared/peers/setup.sh` to set up the peers)"
+        ),
+        Err(e) => println!("ilqg_vs_numpy: skipped ({e:#})"),
+    }
+    Ok(())
+}
+
+fn bench_qp(problems: usize) -> Result<()> {
+    use apprentice::control::boxqp::BoxQp;
+    use apprentice::control::qp::{ClarabelQp, QpProblem, QpSolver};
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for n in [2usize, 4, 8, 16, 30] {
+        let data: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..problems)
+            .map(|_| {
+                let m: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let mut h = vec![0.0; n * n];
+                for i in 0..n {
+                    for j in 0..n {
+                        h[i * n + j] = (0..n).map(|k| m[i * n + k] * m[j * n + k]).sum::<f64>()
+                            + if i == j { 0.1 } else { 0.0 };
+                    }
+                }
+                let g: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..3.0)).collect();
+                let lo: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..0.0)).collect();
+                let hi: Vec<f64> = lo.iter().map(|l| l + rng.random_range(0.5..2.0)).collect();
+                (h, g, lo, hi)
+            })
+            .collect();
+        let mut qp = BoxQp::new(n);
+        let mut x = vec![0.0; n];
+        let (box_secs, _) = perf::time(|| {
+            for (h, g, lo, hi) in &data {
+                x.iter_mut().for_each(|v| *v = 0.0);
+                qp.solve(h, g, lo, hi, &mut x);
+            }
+        });
+        let mut clarabel = ClarabelQp::default();
+        let (clarabel_secs, _) = perf::time(|| {
+            for (h, g, lo, hi) in &data {
+                let p = QpProblem {
+                    n,
+                    h,
+                    g,
+                    c: &[],
+                    d: &[],
+                    lower: lo,
+                    upper: hi,
+                };
+                clarabel.solve(&p, &mut x);
+            }
+        });
+        let per = |secs: f64| 1e6 * secs / problems as f64;
+        println!("qp_boxqp_us_n{n}: {:.2}", per(box_secs));
+        println!("qp_clarabel_us_n{n}: {:.2}", per(clarabel_secs));
+        println!("qp_clarabel_vs_boxqp_n{n}: {:.1}", clarabel_secs / box_secs);
+    }
+    Ok(())
 }

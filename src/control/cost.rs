@@ -3,6 +3,8 @@
 //! Gauss-Newton: `l_x = Σ w Rxᵀ ∇n`, `l_xx = Σ w Rxᵀ ∇²n Rx`, … from the residual Jacobians that
 //! the finite-difference sweep returns with A and B.
 
+use nalgebra::{DMatrix, DVector};
+
 use super::norm::Norm;
 
 pub use crate::sim::linearize::Residual;
@@ -63,6 +65,45 @@ pub struct Terms {
     hess: Vec<f64>,
     r_grad: Vec<f64>,
     weighted: Vec<f64>,
+    scratch: Scratch,
+}
+
+/// Column-major work matrices of the quadratization, sized on first use.
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    rx: DMatrix<f64>,
+    ru: DMatrix<f64>,
+    wrx: DMatrix<f64>,
+    wru: DMatrix<f64>,
+    wrx_t: DMatrix<f64>,
+    wru_t: DMatrix<f64>,
+    lxx: DMatrix<f64>,
+    luu: DMatrix<f64>,
+    lux: DMatrix<f64>,
+    g: DVector<f64>,
+    lx: DVector<f64>,
+    lu: DVector<f64>,
+}
+
+impl Scratch {
+    fn fit(&mut self, nr: usize, nx: usize, nu: usize) {
+        if self.rx.shape() != (nr, nx) || self.ru.shape() != (nr, nu) {
+            *self = Scratch {
+                rx: DMatrix::zeros(nr, nx),
+                ru: DMatrix::zeros(nr, nu),
+                wrx: DMatrix::zeros(nr, nx),
+                wru: DMatrix::zeros(nr, nu),
+                wrx_t: DMatrix::zeros(nx, nr),
+                wru_t: DMatrix::zeros(nu, nr),
+                lxx: DMatrix::zeros(nx, nx),
+                luu: DMatrix::zeros(nu, nu),
+                lux: DMatrix::zeros(nu, nx),
+                g: DVector::zeros(nr),
+                lx: DVector::zeros(nx),
+                lu: DVector::zeros(nu),
+            };
+        }
+    }
 }
 
 impl Terms {
@@ -95,6 +136,7 @@ impl Terms {
             hess: vec![0.0; max_dim * max_dim],
             r_grad: vec![0.0; dim],
             weighted: vec![0.0; dim * dim],
+            scratch: Scratch::default(),
         })
     }
 
@@ -167,47 +209,72 @@ impl Terms {
             }
             offset += d;
         }
-        // lx = Rxᵀ g, lu = Ruᵀ g
-        for c in 0..nx {
-            lx[c] = (0..nr).map(|i| rx[i * nx + c] * r_grad[i]).sum();
+        // With the residual Jacobians as matrices: lx = Rxᵀ g, lxx = Rxᵀ W Rx, luu = Ruᵀ W Ru,
+        // lux = Ruᵀ W Rx, with W Rx formed block by block (W is block diagonal).
+        let sc = &mut self.scratch;
+        sc.fit(nr, nx, nu);
+        for i in 0..nr {
+            for c in 0..nx {
+                sc.rx[(i, c)] = rx[i * nx + c];
+            }
+            for c in 0..nu {
+                sc.ru[(i, c)] = ru[i * nu + c];
+            }
+            sc.g[i] = r_grad[i];
         }
-        for c in 0..nu {
-            lu[c] = (0..nr).map(|i| ru[i * nu + c] * r_grad[i]).sum();
-        }
-        // lxx = Rxᵀ W Rx, luu = Ruᵀ W Ru, lux = Ruᵀ W Rx, exploiting W's block diagonal.
-        lxx[..nx * nx].iter_mut().for_each(|v| *v = 0.0);
-        luu[..nu * nu].iter_mut().for_each(|v| *v = 0.0);
-        lux[..nu * nx].iter_mut().for_each(|v| *v = 0.0);
         let mut offset = 0;
         for t in &self.terms {
-            for i in offset..offset + t.dim {
-                for j in offset..offset + t.dim {
-                    let wij = w[i * nr + j];
-                    if wij == 0.0 {
-                        continue;
+            let d = t.dim;
+            let diagonal = matches!(
+                t.norm,
+                Norm::Quadratic | Norm::SmoothAbs { .. } | Norm::Cosh { .. }
+            );
+            for i in offset..offset + d {
+                if diagonal {
+                    let wii = w[i * nr + i];
+                    for c in 0..nx {
+                        sc.wrx[(i, c)] = wii * sc.rx[(i, c)];
                     }
-                    for a in 0..nx {
-                        let xa = rx[i * nx + a] * wij;
-                        if xa != 0.0 {
-                            for b in 0..nx {
-                                lxx[a * nx + b] += xa * rx[j * nx + b];
-                            }
-                        }
+                    for c in 0..nu {
+                        sc.wru[(i, c)] = wii * sc.ru[(i, c)];
                     }
-                    for a in 0..nu {
-                        let ua = ru[i * nu + a] * wij;
-                        if ua != 0.0 {
-                            for b in 0..nu {
-                                luu[a * nu + b] += ua * ru[j * nu + b];
-                            }
-                            for b in 0..nx {
-                                lux[a * nx + b] += ua * rx[j * nx + b];
-                            }
-                        }
-                    }
+                    continue;
+                }
+                for c in 0..nx {
+                    sc.wrx[(i, c)] = (offset..offset + d)
+                        .map(|j| w[i * nr + j] * sc.rx[(j, c)])
+                        .sum();
+                }
+                for c in 0..nu {
+                    sc.wru[(i, c)] = (offset..offset + d)
+                        .map(|j| w[i * nr + j] * sc.ru[(j, c)])
+                        .sum();
                 }
             }
-            offset += t.dim;
+            offset += d;
+        }
+        sc.lx.gemv_tr(1.0, &sc.rx, &sc.g, 0.0);
+        sc.lu.gemv_tr(1.0, &sc.ru, &sc.g, 0.0);
+        // Plain gemms (blocked kernels) on explicit transposes.
+        sc.wrx.transpose_to(&mut sc.wrx_t);
+        sc.wru.transpose_to(&mut sc.wru_t);
+        sc.lxx.gemm(1.0, &sc.wrx_t, &sc.rx, 0.0);
+        sc.luu.gemm(1.0, &sc.wru_t, &sc.ru, 0.0);
+        sc.lux.gemm(1.0, &sc.wru_t, &sc.rx, 0.0);
+        lx[..nx].copy_from_slice(sc.lx.as_slice());
+        lu[..nu].copy_from_slice(sc.lu.as_slice());
+        for a in 0..nx {
+            for b in 0..nx {
+                lxx[a * nx + b] = sc.lxx[(a, b)];
+            }
+        }
+        for a in 0..nu {
+            for b in 0..nu {
+                luu[a * nu + b] = sc.luu[(a, b)];
+            }
+            for b in 0..nx {
+                lux[a * nx + b] = sc.lux[(a, b)];
+            }
         }
         value
     }

@@ -441,6 +441,22 @@ impl Model {
             .collect()
     }
 
+    /// The joint actuator `index` drives, or `None` if its transmission is not a joint
+    /// (tendon, site, body …). Errors: [`SimError::IndexOutOfRange`].
+    pub fn actuator_joint(&self, index: usize) -> SimResult<Option<usize>> {
+        self.check_index(ObjectKind::Actuator, index)?;
+        let m = self.m();
+        // SAFETY: actuator_trntype has nu entries and actuator_trnid 2·nu; index < nu.
+        let (kind, target) = unsafe {
+            (
+                *m.actuator_trntype.add(index) as u32,
+                *m.actuator_trnid.add(2 * index),
+            )
+        };
+        let joint = kind == ffi::mjTRN_JOINT || kind == ffi::mjTRN_JOINTINPARENT;
+        Ok((joint && target >= 0).then_some(target as usize))
+    }
+
     /// The type of joint `index`. Errors: [`SimError::IndexOutOfRange`].
     pub fn joint_type(&self, index: usize) -> SimResult<JointType> {
         self.check_index(ObjectKind::Joint, index)?;

@@ -28,6 +28,10 @@ pub(crate) struct Backward {
     nu: usize,
     a: DMatrix<f64>,
     b: DMatrix<f64>,
+    at: DMatrix<f64>,
+    bt: DMatrix<f64>,
+    gain_t: DMatrix<f64>,
+    qux_t: DMatrix<f64>,
     vx: DVector<f64>,
     vxx: DMatrix<f64>,
     vxx_reg: DMatrix<f64>,
@@ -79,6 +83,10 @@ impl Backward {
             nu,
             a: z(nx, nx),
             b: z(nx, nu),
+            at: z(nx, nx),
+            bt: z(nu, nx),
+            gain_t: z(nx, nu),
+            qux_t: z(nx, nu),
             vx: DVector::zeros(nx),
             vxx: z(nx, nx),
             vxx_reg: z(nx, nx),
@@ -163,22 +171,39 @@ impl Backward {
                 &mut self.luu,
                 &mut self.lux,
             );
-            copy_mat_row_major(&mut self.a, &l.a);
-            copy_mat_row_major(&mut self.b, &l.b);
+            // nalgebra is column-major: the row-major A and B are Aᵀ and Bᵀ as they lie.
+            // (Products are all plain `gemm`s, which use matrixmultiply's blocked kernels;
+            // nalgebra's `gemm_tr` is a loop of matrix-vector products.)
+            self.at.as_mut_slice().copy_from_slice(&l.a);
+            self.bt.as_mut_slice().copy_from_slice(&l.b);
+            self.at.transpose_to(&mut self.a);
+            self.bt.transpose_to(&mut self.b);
             // Qx = lx + Aᵀ Vx, Qu = lu + Bᵀ Vx
             copy_vec(&mut self.qx, &self.lx);
-            self.qx.gemv_tr(1.0, &self.a, &self.vx, 1.0);
+            self.qx.gemv(1.0, &self.at, &self.vx, 1.0);
             copy_vec(&mut self.qu, &self.lu);
-            self.qu.gemv_tr(1.0, &self.b, &self.vx, 1.0);
+            self.qu.gemv(1.0, &self.bt, &self.vx, 1.0);
             // Qxx = lxx + Aᵀ Vxx A, Quu = luu + Bᵀ Vxx B, Qux = lux + Bᵀ Vxx A
-            self.va.gemm(1.0, &self.vxx, &self.a, 0.0);
-            self.vb.gemm(1.0, &self.vxx, &self.b, 0.0);
+            // The two largest products on two threads when the pool has them.
+            {
+                let (vxx, a, b) = (&self.vxx, &self.a, &self.b);
+                let (va, vb) = (&mut self.va, &mut self.vb);
+                rayon::join(|| va.gemm(1.0, vxx, a, 0.0), || vb.gemm(1.0, vxx, b, 0.0));
+            }
             copy_mat_row_major(&mut self.qxx, &self.lxx);
-            self.qxx.gemm_tr(1.0, &self.a, &self.va, 1.0);
             copy_mat_row_major(&mut self.quu, &self.luu);
-            self.quu.gemm_tr(1.0, &self.b, &self.vb, 1.0);
             copy_mat_row_major(&mut self.qux, &self.lux);
-            self.qux.gemm_tr(1.0, &self.b, &self.va, 1.0);
+            {
+                let (at, bt, va, vb) = (&self.at, &self.bt, &self.va, &self.vb);
+                let (qxx, quu, qux) = (&mut self.qxx, &mut self.quu, &mut self.qux);
+                rayon::join(
+                    || qxx.gemm(1.0, at, va, 1.0),
+                    || {
+                        quu.gemm(1.0, bt, vb, 1.0);
+                        qux.gemm(1.0, bt, va, 1.0);
+                    },
+                );
+            }
             // Regularized Quu, Qux.
             match kind {
                 Regularization::Control => {
@@ -196,9 +221,9 @@ impl Backward {
                     self.vb.gemm(1.0, &self.vxx_reg, &self.b, 0.0);
                     self.va.gemm(1.0, &self.vxx_reg, &self.a, 0.0);
                     copy_mat_row_major(&mut self.quu_reg, &self.luu);
-                    self.quu_reg.gemm_tr(1.0, &self.b, &self.vb, 1.0);
+                    self.quu_reg.gemm(1.0, &self.bt, &self.vb, 1.0);
                     copy_mat_row_major(&mut self.qux_reg, &self.lux);
-                    self.qux_reg.gemm_tr(1.0, &self.b, &self.va, 1.0);
+                    self.qux_reg.gemm(1.0, &self.bt, &self.va, 1.0);
                 }
             }
             // Box QP for k: min ½ δuᵀ Quu_reg δu + Quᵀ δu, lower − ū ≤ δu ≤ upper − ū.
@@ -242,11 +267,22 @@ impl Backward {
             self.vx.copy_from(&self.qx);
             self.vx.gemv_tr(1.0, &self.gain, &self.tmp_u, 1.0);
             self.vx.gemv_tr(1.0, &self.qux, &self.k, 1.0);
-            self.quu_gain.gemm(1.0, &self.quu, &self.gain, 0.0);
+            // Vxx = Qxx + Kᵀ (Quu K + Qux) + Quxᵀ K
+            self.quu_gain.copy_from(&self.qux);
+            self.quu_gain.gemm(1.0, &self.quu, &self.gain, 1.0);
             self.vxx.copy_from(&self.qxx);
-            self.vxx.gemm_tr(1.0, &self.gain, &self.quu_gain, 1.0);
-            self.vxx.gemm_tr(1.0, &self.gain, &self.qux, 1.0);
-            self.vxx.gemm_tr(1.0, &self.qux, &self.gain, 1.0);
+            self.gain.transpose_to(&mut self.gain_t);
+            self.qux.transpose_to(&mut self.qux_t);
+            {
+                let (gain, gain_t, m, qux_t) =
+                    (&self.gain, &self.gain_t, &self.quu_gain, &self.qux_t);
+                let (vxx, vt) = (&mut self.vxx, &mut self.va);
+                rayon::join(
+                    || vxx.gemm(1.0, gain_t, m, 1.0),
+                    || vt.gemm(1.0, qux_t, gain, 0.0),
+                );
+            }
+            self.vxx += &self.va;
             for i in 0..nx {
                 for j in i + 1..nx {
                     let m = 0.5 * (self.vxx[(i, j)] + self.vxx[(j, i)]);

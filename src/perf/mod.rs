@@ -4,6 +4,8 @@
 //! Figures are ratios measured in one run, A/B interleaved in rounds, because these shared
 //! machines drift by 10-30 % between minutes.
 
+pub mod ilqg;
+
 use std::time::Instant;
 
 use crate::sim::linearize::{
