@@ -458,13 +458,16 @@ fn bench_ilqg(
     Ok(())
 }
 
+/// (H, g, lower, upper) of a random box QP.
+type BoxProblem = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
+
 fn bench_qp(problems: usize) -> Result<()> {
     use apprentice::control::boxqp::BoxQp;
     use apprentice::control::qp::{ClarabelQp, QpProblem, QpSolver};
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for n in [2usize, 4, 8, 16, 30] {
-        let data: Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..problems)
+        let data: Vec<BoxProblem> = (0..problems)
             .map(|_| {
                 let m: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
                 let mut h = vec![0.0; n * n];
