@@ -54,9 +54,10 @@ fn kkt_violation(p: &Random, x: &[f64]) -> f64 {
     for i in 0..n {
         let grad = p.g[i] + (0..n).map(|j| p.h[i * n + j] * x[j]).sum::<f64>();
         let feasibility = (p.lower[i] - x[i]).max(x[i] - p.upper[i]).max(0.0);
-        let stationarity = if x[i] <= p.lower[i] {
+        // Within 1e-9 of a bound counts as at the bound (solvers return points that close).
+        let stationarity = if x[i] <= p.lower[i] + 1e-9 {
             (-grad).max(0.0) // at the lower bound the gradient must push down (≥ 0)
-        } else if x[i] >= p.upper[i] {
+        } else if x[i] >= p.upper[i] - 1e-9 {
             grad.max(0.0)
         } else {
             grad.abs()
@@ -228,4 +229,79 @@ fn clarabel_handles_polyhedral_constraints() {
         ClarabelQp::default().solve(&problem, &mut x),
         QpStatus::Infeasible
     );
+}
+
+#[cfg(feature = "osqp")]
+#[test]
+fn osqp_agrees_with_the_box_qp_and_with_clarabel_on_polyhedral_problems() {
+    use apprentice::control::qp::OsqpQp;
+    let mut rng = ChaCha8Rng::seed_from_u64(21);
+    let mut osqp = OsqpQp::default();
+    let mut clarabel = ClarabelQp::default();
+    let (mut worst_box, mut worst_poly): (f64, f64) = (0.0, 0.0);
+    for trial in 0..60 {
+        let n = [2, 3, 5, 8, 13, 20][trial % 6];
+        let p = random_problem(&mut rng, n);
+        // Box problems: the native box QP against OSQP.
+        let mut x = vec![0.0; n];
+        let mut qp = BoxQp::new(n);
+        assert!(
+            qp.solve(&p.h, &p.g, &p.lower, &p.upper, &mut x)
+                .status
+                .is_solved()
+        );
+        let problem = QpProblem {
+            n,
+            h: &p.h,
+            g: &p.g,
+            c: &[],
+            d: &[],
+            lower: &p.lower,
+            upper: &p.upper,
+        };
+        let mut y = vec![0.0; n];
+        assert_eq!(osqp.solve(&problem, &mut y), QpStatus::Solved);
+        worst_box = worst_box.max(
+            x.iter()
+                .zip(&y)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max),
+        );
+        assert!(
+            kkt_violation(&p, &y) < 1e-8,
+            "OSQP KKT {:e}",
+            kkt_violation(&p, &y)
+        );
+        // Polyhedral: m random half-spaces that a point inside the box satisfies with slack.
+        let m = 1 + trial % 4;
+        let inside: Vec<f64> = (0..n)
+            .map(|i| {
+                let (lo, hi) = (p.lower[i].max(-3.0), p.upper[i].min(3.0));
+                0.5 * (lo + hi)
+            })
+            .collect();
+        let c: Vec<f64> = (0..m * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let d: Vec<f64> = (0..m)
+            .map(|r| {
+                (0..n).map(|j| c[r * n + j] * inside[j]).sum::<f64>() + rng.random_range(0.0..0.5)
+            })
+            .collect();
+        let poly = QpProblem {
+            c: &c,
+            d: &d,
+            ..problem
+        };
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        assert_eq!(clarabel.solve(&poly, &mut a), QpStatus::Solved);
+        assert_eq!(osqp.solve(&poly, &mut b), QpStatus::Solved);
+        worst_poly = worst_poly.max(
+            a.iter()
+                .zip(&b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max),
+        );
+    }
+    eprintln!("box QP vs OSQP {worst_box:e}, Clarabel vs OSQP {worst_poly:e}");
+    assert!(worst_box < 1e-6, "{worst_box:e}");
+    assert!(worst_poly < 1e-6, "{worst_poly:e}");
 }

@@ -510,6 +510,26 @@ fn bench_qp(problems: usize) -> Result<()> {
         println!("qp_boxqp_us_n{n}: {:.2}", per(box_secs));
         println!("qp_clarabel_us_n{n}: {:.2}", per(clarabel_secs));
         println!("qp_clarabel_vs_boxqp_n{n}: {:.1}", clarabel_secs / box_secs);
+        #[cfg(feature = "osqp")]
+        {
+            let mut osqp = apprentice::control::qp::OsqpQp::default();
+            let (osqp_secs, _) = perf::time(|| {
+                for (h, g, lo, hi) in &data {
+                    let p = QpProblem {
+                        n,
+                        h,
+                        g,
+                        c: &[],
+                        d: &[],
+                        lower: lo,
+                        upper: hi,
+                    };
+                    osqp.solve(&p, &mut x);
+                }
+            });
+            println!("qp_osqp_us_n{n}: {:.2}", per(osqp_secs));
+            println!("qp_osqp_vs_boxqp_n{n}: {:.1}", osqp_secs / box_secs);
+        }
     }
     Ok(())
 }

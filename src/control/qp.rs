@@ -156,3 +156,80 @@ impl QpSolver for ClarabelQp {
         status
     }
 }
+
+/// OSQP (ADMM, osqp 0.6) as a [`QpSolver`]; behind the cargo feature `osqp`.
+#[cfg(feature = "osqp")]
+#[derive(Debug, Clone, Copy)]
+pub struct OsqpQp {
+    /// Absolute and relative tolerance. Default 1e-10 (with solution polishing).
+    pub tolerance: f64,
+    /// Maximum ADMM iterations. Default 100 000.
+    pub max_iterations: u32,
+}
+
+#[cfg(feature = "osqp")]
+impl Default for OsqpQp {
+    fn default() -> Self {
+        OsqpQp {
+            tolerance: 1e-10,
+            max_iterations: 100_000,
+        }
+    }
+}
+
+#[cfg(feature = "osqp")]
+impl QpSolver for OsqpQp {
+    fn solve(&mut self, p: &QpProblem<'_>, x: &mut [f64]) -> QpStatus {
+        let n = p.n;
+        let m = p.d.len();
+        if p.h.len() != n * n
+            || p.g.len() != n
+            || p.c.len() != m * n
+            || p.lower.len() != n
+            || p.upper.len() != n
+            || x.len() != n
+        {
+            return QpStatus::Failed;
+        }
+        // OSQP's form: l ≤ A x ≤ u with A = [C; I].
+        const INF: f64 = 1e30;
+        let finite = |v: f64| v.clamp(-INF, INF);
+        let mut a = Vec::with_capacity((m + n) * n);
+        a.extend_from_slice(p.c);
+        for i in 0..n {
+            for j in 0..n {
+                a.push(if i == j { 1.0 } else { 0.0 });
+            }
+        }
+        let mut l = vec![-INF; m];
+        let mut u: Vec<f64> = p.d.iter().map(|&v| finite(v)).collect();
+        l.extend(p.lower.iter().map(|&v| finite(v)));
+        u.extend(p.upper.iter().map(|&v| finite(v)));
+        let hessian =
+            osqp::CscMatrix::from_row_iter_dense(n, n, p.h.iter().copied()).into_upper_tri();
+        let a = osqp::CscMatrix::from_row_iter_dense(m + n, n, a);
+        let settings = osqp::Settings::default()
+            .verbose(false)
+            .eps_abs(self.tolerance)
+            .eps_rel(self.tolerance)
+            .max_iter(self.max_iterations)
+            .polish(true);
+        let Ok(mut problem) = osqp::Problem::new(hessian, p.g, a, &l, &u, &settings) else {
+            return QpStatus::Failed;
+        };
+        match problem.solve() {
+            osqp::Status::Solved(s) => {
+                x.copy_from_slice(s.x());
+                QpStatus::Solved
+            }
+            osqp::Status::SolvedInaccurate(s) => {
+                x.copy_from_slice(s.x());
+                QpStatus::AlmostSolved
+            }
+            osqp::Status::PrimalInfeasible(_) | osqp::Status::PrimalInfeasibleInaccurate(_) => {
+                QpStatus::Infeasible
+            }
+            _ => QpStatus::Failed,
+        }
+    }
+}
