@@ -2,7 +2,7 @@
      A planar 3-link arm in the x-z plane (hinges about y; positive angles turn a link downward):
      links of 0.5 m and 0.5 m, and the peg as the distal 0.5 m link (capsule, radius 0.02 m).
      qpos = 0 stretches the arm horizontally along +x.
-     The slot: two static boxes whose inner faces are 0.046 m apart (3 mm clearance per side),
+     The slot: two static boxes whose inner faces are 0.05 m apart (5 mm clearance per side, as the 3D hole),
      centred at x = 0.6, from the opening at z = -0.6 down to the floor at z = -0.7. Move the slot
      per condition by editing the "slot" body's position (Model::set_body_pos).
      Sites: "peg_bottom" (distal tip), "peg_top"; "slot_floor" at the bottom centre of the slot.
@@ -20,8 +20,8 @@
   <worldbody>
     <light pos="0.5 -2 1" dir="0 1 -0.5"/>
     <body name="slot" pos="0.6 0 -0.6">
-      <geom name="slot_left" type="box" pos="-0.123 0 -0.05" size="0.1 0.1 0.05" contype="1" conaffinity="1" rgba="0.4 0.4 0.8 1"/>
-      <geom name="slot_right" type="box" pos="0.123 0 -0.05" size="0.1 0.1 0.05" contype="1" conaffinity="1" rgba="0.4 0.4 0.8 1"/>
+      <geom name="slot_left" type="box" pos="-0.125 0 -0.05" size="0.1 0.1 0.05" contype="1" conaffinity="1" rgba="0.4 0.4 0.8 1"/>
+      <geom name="slot_right" type="box" pos="0.125 0 -0.05" size="0.1 0.1 0.05" contype="1" conaffinity="1" rgba="0.4 0.4 0.8 1"/>
       <geom name="slot_floor" type="box" pos="0 0 -0.125" size="0.3 0.1 0.025" contype="1" conaffinity="1" rgba="0.3 0.3 0.6 1"/>
       <site name="slot_floor" pos="0 0 -0.1" size="0.01"/>
       <site name="slot_opening" pos="0 0 0" size="0.01"/>

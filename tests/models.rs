@@ -82,7 +82,11 @@ fn peg_models_have_the_specified_geometry() {
     let gap = (model.geom_pos(right).unwrap()[0] - model.geom_size(right).unwrap()[0])
         - (model.geom_pos(left).unwrap()[0] + model.geom_size(left).unwrap()[0]);
     let peg_diameter = 2.0 * model.geom_size(model.geom_id("peg").unwrap()).unwrap()[0];
-    assert!(gap > peg_diameter && gap - peg_diameter < 0.01, "gap {gap}");
+    // A few millimetres of clearance per side (5 mm, as the 3D hole).
+    assert!(
+        gap > peg_diameter && gap - peg_diameter < 0.012,
+        "gap {gap}"
+    );
 }
 
 #[test]

@@ -48,7 +48,7 @@ impl Peg {
     /// (`slot`/`hole`, `slot_floor`/`hole_floor`, `peg_bottom`, `peg_top`).
     pub fn new(kind: PegKind, mut model: Model, offset: [f64; 3]) -> SimResult<Peg> {
         let (hole_body, floor_site, half_opening, peg_length) = match kind {
-            PegKind::Planar => ("slot", "slot_floor", 0.023, 0.5),
+            PegKind::Planar => ("slot", "slot_floor", 0.025, 0.5),
             PegKind::Arm3d => ("hole", "hole_floor", 0.033, 0.3),
         };
         let hole = model.body_id(hole_body)?;
