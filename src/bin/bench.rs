@@ -322,29 +322,40 @@ fn bench_sim(args: &SimArgs) -> Result<()> {
     println!("fd_ideal_seconds: {ideal:.4}");
     println!("fd_vs_ideal: {:.3}", ideal / fd_secs);
 
-    // 4. One-step linearization (k = 1), ours on all threads against mjd_transitionFD.
-    let fd1_secs = many.install(|| -> Result<f64> {
-        let mut lin = perf::trajectory_linearizer(&model, 1)?;
-        Ok(perf::time_trajectory_fd(
-            &model, &mut lin, &states, &ctrls, 3,
-        )?)
-    })?;
-    let mjd_secs = perf::time_mjd_per_knot(&model, &states, 3)?;
+    // 4. One-step linearization (k = 1), ours on all threads against mjd_transitionFD on one
+    //    thread and the Python peer, interleaved in rounds; the best time of each is kept
+    //    (these machines are noisy: the minimum is the least disturbed measurement).
+    let mut lin1 = many.install(|| perf::trajectory_linearizer(&model, 1))?;
+    let (mut fd1_secs, mut mjd_secs, mut python_secs) = (f64::MAX, f64::MAX, f64::MAX);
+    let mut python_note = None;
+    for _ in 0..args.rounds.clamp(2, 4) {
+        fd1_secs = fd1_secs
+            .min(many.install(|| perf::time_trajectory_fd(&model, &mut lin1, &states, &ctrls, 2))?);
+        mjd_secs = mjd_secs.min(perf::time_mjd_per_knot(&model, &states, 2)?);
+        if python_note.is_none() {
+            match python_peer_us(args, &args.model) {
+                Ok(Some(us)) => python_secs = python_secs.min(us * 1e-6 * args.knots as f64),
+                Ok(None) => {
+                    python_note = Some(
+                        "skipped (run `bash ../shared/peers/setup.sh` to set up the peers)"
+                            .to_string(),
+                    )
+                }
+                Err(e) => python_note = Some(format!("skipped ({e:#})")),
+            }
+        }
+    }
     println!("fd_seconds_T{}_k1: {:.4}", args.knots, fd1_secs);
     println!("mjd_seconds_T{}_1t: {:.4}", args.knots, mjd_secs);
     println!("fd_vs_mjd: {:.3}", mjd_secs / fd1_secs);
 
     // 5. Python peer (MuJoCo 4.0.1 bindings), if set up.
-    match python_peer_us(args, &args.model) {
-        Ok(Some(us)) => {
-            let python_secs = us * 1e-6 * args.knots as f64;
+    match python_note {
+        None => {
             println!("python_mjd_seconds_T{}: {python_secs:.4}", args.knots);
             println!("fd_vs_python: {:.3}", python_secs / fd1_secs);
         }
-        Ok(None) => println!(
-            "fd_vs_python: skipped (run `bash ../shared/peers/setup.sh` to set up the peers)"
-        ),
-        Err(e) => println!("fd_vs_python: skipped ({e:#})"),
+        Some(note) => println!("fd_vs_python: {note}"),
     }
 
     // 6. The two engines, both from this library.
