@@ -49,6 +49,45 @@ pub struct Problem<'m, R: Residual, RT: Residual> {
     pub initial_state: State,
     /// Initial guess of the controls, T × nu row-major.
     pub initial_ctrls: Vec<f64>,
+    /// General linear constraints `C u ≤ d` on every knot's controls (besides the actuator
+    /// ranges); `None` by default. Set with [`Problem::with_ctrl_constraints`].
+    pub ctrl_constraints: Option<CtrlConstraints>,
+}
+
+/// Linear inequality constraints `C u ≤ d` on a knot's controls.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CtrlConstraints {
+    /// `m × nu`, row-major.
+    pub c: Vec<f64>,
+    /// `m`.
+    pub d: Vec<f64>,
+}
+
+impl CtrlConstraints {
+    /// Number of constraints m.
+    pub fn len(&self) -> usize {
+        self.d.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.d.is_empty()
+    }
+
+    /// The largest violation `max_r (C u − d)_r` (≤ 0 when feasible).
+    pub fn violation(&self, u: &[f64]) -> f64 {
+        let nu = u.len();
+        (0..self.len())
+            .map(|r| {
+                self.c[r * nu..(r + 1) * nu]
+                    .iter()
+                    .zip(u)
+                    .map(|(a, b)| a * b)
+                    .sum::<f64>()
+                    - self.d[r]
+            })
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 impl<'m, R: Residual, RT: Residual> Problem<'m, R, RT> {
@@ -120,7 +159,37 @@ impl<'m, R: Residual, RT: Residual> Problem<'m, R, RT> {
             substeps,
             initial_state,
             initial_ctrls,
+            ctrl_constraints: None,
         })
+    }
+
+    /// Adds the constraints `C u ≤ d` on every knot's controls (`c` is m × nu row-major). The
+    /// backward pass then solves each knot's QP with the general QP backend (Clarabel) instead
+    /// of the box QP, and rollouts fall back to the feedforward step where the feedback would
+    /// leave the feasible set.
+    ///
+    /// Errors: [`ProblemError::Invalid`] for inconsistent lengths, non-finite values, or
+    /// initial controls that violate the constraints (the nominal must be feasible).
+    pub fn with_ctrl_constraints(mut self, c: Vec<f64>, d: Vec<f64>) -> Result<Self, ProblemError> {
+        let nu = self.model.nu();
+        if c.len() != d.len() * nu || c.iter().chain(&d).any(|v| !v.is_finite()) {
+            return Err(ProblemError::Invalid(format!(
+                "constraints: C has {} values for {} rows of {nu} controls, or non-finite values",
+                c.len(),
+                d.len()
+            )));
+        }
+        let constraints = CtrlConstraints { c, d };
+        for t in 0..self.horizon {
+            let v = constraints.violation(&self.initial_ctrls[t * nu..(t + 1) * nu]);
+            if v > 1e-9 {
+                return Err(ProblemError::Invalid(format!(
+                    "the initial controls of knot {t} violate the constraints by {v}"
+                )));
+            }
+        }
+        self.ctrl_constraints = Some(constraints);
+        Ok(self)
     }
 }
 

@@ -4,6 +4,8 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::control::boxqp::BoxQp;
 use crate::control::cost::Terms;
+use crate::control::problem::CtrlConstraints;
+use crate::control::qp::{ClarabelQp, QpProblem, QpSolver, QpStatus};
 use crate::sim::linearize::Linearization;
 
 /// Where the regularization μ enters.
@@ -59,6 +61,8 @@ pub(crate) struct Backward {
     x: Vec<f64>,
     rhs: Vec<f64>,
     pub qp: BoxQp,
+    general: ClarabelQp,
+    d_shift: Vec<f64>,
     /// Expected cost change coefficients: ΔJ(α) = α·dv[0] + α²·dv[1].
     pub dv: [f64; 2],
     /// Controls at an active bound, summed over knots.
@@ -114,6 +118,8 @@ impl Backward {
             x: vec![0.0; nu],
             rhs: vec![0.0; nu],
             qp: BoxQp::new(nu),
+            general: ClarabelQp::default(),
+            d_shift: Vec::new(),
             dv: [0.0; 2],
             active: 0,
         }
@@ -135,6 +141,7 @@ impl Backward {
         upper: &[f64],
         mu: f64,
         kind: Regularization,
+        constraints: Option<&CtrlConstraints>,
         out: &mut Gains<'_>,
     ) -> Result<f64, BackwardFailure> {
         let (nx, nu) = (self.nx, self.nu);
@@ -237,22 +244,10 @@ impl Backward {
                 self.hi[i] = upper[i] - u;
                 self.x[i] = out.feedforward[t * nu + i];
             }
-            let qu: &[f64] = self.qu.as_slice();
-            let outcome = self.qp.solve(&self.h, qu, &self.lo, &self.hi, &mut self.x);
-            if !outcome.status.is_solved() {
-                return Err(BackwardFailure { knot: t });
-            }
-            self.active += nu - outcome.n_free;
-            // K: free rows −H_FF⁻¹ Qux_F, clamped rows 0.
-            self.gain.fill(0.0);
-            let free = self.qp.free_indices().len();
-            for c in 0..nx {
-                for (a, &i) in self.qp.free_indices().iter().enumerate() {
-                    self.rhs[a] = self.qux_reg[(i, c)];
-                }
-                self.qp.solve_free(&mut self.rhs[..free]);
-                for (a, &i) in self.qp.free_indices().iter().enumerate() {
-                    self.gain[(i, c)] = -self.rhs[a];
+            match constraints {
+                None => self.box_step(nx, nu, t)?,
+                Some(cons) => {
+                    self.constrained_step(nx, nu, t, cons, &ctrls[t * nu..(t + 1) * nu])?
                 }
             }
             for i in 0..nu {
@@ -301,6 +296,115 @@ impl Backward {
             out.quu[t * nu * nu..(t + 1) * nu * nu].copy_from_slice(&self.h);
         }
         Ok(total)
+    }
+}
+
+impl Backward {
+    /// k and K from the box QP: free rows of K solve with the free-block factor, clamped rows 0.
+    fn box_step(&mut self, nx: usize, nu: usize, t: usize) -> Result<(), BackwardFailure> {
+        let qu: &[f64] = self.qu.as_slice();
+        let outcome = self.qp.solve(&self.h, qu, &self.lo, &self.hi, &mut self.x);
+        if !outcome.status.is_solved() {
+            return Err(BackwardFailure { knot: t });
+        }
+        self.active += nu - outcome.n_free;
+        self.gain.fill(0.0);
+        let free = self.qp.free_indices().len();
+        for c in 0..nx {
+            for (a, &i) in self.qp.free_indices().iter().enumerate() {
+                self.rhs[a] = self.qux_reg[(i, c)];
+            }
+            self.qp.solve_free(&mut self.rhs[..free]);
+            for (a, &i) in self.qp.free_indices().iter().enumerate() {
+                self.gain[(i, c)] = -self.rhs[a];
+            }
+        }
+        Ok(())
+    }
+
+    /// k from the general QP (`C (ū + δu) ≤ d` and the box); K from the equality-constrained
+    /// LQR on the active set: `[Q̃uu Aᵀ; A 0] [K; Λ] = [−Q̃ux; 0]` with A the active rows
+    /// (constraints within 1e-7 of their bound and controls at a bound). This path allocates
+    /// per knot (a dense KKT solve); problems without general constraints never take it.
+    fn constrained_step(
+        &mut self,
+        nx: usize,
+        nu: usize,
+        t: usize,
+        cons: &CtrlConstraints,
+        u_bar: &[f64],
+    ) -> Result<(), BackwardFailure> {
+        let m = cons.len();
+        self.d_shift.clear();
+        for r in 0..m {
+            let cu: f64 = (0..nu).map(|j| cons.c[r * nu + j] * u_bar[j]).sum();
+            self.d_shift.push(cons.d[r] - cu);
+        }
+        let problem = QpProblem {
+            n: nu,
+            h: &self.h,
+            g: self.qu.as_slice(),
+            c: &cons.c,
+            d: &self.d_shift,
+            lower: &self.lo,
+            upper: &self.hi,
+        };
+        match self.general.solve(&problem, &mut self.x) {
+            QpStatus::Solved | QpStatus::AlmostSolved => {}
+            _ => return Err(BackwardFailure { knot: t }),
+        }
+        // Active rows.
+        let tol = 1e-7;
+        let mut rows: Vec<Vec<f64>> = Vec::new();
+        for r in 0..m {
+            let slack =
+                self.d_shift[r] - (0..nu).map(|j| cons.c[r * nu + j] * self.x[j]).sum::<f64>();
+            if slack < tol {
+                rows.push(cons.c[r * nu..(r + 1) * nu].to_vec());
+            }
+        }
+        for j in 0..nu {
+            if self.x[j] <= self.lo[j] + tol || self.x[j] >= self.hi[j] - tol {
+                let mut row = vec![0.0; nu];
+                row[j] = 1.0;
+                rows.push(row);
+            }
+        }
+        self.active += rows.len();
+        let na = rows.len().min(nu);
+        let n = nu + na;
+        let mut kkt = DMatrix::<f64>::zeros(n, n);
+        for i in 0..nu {
+            for j in 0..nu {
+                kkt[(i, j)] = self.h[i * nu + j];
+            }
+        }
+        for (a, row) in rows.iter().take(na).enumerate() {
+            for j in 0..nu {
+                kkt[(nu + a, j)] = row[j];
+                kkt[(j, nu + a)] = row[j];
+            }
+        }
+        let mut rhs = DMatrix::<f64>::zeros(n, nx);
+        for i in 0..nu {
+            for c in 0..nx {
+                rhs[(i, c)] = -self.qux_reg[(i, c)];
+            }
+        }
+        // A degenerate active set (dependent rows) makes the KKT matrix singular: fall back
+        // to the least-squares solution of the same system.
+        let solution = kkt
+            .clone()
+            .lu()
+            .solve(&rhs)
+            .or_else(|| kkt.svd(true, true).solve(&rhs, 1e-12).ok())
+            .ok_or(BackwardFailure { knot: t })?;
+        for i in 0..nu {
+            for c in 0..nx {
+                self.gain[(i, c)] = solution[(i, c)];
+            }
+        }
+        Ok(())
     }
 }
 

@@ -267,6 +267,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             alpha,
             lower: &self.lower,
             upper: &self.upper,
+            constraints: p.ctrl_constraints.as_ref(),
         };
         self.rollouts[i].run(
             p.model,
@@ -405,6 +406,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             &self.upper,
             self.mu,
             self.settings.regularization,
+            p.ctrl_constraints.as_ref(),
             &mut out,
         )
     }
@@ -456,6 +458,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
                             alpha,
                             lower,
                             upper,
+                            constraints: p.ctrl_constraints.as_ref(),
                         };
                         r.run(
                             p.model,

@@ -52,6 +52,9 @@ pub(crate) struct Policy<'a> {
     pub alpha: f64,
     pub lower: &'a [f64],
     pub upper: &'a [f64],
+    /// General constraints `C u ≤ d`: where the feedback would violate them the control falls
+    /// back to `ū + α k`, feasible as a convex combination of the feasible ū and ū + k.
+    pub constraints: Option<&'a crate::control::problem::CtrlConstraints>,
 }
 
 /// A rollout workspace: its own Data and buffers.
@@ -152,6 +155,15 @@ impl Rollout {
                     + policy.alpha * policy.feedforward[t * nu + j]
                     + feedback;
                 self.u[j] = u.clamp(policy.lower[j], policy.upper[j]);
+            }
+            if let Some(cons) = policy.constraints
+                && cons.violation(&self.u) > 1e-9
+            {
+                for j in 0..nu {
+                    let u = policy.nominal.ctrls[t * nu + j]
+                        + policy.alpha * policy.feedforward[t * nu + j];
+                    self.u[j] = u.clamp(policy.lower[j], policy.upper[j]);
+                }
             }
             self.data.set_ctrl(&self.u)?;
             self.data.save_state(&mut self.trajectory.states[t]);
