@@ -319,66 +319,25 @@ fn samples_have_the_controller_covariance_and_smoothing_keeps_unit_variance() {
 
 #[test]
 fn cartpole_swings_up() {
-    let model = project_model("cartpole");
-    let running = FnResidual::new(6, |_: &Model, d: &Data, r: &mut [f64]| {
-        let th = d.qpos()[1];
-        r[0] = d.qpos()[0];
-        r[1] = 1.0 + th.cos();
-        r[2] = th.sin();
-        r[3] = d.qvel()[0];
-        r[4] = d.qvel()[1];
-        r[5] = d.ctrl()[0];
-    });
-    let terminal = FnResidual::new(5, |_: &Model, d: &Data, r: &mut [f64]| {
-        let th = d.qpos()[1];
-        r[0] = d.qpos()[0];
-        r[1] = 1.0 + th.cos();
-        r[2] = th.sin();
-        r[3] = d.qvel()[0];
-        r[4] = d.qvel()[1];
-    });
-    let data = Data::new(&model).unwrap();
-    let horizon = 300;
-    let mut problem = Problem::new(
-        &model,
-        vec![
-            Term::new("cart", 1, Norm::Quadratic, 0.01),
-            Term::new("upright", 2, Norm::Quadratic, 0.5),
-            Term::new("velocity", 2, Norm::Quadratic, 0.001),
-            Term::new("effort", 1, Norm::Quadratic, 0.01),
-        ],
-        running,
-        vec![
-            Term::new("cart", 1, Norm::Quadratic, 10.0),
-            Term::new("upright", 2, Norm::Quadratic, 300.0),
-            Term::new("velocity", 2, Norm::Quadratic, 30.0),
-        ],
-        terminal,
-        horizon,
-        1,
-        data.state(),
-        vec![0.2; horizon],
-    )
-    .unwrap();
-    let mut solver = Ilqg::new(
-        &mut problem,
+    use apprentice::task::PlanningTask;
+    use apprentice::task::cartpole::Cartpole;
+    let mut task = Cartpole::new(project_model("cartpole")).unwrap();
+    let result = apprentice::task::plan(
+        &mut task,
         IlqgSettings {
             max_iterations: 300,
             ..IlqgSettings::default()
         },
+        1.0,
     )
     .unwrap();
-    let outcome = solver.solve().unwrap();
-    let last = &solver.nominal().states[horizon];
-    eprintln!("{outcome:?}: x = {:?}, v = {:?}", last.qpos, last.qvel);
+    let last = result.states.last().unwrap();
+    eprintln!(
+        "{:?}: x = {:?}, v = {:?}",
+        result.outcome, last.qpos, last.qvel
+    );
+    assert!(task.success(last), "{:?}", result.measures);
     assert!(wrap(last.qpos[1] - std::f64::consts::PI).abs() < 0.05);
     assert!(last.qvel[1].abs() < 0.1 && last.qvel[0].abs() < 0.1);
-    assert!(last.qpos[0].abs() < 2.0);
-    assert!(
-        solver
-            .nominal()
-            .ctrls
-            .iter()
-            .all(|u| (-1.0..=1.0).contains(u))
-    );
+    assert!(result.ctrls.iter().all(|u| (-1.0..=1.0).contains(u)));
 }

@@ -1,12 +1,9 @@
 //! MPC holds the cartpole upright under random pushes and sensor noise.
 mod common;
 
-use apprentice::control::cost::Term;
 use apprentice::control::mpc::{Mpc, MpcSettings, run_mpc};
-use apprentice::control::norm::Norm;
-use apprentice::control::problem::Problem;
-use apprentice::sim::linearize::FnResidual;
-use apprentice::sim::{Data, Model};
+use apprentice::task::PlanningTask;
+use apprentice::task::cartpole::Cartpole;
 use common::project_model;
 use rand::{Rng, SeedableRng};
 
@@ -17,47 +14,10 @@ fn wrap(angle: f64) -> f64 {
 #[test]
 fn mpc_holds_the_cartpole_upright_under_pushes() {
     let model = project_model("cartpole");
-    let running = FnResidual::new(6, |_: &Model, d: &Data, r: &mut [f64]| {
-        let th = d.qpos()[1];
-        r[0] = d.qpos()[0];
-        r[1] = 1.0 + th.cos();
-        r[2] = th.sin();
-        r[3] = d.qvel()[0];
-        r[4] = d.qvel()[1];
-        r[5] = d.ctrl()[0];
-    });
-    let terminal = FnResidual::new(5, |_: &Model, d: &Data, r: &mut [f64]| {
-        let th = d.qpos()[1];
-        r[0] = d.qpos()[0];
-        r[1] = 1.0 + th.cos();
-        r[2] = th.sin();
-        r[3] = d.qvel()[0];
-        r[4] = d.qvel()[1];
-    });
-    let mut data = Data::new(&model).unwrap();
-    data.qpos_mut()[1] = std::f64::consts::PI - 0.1;
-    let horizon = 60;
-    let mut problem = Problem::new(
-        &model,
-        vec![
-            Term::new("cart", 1, Norm::Quadratic, 0.1),
-            Term::new("upright", 2, Norm::Quadratic, 5.0),
-            Term::new("velocity", 2, Norm::Quadratic, 0.01),
-            Term::new("effort", 1, Norm::Quadratic, 0.01),
-        ],
-        running,
-        vec![
-            Term::new("cart", 1, Norm::Quadratic, 1.0),
-            Term::new("upright", 2, Norm::Quadratic, 50.0),
-            Term::new("velocity", 2, Norm::Quadratic, 1.0),
-        ],
-        terminal,
-        horizon,
-        1,
-        data.state(),
-        vec![],
-    )
-    .unwrap();
+    let mut task = Cartpole::new(model.clone()).unwrap();
+    task.start_upright = true;
+    task.set_horizon(60);
+    let mut problem = task.problem().unwrap();
     let mut mpc = Mpc::new(&mut problem, MpcSettings::default()).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let pushes: Vec<(usize, f64)> = (1..5)

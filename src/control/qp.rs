@@ -31,6 +31,19 @@ pub struct QpProblem<'a> {
     pub upper: &'a [f64],
 }
 
+impl QpProblem<'_> {
+    /// Whether every array has the length `n` and `m = d.len()` imply, and `x` has `n`.
+    pub fn fits(&self, x: &[f64]) -> bool {
+        let (n, m) = (self.n, self.d.len());
+        self.h.len() == n * n
+            && self.g.len() == n
+            && self.c.len() == m * n
+            && self.lower.len() == n
+            && self.upper.len() == n
+            && x.len() == n
+    }
+}
+
 /// How a general QP solve ended (a status, not an error: Clarabel's convention).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum QpStatus {
@@ -95,15 +108,8 @@ fn csc(
 
 impl QpSolver for ClarabelQp {
     fn solve(&mut self, p: &QpProblem<'_>, x: &mut [f64]) -> QpStatus {
-        let n = p.n;
-        let m = p.d.len();
-        if p.h.len() != n * n
-            || p.g.len() != n
-            || p.c.len() != m * n
-            || p.lower.len() != n
-            || p.upper.len() != n
-            || x.len() != n
-        {
+        let (n, m) = (p.n, p.d.len());
+        if !p.fits(x) {
             return QpStatus::Failed;
         }
         // Clarabel reads the upper triangle of P.
@@ -180,15 +186,8 @@ impl Default for OsqpQp {
 #[cfg(feature = "osqp")]
 impl QpSolver for OsqpQp {
     fn solve(&mut self, p: &QpProblem<'_>, x: &mut [f64]) -> QpStatus {
-        let n = p.n;
-        let m = p.d.len();
-        if p.h.len() != n * n
-            || p.g.len() != n
-            || p.c.len() != m * n
-            || p.lower.len() != n
-            || p.upper.len() != n
-            || x.len() != n
-        {
+        let (n, m) = (p.n, p.d.len());
+        if !p.fits(x) {
             return QpStatus::Failed;
         }
         // OSQP's form: l ≤ A x ≤ u with A = [C; I].

@@ -278,15 +278,8 @@ impl LinearGaussianController {
         self.mean(model, t, qpos, qvel, act, ctrl)?;
         let t = t.min(self.horizon.saturating_sub(1));
         let l = &self.quu_cholesky[t * nu * nu..(t + 1) * nu * nu];
-        // y = L⁻ᵀ ε by back substitution.
         let mut y = noise.to_vec();
-        for i in (0..nu).rev() {
-            let mut s = y[i];
-            for k in i + 1..nu {
-                s -= l[k * nu + i] * y[k];
-            }
-            y[i] = s / l[i * nu + i];
-        }
+        solve_lower_transposed(l, nu, &mut y);
         let scale = self.covariance_scale.sqrt();
         for j in 0..nu {
             ctrl[j] += scale * y[j];
@@ -305,13 +298,7 @@ impl LinearGaussianController {
         for j in 0..nu {
             let mut y = vec![0.0; nu];
             y[j] = 1.0;
-            for i in (0..nu).rev() {
-                let mut s = y[i];
-                for k in i + 1..nu {
-                    s -= l[k * nu + i] * y[k];
-                }
-                y[i] = s / l[i * nu + i];
-            }
+            solve_lower_transposed(l, nu, &mut y);
             for i in 0..nu {
                 inv_t[i * nu + j] = y[i];
             }
@@ -361,6 +348,17 @@ impl LinearGaussianController {
             })?;
         controller.check()?;
         Ok(controller)
+    }
+}
+
+/// Solves `Lᵀ y = b` in place (`b` becomes `y`) for a lower-triangular row-major `L`.
+fn solve_lower_transposed(l: &[f64], n: usize, b: &mut [f64]) {
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[k * n + i] * b[k];
+        }
+        b[i] = s / l[i * n + i];
     }
 }
 
