@@ -15,6 +15,8 @@ use crate::sim::state::State;
 /// whatever the number of workers or threads.
 pub struct TrajectoryLinearizer {
     workers: Vec<Linearizer>,
+    /// One result slot per worker (reused: no allocation per call).
+    results: Vec<SimResult<()>>,
 }
 
 impl TrajectoryLinearizer {
@@ -28,10 +30,11 @@ impl TrajectoryLinearizer {
         if workers == 0 {
             return Err(SimError::InvalidArgument("0 workers".to_string()));
         }
+        let results = (0..workers).map(|_| Ok(())).collect();
         let workers = (0..workers)
             .map(|_| Linearizer::new(model, settings))
             .collect::<SimResult<Vec<_>>>()?;
-        Ok(TrajectoryLinearizer { workers })
+        Ok(TrajectoryLinearizer { workers, results })
     }
 
     /// Number of workers.
@@ -60,13 +63,14 @@ impl TrajectoryLinearizer {
             return Ok(());
         }
         let chunk = knots.div_ceil(self.workers.len());
-        let results: Vec<SimResult<()>> = self
-            .workers
+        self.results.iter_mut().for_each(|r| *r = Ok(()));
+        self.workers
             .par_iter_mut()
+            .zip(self.results.par_iter_mut())
             .zip(out.par_chunks_mut(chunk))
             .zip(states.par_chunks(chunk))
             .enumerate()
-            .map(|(c, ((worker, outs), states))| {
+            .for_each(|(c, (((worker, result), outs), states))| {
                 for (i, (out, state)) in outs.iter_mut().zip(states).enumerate() {
                     let t = c * chunk + i;
                     let ctrl = if nu == 0 {
@@ -74,11 +78,18 @@ impl TrajectoryLinearizer {
                     } else {
                         &ctrls[t * nu..(t + 1) * nu]
                     };
-                    worker.linearize(model, state, ctrl, residual, out)?;
+                    if let Err(e) = worker.linearize(model, state, ctrl, residual, out) {
+                        *result = Err(e);
+                        return;
+                    }
                 }
-                Ok(())
-            })
-            .collect();
-        results.into_iter().collect()
+            });
+        // The earliest failing chunk's error (chunks are in knot order).
+        for r in &self.results {
+            if let Err(e) = r {
+                return Err(e.clone());
+            }
+        }
+        Ok(())
     }
 }
