@@ -100,18 +100,36 @@ impl Residual for NoResidual {
 pub struct FnResidual<F> {
     dim: usize,
     f: F,
+    sensors: bool,
 }
 
 impl<F: Fn(&Model, &Data, &mut [f64]) + Sync> FnResidual<F> {
-    /// Wraps `f`, which writes `dim` components.
+    /// Wraps `f`, which writes `dim` components and may read `sensordata`.
     pub fn new(dim: usize, f: F) -> Self {
-        FnResidual { dim, f }
+        FnResidual {
+            dim,
+            f,
+            sensors: true,
+        }
+    }
+
+    /// Wraps `f`, which never reads `sensordata`: the sweep then skips the sensor stages
+    /// (cheaper on models with many sensors, like ADROIT's 65).
+    pub fn without_sensors(dim: usize, f: F) -> Self {
+        FnResidual {
+            dim,
+            f,
+            sensors: false,
+        }
     }
 }
 
 impl<F: Fn(&Model, &Data, &mut [f64]) + Sync> Residual for FnResidual<F> {
     fn dim(&self) -> usize {
         self.dim
+    }
+    fn needs_sensors(&self) -> bool {
+        self.sensors
     }
     fn eval(&self, model: &Model, data: &Data, out: &mut [f64]) {
         (self.f)(model, data, out)
