@@ -233,31 +233,7 @@ fn run_peer(python: &PathBuf, script: &PathBuf, args: &[&str]) -> Result<Option<
 
 fn python_peer_us(args: &SimArgs, model: &str) -> Result<Option<f64>> {
     let python = peer_python(args.python.as_ref());
-    let script = args.peers.join("py_transitionfd.py");
-    if !python.is_file() || !script.is_file() {
-        return Ok(None);
-    }
-    let mut cmd = Command::new(&python);
-    cmd.arg(&script).arg(model);
-    if models::ADROIT_TASKS.contains(&model) {
-        cmd.env("ADROIT_DIR", models::adroit_dir());
-    }
-    let out = cmd.output().context("running the Python peer")?;
-    if !out.status.success() {
-        bail!(
-            "python peer failed: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-    }
-    let text = String::from_utf8_lossy(&out.stdout);
-    let last = text.lines().last().unwrap_or_default();
-    let value = last
-        .split(':')
-        .nth(1)
-        .and_then(|v| v.split_whitespace().next())
-        .and_then(|v| v.parse::<f64>().ok())
-        .with_context(|| format!("cannot parse the peer's output {last:?}"))?;
-    Ok(Some(value))
+    run_peer(&python, &args.peers.join("py_transitionfd.py"), &[model])
 }
 
 fn bench_sim(args: &SimArgs) -> Result<()> {
