@@ -448,9 +448,34 @@ fn bench_ilqg(
 /// (H, g, lower, upper) of a random box QP.
 type BoxProblem = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
+/// Seconds for `solver` to solve every box problem of `data` (n variables) through the
+/// general QP trait.
+fn time_qp(
+    solver: &mut dyn apprentice::control::qp::QpSolver,
+    data: &[BoxProblem],
+    n: usize,
+    x: &mut [f64],
+) -> f64 {
+    perf::time(|| {
+        for (h, g, lo, hi) in data {
+            let p = apprentice::control::qp::QpProblem {
+                n,
+                h,
+                g,
+                c: &[],
+                d: &[],
+                lower: lo,
+                upper: hi,
+            };
+            solver.solve(&p, x);
+        }
+    })
+    .0
+}
+
 fn bench_qp(problems: usize) -> Result<()> {
     use apprentice::control::boxqp::BoxQp;
-    use apprentice::control::qp::{ClarabelQp, QpProblem, QpSolver};
+    use apprentice::control::qp::ClarabelQp;
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
     for n in [2usize, 4, 8, 16, 30] {
@@ -478,42 +503,19 @@ fn bench_qp(problems: usize) -> Result<()> {
                 qp.solve(h, g, lo, hi, &mut x);
             }
         });
-        let mut clarabel = ClarabelQp::default();
-        let (clarabel_secs, _) = perf::time(|| {
-            for (h, g, lo, hi) in &data {
-                let p = QpProblem {
-                    n,
-                    h,
-                    g,
-                    c: &[],
-                    d: &[],
-                    lower: lo,
-                    upper: hi,
-                };
-                clarabel.solve(&p, &mut x);
-            }
-        });
+        let clarabel_secs = time_qp(&mut ClarabelQp::default(), &data, n, &mut x);
         let per = |secs: f64| 1e6 * secs / problems as f64;
         println!("qp_boxqp_us_n{n}: {:.2}", per(box_secs));
         println!("qp_clarabel_us_n{n}: {:.2}", per(clarabel_secs));
         println!("qp_clarabel_vs_boxqp_n{n}: {:.1}", clarabel_secs / box_secs);
         #[cfg(feature = "osqp")]
         {
-            let mut osqp = apprentice::control::qp::OsqpQp::default();
-            let (osqp_secs, _) = perf::time(|| {
-                for (h, g, lo, hi) in &data {
-                    let p = QpProblem {
-                        n,
-                        h,
-                        g,
-                        c: &[],
-                        d: &[],
-                        lower: lo,
-                        upper: hi,
-                    };
-                    osqp.solve(&p, &mut x);
-                }
-            });
+            let osqp_secs = time_qp(
+                &mut apprentice::control::qp::OsqpQp::default(),
+                &data,
+                n,
+                &mut x,
+            );
             println!("qp_osqp_us_n{n}: {:.2}", per(osqp_secs));
             println!("qp_osqp_vs_boxqp_n{n}: {:.1}", osqp_secs / box_secs);
         }

@@ -200,9 +200,12 @@ impl LinearGaussianController {
         act: &[f64],
         ctrl: &mut [f64],
     ) -> Result<(), ControllerError> {
-        self.mean(model, t, qpos, qvel, act, ctrl)
+        self.mean(model, t, qpos, qvel, act, ctrl)?;
+        self.clamp(ctrl);
+        Ok(())
     }
 
+    /// `ū + K (x ⊖ x̄)` without clamping (the mean of [`LinearGaussianController::sample`]).
     fn mean(
         &self,
         model: &Model,

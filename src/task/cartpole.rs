@@ -17,16 +17,7 @@ pub struct Cartpole {
 impl Cartpole {
     /// The task on `model` (slider + hinge, one actuator). Errors: a model of another shape.
     pub fn new(model: Model) -> SimResult<Cartpole> {
-        let s = model.sizes();
-        if (s.nq, s.nv, s.nu) != (2, 2, 1) {
-            return Err(crate::sim::SimError::ModelMismatch(format!(
-                "the cartpole task needs nq = nv = 2 and nu = 1, {} has {} / {} / {}",
-                model.source(),
-                s.nq,
-                s.nv,
-                s.nu
-            )));
-        }
+        super::require_shape(&model, "cartpole", 2, 2, 1)?;
         Ok(Cartpole {
             model,
             horizon: 300,

@@ -179,3 +179,25 @@ pub fn plan_with_progress<T: PlanningTask>(
         measures,
     })
 }
+
+/// Checks that `model` has the shape a task needs: errors with
+/// [`crate::sim::SimError::ModelMismatch`] naming the task and both shapes.
+pub fn require_shape(
+    model: &Model,
+    task: &str,
+    nq: usize,
+    nv: usize,
+    nu: usize,
+) -> crate::sim::SimResult<()> {
+    let s = model.sizes();
+    if (s.nq, s.nv, s.nu) == (nq, nv, nu) {
+        return Ok(());
+    }
+    Err(crate::sim::SimError::ModelMismatch(format!(
+        "the {task} task needs nq = {nq}, nv = {nv}, nu = {nu}; {} has {} / {} / {}",
+        model.source(),
+        s.nq,
+        s.nv,
+        s.nu
+    )))
+}

@@ -17,16 +17,7 @@ impl Pendulum {
     /// The task on `model` (one hinge, one actuator). Errors: [`crate::sim::SimError`] if the
     /// model does not have nq = nv = nu = 1.
     pub fn new(model: Model) -> SimResult<Pendulum> {
-        let s = model.sizes();
-        if (s.nq, s.nv, s.nu) != (1, 1, 1) {
-            return Err(crate::sim::SimError::ModelMismatch(format!(
-                "the pendulum task needs nq = nv = nu = 1, {} has {} / {} / {}",
-                model.source(),
-                s.nq,
-                s.nv,
-                s.nu
-            )));
-        }
+        super::require_shape(&model, "pendulum", 1, 1, 1)?;
         Ok(Pendulum {
             model,
             horizon: 400,
