@@ -15,6 +15,7 @@ pub mod cli;
 pub mod control;
 pub mod io;
 pub mod models;
+pub mod nn;
 pub mod perf;
 pub mod sim;
 pub mod task;
