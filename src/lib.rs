@@ -14,6 +14,7 @@
 pub mod cli;
 pub mod control;
 pub mod io;
+pub mod learn;
 pub mod models;
 pub mod nn;
 pub mod perf;

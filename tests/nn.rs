@@ -9,7 +9,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 fn random_vec(rng: &mut impl Rng, n: usize, scale: f64) -> Vec<f64> {
-    (0..n).map(|_| scale * rng.random_range(-1.0..1.0)).collect()
+    (0..n)
+        .map(|_| scale * rng.random_range(-1.0..1.0))
+        .collect()
 }
 
 fn rel_err(a: f64, b: f64) -> f64 {
@@ -35,7 +37,14 @@ fn backward_matches_central_differences_for_every_activation() {
         mlp.forward(&params, &input, batch, &mut ws);
         let mut grad = vec![0.0; mlp.num_params()];
         let mut d_input = vec![0.0; input.len()];
-        mlp.backward(&params, &input, &mut ws, &weights, &mut grad, Some(&mut d_input));
+        mlp.backward(
+            &params,
+            &input,
+            &mut ws,
+            &weights,
+            &mut grad,
+            Some(&mut d_input),
+        );
         let eps = 1e-6;
         let mut worst: f64 = 0.0;
         for i in 0..params.len() {
@@ -71,7 +80,11 @@ fn jvp_matches_central_differences() {
         let jv = mlp.jvp(&params, &input, batch, &tangent, &mut ws).to_vec();
         let eps = 1e-6;
         let shifted = |s: f64| {
-            let p: Vec<f64> = params.iter().zip(&tangent).map(|(a, v)| a + s * v).collect();
+            let p: Vec<f64> = params
+                .iter()
+                .zip(&tangent)
+                .map(|(a, v)| a + s * v)
+                .collect();
             let mut ws = Workspace::default();
             mlp.forward(&p, &input, batch, &mut ws).to_vec()
         };
@@ -199,7 +212,15 @@ fn bc_loss_gradients_match_central_differences() {
             p.params.copy_from_slice(params);
             let mut ws = PolicyWorkspace::default();
             let mut g = vec![0.0; params.len()];
-            p.bc_loss_grad(&normalized, &actions, batch, loss, 1.0 / batch as f64, &mut ws, &mut g)
+            p.bc_loss_grad(
+                &normalized,
+                &actions,
+                batch,
+                loss,
+                1.0 / batch as f64,
+                &mut ws,
+                &mut g,
+            )
         };
         let mut ws = PolicyWorkspace::default();
         let mut grad = vec![0.0; policy.num_params()];
@@ -223,7 +244,11 @@ fn bc_loss_gradients_match_central_differences() {
                 assert!(fd.abs() < 1e-9, "MSE does not depend on log σ");
                 continue;
             }
-            assert!(rel_err(grad[i], fd) < 1e-6, "{loss:?} parameter {i}: {} vs {fd}", grad[i]);
+            assert!(
+                rel_err(grad[i], fd) < 1e-6,
+                "{loss:?} parameter {i}: {} vs {fd}",
+                grad[i]
+            );
         }
     }
 }
@@ -256,7 +281,10 @@ fn conjugate_gradient_solves_an_spd_system() {
     );
     assert!(report.converged, "{report:?}");
     let a_mat = nalgebra::DMatrix::from_row_slice(n, n, &a);
-    let direct = a_mat.lu().solve(&nalgebra::DVector::from_row_slice(&b)).unwrap();
+    let direct = a_mat
+        .lu()
+        .solve(&nalgebra::DVector::from_row_slice(&b))
+        .unwrap();
     for i in 0..n {
         assert!((x[i] - direct[i]).abs() < 1e-8, "{} vs {}", x[i], direct[i]);
     }
@@ -284,9 +312,13 @@ fn behaviour_cloning_fits_a_known_function() {
     policy.normalize_obs(&obs, &mut normalized).unwrap();
     let actions: Vec<f32> = acts.iter().map(|a| *a as f32).collect();
     let mut trainer = BcTrainer::new(&policy, BcLoss::Mse, AdamSettings::default()).unwrap();
-    let first = trainer.epoch(&mut policy, &normalized, &actions, 64, &mut rng).unwrap();
+    let first = trainer
+        .epoch(&mut policy, &normalized, &actions, 64, &mut rng)
+        .unwrap();
     for _ in 0..60 {
-        trainer.epoch(&mut policy, &normalized, &actions, 64, &mut rng).unwrap();
+        trainer
+            .epoch(&mut policy, &normalized, &actions, 64, &mut rng)
+            .unwrap();
     }
     let mut ws = PolicyWorkspace::default();
     let mut a = [0.0; 2];
@@ -302,7 +334,11 @@ fn behaviour_cloning_fits_a_known_function() {
             var += (t[j] - mean[j]).powi(2);
         }
     }
-    assert!(err / var < 0.02, "relative MSE {} (first epoch loss {first})", err / var);
+    assert!(
+        err / var < 0.02,
+        "relative MSE {} (first epoch loss {first})",
+        err / var
+    );
 }
 
 #[test]
@@ -315,5 +351,12 @@ fn bad_inputs_are_errors() {
     let mut a = [0.0; 2];
     assert!(policy.act(&[0.0, 1.0], &mut a, &mut ws).is_err());
     assert!(policy.act(&[0.0, f64::NAN, 1.0], &mut a, &mut ws).is_err());
-    assert!(AdamSettings { learning_rate: -1.0, ..Default::default() }.validate().is_err());
+    assert!(
+        AdamSettings {
+            learning_rate: -1.0,
+            ..Default::default()
+        }
+        .validate()
+        .is_err()
+    );
 }

@@ -69,6 +69,30 @@ enum Command_ {
         #[arg(long, default_value_t = 200)]
         problems: usize,
     },
+    /// Behaviour-cloning throughput (samples/s) of an MLP 39 → 64 → 64 → 30 (tanh) with MSE and
+    /// Adam on 100k synthetic samples, at batch 64 and 1024 on one and two threads, and the
+    /// latency of one deterministic action for a single observation. With ../shared/peers
+    /// set up with PyTorch (`bash ../shared/peers/setup.sh torch`) it runs torch_bc_train.py and
+    /// torch_infer.py in the same run and prints `bc_b64_vs_torch` (target ≥ 4),
+    /// `bc_b1024_vs_torch` (target ≥ 2) and `infer_vs_torch` (target ≥ 20), each against
+    /// PyTorch's faster thread setting.
+    Nn {
+        /// Samples in the synthetic training set.
+        #[arg(long, default_value_t = 100_000)]
+        samples: usize,
+        /// Timed epochs per configuration (after one warm-up epoch).
+        #[arg(long, default_value_t = 3)]
+        epochs: usize,
+        /// Timed epochs of the PyTorch peer.
+        #[arg(long, default_value_t = 4)]
+        torch_epochs: usize,
+        /// Python interpreter of the peers' environment (default as for `sim`).
+        #[arg(long)]
+        python: Option<PathBuf>,
+        /// Directory of the peer scripts.
+        #[arg(long, default_value = "../shared/peers")]
+        peers: PathBuf,
+    },
     /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
     /// two engine builds in one run).
     #[command(hide = true)]
@@ -363,6 +387,13 @@ fn main() -> Result<()> {
             peers,
         } => bench_ilqg(*knots, *iterations, *threads, python.as_ref(), peers),
         Command_::Qp { problems } => bench_qp(*problems),
+        Command_::Nn {
+            samples,
+            epochs,
+            torch_epochs,
+            python,
+            peers,
+        } => bench_nn(*samples, *epochs, *torch_epochs, python.as_ref(), peers),
         Command_::StepRate { model, steps } => {
             let (_, model) = load(model)?;
             println!("steps_per_s: {:.1}", own_rate(&model, *steps)?);
@@ -520,5 +551,80 @@ fn bench_qp(problems: usize) -> Result<()> {
             println!("qp_osqp_vs_boxqp_n{n}: {:.1}", osqp_secs / box_secs);
         }
     }
+    Ok(())
+}
+
+fn bench_nn(
+    samples: usize,
+    epochs: usize,
+    torch_epochs: usize,
+    python: Option<&PathBuf>,
+    peers: &std::path::Path,
+) -> Result<()> {
+    use apprentice::perf::nn as work;
+    let (obs, act) = work::synthetic_data(samples, 1);
+    let mut ours = std::collections::HashMap::new();
+    for batch in [64usize, 1024] {
+        for threads in [1usize, 2] {
+            let rate = pool(threads)?
+                .install(|| work::bc_samples_per_second(&obs, &act, batch, epochs))?;
+            println!("bc_b{batch}_t{threads}_samples_per_s: {rate:.0}");
+            ours.insert((batch, threads), rate);
+        }
+    }
+    let infer = work::inference_us(200_000)?;
+    println!("infer_us: {infer:.3}");
+    let python = peer_python(python);
+    let train_script = peers.join("torch_bc_train.py");
+    let torch_ready = python.is_file()
+        && Command::new(&python)
+            .args(["-c", "import torch"])
+            .output()
+            .map(|o| o.status.success())
+            .unwrap_or(false);
+    if !torch_ready || !train_script.is_file() {
+        println!("# PyTorch peer not set up (bash ../shared/peers/setup.sh torch): no ratios");
+        return Ok(());
+    }
+    let n = samples.to_string();
+    let e = torch_epochs.to_string();
+    for batch in [64usize, 1024] {
+        let mut best_torch: f64 = 0.0;
+        for threads in [1usize, 2] {
+            let b = batch.to_string();
+            let t = threads.to_string();
+            let rate = run_peer(
+                &python,
+                &train_script,
+                &[
+                    "--batch",
+                    &b,
+                    "--threads",
+                    &t,
+                    "--epochs",
+                    &e,
+                    "--nsamples",
+                    &n,
+                ],
+            )?
+            .context("torch_bc_train.py")?;
+            println!("torch_bc_b{batch}_t{threads}_samples_per_s: {rate:.0}");
+            best_torch = best_torch.max(rate);
+        }
+        let best_ours = ours[&(batch, 1)].max(ours[&(batch, 2)]);
+        println!("bc_b{batch}_vs_torch: {:.2}", best_ours / best_torch);
+    }
+    let mut best_infer = f64::INFINITY;
+    for threads in ["1", "2"] {
+        let us = run_peer(
+            &python,
+            &peers.join("torch_infer.py"),
+            &["--threads", threads, "--mode", "numpy"],
+        )?
+        .context("torch_infer.py")?;
+        println!("torch_infer_t{threads}_us: {us:.1}");
+        best_infer = best_infer.min(us);
+    }
+    println!("infer_vs_torch: {:.1}", best_infer / infer);
     Ok(())
 }

@@ -1,5 +1,7 @@
 //! `cartpole`: plan (offline iLQG) and mpc (receding horizon) on models/cartpole.xml.
 //! `cargo run --release --bin cartpole -- plan`; `--help` lists the flags.
+#[path = "common/learning.rs"]
+mod learning;
 #[path = "common/planning.rs"]
 mod planning;
 
@@ -9,6 +11,7 @@ fn main() -> anyhow::Result<()> {
     planning::main(
         "cartpole",
         apprentice::models::path("cartpole"),
+        1,
         |model, _condition| Ok(Cartpole::new(model)?),
     )
 }

@@ -69,6 +69,20 @@ impl<'p, 'm, R: Residual, RT: Residual> Mpc<'p, 'm, R, RT> {
         Ok(())
     }
 
+    /// Starts over from `state` with the nominal controls `ctrls` (T × nu): open-loop roll-out,
+    /// then `warmup_iterations` iterations (a new episode).
+    /// Errors: [`crate::sim::SimError`] from the simulator.
+    pub fn restart(&mut self, state: &State, ctrls: &[f64]) -> SimResult<()> {
+        self.solver.reset_start(state, ctrls)?;
+        for _ in 0..self.settings.warmup_iterations {
+            if self.solver.iterate()?.is_some() {
+                break;
+            }
+        }
+        self.steps = 0;
+        Ok(())
+    }
+
     /// The control to apply now: the first control of the current plan.
     pub fn action(&self) -> &[f64] {
         let nu = self.solver.problem().model.nu();

@@ -30,10 +30,9 @@ impl Activation {
         match self {
             Activation::Tanh => T::tanh_in_place(values),
             Activation::Relu => {
+                // A select, not a branch (NaN stays NaN: the comparison is false).
                 for v in values.iter_mut() {
-                    if !(*v > T::zero()) && !v.is_nan_value() {
-                        *v = T::zero();
-                    }
+                    *v = if *v < T::zero() { T::zero() } else { *v };
                 }
             }
             Activation::Softplus => {

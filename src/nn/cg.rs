@@ -32,7 +32,8 @@ pub fn conjugate_gradient<T: Real>(
     let mut r = b.to_vec();
     let mut p = b.to_vec();
     let mut ap = vec![T::zero(); n];
-    let dot = |a: &[T], c: &[T]| -> f64 { a.iter().zip(c).map(|(u, v)| u.as_f64() * v.as_f64()).sum() };
+    let dot =
+        |a: &[T], c: &[T]| -> f64 { a.iter().zip(c).map(|(u, v)| u.as_f64() * v.as_f64()).sum() };
     let mut rr = dot(&r, &r);
     let mut report = CgReport {
         iterations: 0,

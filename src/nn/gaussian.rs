@@ -51,10 +51,7 @@ impl Normalization {
         scale_floor: f64,
     ) -> Result<Normalization, NnError> {
         let rows = observations.len() / obs_dim.max(1);
-        if rows == 0
-            || observations.len() != rows * obs_dim
-            || actions.len() != rows * act_dim
-        {
+        if rows == 0 || observations.len() != rows * obs_dim || actions.len() != rows * act_dim {
             return Err(NnError::Dimension(format!(
                 "normalization from {} observation values (obs_dim {obs_dim}) and {} action values (act_dim {act_dim})",
                 observations.len(),
@@ -225,7 +222,12 @@ impl<T: Real> GaussianPolicy<T> {
                 n.out_shift.len()
             )));
         }
-        let all = n.in_shift.iter().chain(&n.in_scale).chain(&n.out_shift).chain(&n.out_scale);
+        let all = n
+            .in_shift
+            .iter()
+            .chain(&n.in_scale)
+            .chain(&n.out_shift)
+            .chain(&n.out_scale);
         if all.clone().any(|v| !v.is_finite())
             || n.in_scale.iter().chain(&n.out_scale).any(|s| !(*s > 0.0))
         {
@@ -272,7 +274,8 @@ impl<T: Real> GaussianPolicy<T> {
         ws: &'w mut PolicyWorkspace<T>,
     ) -> &'w [T] {
         let ad = self.act_dim();
-        self.mlp.forward(self.network_params(), obs_normalized, batch, &mut ws.mlp);
+        self.mlp
+            .forward(self.network_params(), obs_normalized, batch, &mut ws.mlp);
         ws.d_out.resize(batch * ad, T::zero());
         let out = ws.mlp.layer_output(self.mlp.layers() - 1);
         for (o, y) in ws.d_out.chunks_exact_mut(ad).zip(out.chunks_exact(ad)) {
@@ -432,7 +435,13 @@ impl<T: Real> GaussianPolicy<T> {
     ) {
         let n_net = self.mlp.num_params();
         let ad = self.act_dim();
-        let jv = self.mlp.jvp(self.network_params(), obs_normalized, batch, &v[..n_net], &mut ws.mlp);
+        let jv = self.mlp.jvp(
+            self.network_params(),
+            obs_normalized,
+            batch,
+            &v[..n_net],
+            &mut ws.mlp,
+        );
         ws.d_out.resize(batch * ad, T::zero());
         // J = diag(out_scale) · J_net, so Jᵀ Σ⁻¹ J v = J_netᵀ (out_scale² / σ² ⊙ J_net v).
         let weights: Vec<T> = (0..ad)
@@ -474,7 +483,11 @@ impl<T: Real> GaussianPolicy<T> {
         out: &mut [T],
     ) -> Result<(), NnError> {
         let n = self.params.len();
-        if v.len() != n || out.len() != n || obs_normalized.len() != batch * self.obs_dim() || batch == 0 {
+        if v.len() != n
+            || out.len() != n
+            || obs_normalized.len() != batch * self.obs_dim()
+            || batch == 0
+        {
             return Err(NnError::Dimension(format!(
                 "Fisher-vector product: v {} / out {} (expected {n}), observations {} for batch {batch}",
                 v.len(),

@@ -175,7 +175,11 @@ impl Mlp {
             let (inputs, outputs) = (self.sizes[layer], self.sizes[layer + 1]);
             let (w, b) = self.layer_ranges(layer);
             let (before, rest) = ws.outputs.split_at_mut(layer);
-            let prev: &[T] = if layer == 0 { input } else { &before[layer - 1] };
+            let prev: &[T] = if layer == 0 {
+                input
+            } else {
+                &before[layer - 1]
+            };
             let out = &mut rest[0];
             affine(
                 &params[w],
@@ -210,7 +214,11 @@ impl Mlp {
         let batch = ws.batch;
         self.check(params, input, batch);
         assert_eq!(grad.len(), self.params, "gradient buffer length");
-        assert_eq!(d_output.len(), batch * self.output_dim(), "output gradient shape");
+        assert_eq!(
+            d_output.len(),
+            batch * self.output_dim(),
+            "output gradient shape"
+        );
         ws.delta[..d_output.len()].copy_from_slice(d_output);
         let mut d_input = d_input;
         for layer in (0..self.layers()).rev() {

@@ -41,7 +41,11 @@ impl BcTrainer {
     /// A trainer for `policy` (its parameter count fixes Adam's size).
     ///
     /// Errors: [`NnError::Setting`] from the Adam settings.
-    pub fn new(policy: &GaussianPolicy<f32>, loss: BcLoss, adam: AdamSettings) -> Result<Self, NnError> {
+    pub fn new(
+        policy: &GaussianPolicy<f32>,
+        loss: BcLoss,
+        adam: AdamSettings,
+    ) -> Result<Self, NnError> {
         Ok(BcTrainer {
             adam: Adam::new(policy.num_params(), adam)?,
             loss,

@@ -65,7 +65,9 @@ impl ValueFunction {
         if out.is_empty() {
             return Ok(());
         }
-        let y = self.mlp.forward(&self.params, features, out.len(), &mut self.ws);
+        let y = self
+            .mlp
+            .forward(&self.params, features, out.len(), &mut self.ws);
         out.copy_from_slice(y);
         Ok(())
     }
@@ -132,7 +134,8 @@ impl ValueFunction {
                 dy.clear();
                 dy.extend(pred.iter().zip(&by).map(|(p, t)| 2.0 * (p - t) / n as f32));
                 self.grad.fill(0.0);
-                self.mlp.backward(&self.params, &bx, &mut self.ws, &dy, &mut self.grad, None);
+                self.mlp
+                    .backward(&self.params, &bx, &mut self.ws, &dy, &mut self.grad, None);
                 self.adam.step(&mut self.params, &mut self.grad)?;
             }
         }

@@ -5,6 +5,7 @@
 //! machines drift by 10-30 % between minutes.
 
 pub mod ilqg;
+pub mod nn;
 
 use std::time::Instant;
 

@@ -61,6 +61,69 @@ impl State {
         }
     }
 
+    /// Length of [`State::to_flat`] for a model of sizes `s`: 1 (time) + all field lengths.
+    pub fn flat_len(s: &Sizes) -> usize {
+        1 + s.nq + 3 * s.nv + s.na + s.nu + 7 * s.nmocap + s.nuserdata + 6 * s.nbody + s.nextra
+    }
+
+    /// The state as one vector, in field order: time, qpos, qvel, act, ctrl, qacc_warmstart,
+    /// mocap_pos, mocap_quat, userdata, qfrc_applied, xfrc_applied, extra (what datasets store
+    /// as an episode's initial state).
+    pub fn to_flat(&self) -> Vec<f64> {
+        let mut out = vec![self.time];
+        for part in [
+            &self.qpos,
+            &self.qvel,
+            &self.act,
+            &self.ctrl,
+            &self.qacc_warmstart,
+            &self.mocap_pos,
+            &self.mocap_quat,
+            &self.userdata,
+            &self.qfrc_applied,
+            &self.xfrc_applied,
+            &self.extra,
+        ] {
+            out.extend_from_slice(part);
+        }
+        out
+    }
+
+    /// The inverse of [`State::to_flat`] for `model`.
+    ///
+    /// Errors: [`SimError::Dimension`] if `flat` does not have [`State::flat_len`] values.
+    pub fn from_flat(model: &Model, flat: &[f64]) -> SimResult<State> {
+        let s = model.sizes();
+        if flat.len() != State::flat_len(&s) {
+            return Err(SimError::Dimension {
+                what: "flat state",
+                expected: State::flat_len(&s),
+                got: flat.len(),
+            });
+        }
+        let mut state = State::zeros(model);
+        state.time = flat[0];
+        let mut at = 1;
+        for part in [
+            &mut state.qpos,
+            &mut state.qvel,
+            &mut state.act,
+            &mut state.ctrl,
+            &mut state.qacc_warmstart,
+            &mut state.mocap_pos,
+            &mut state.mocap_quat,
+            &mut state.userdata,
+            &mut state.qfrc_applied,
+            &mut state.xfrc_applied,
+            &mut state.extra,
+        ] {
+            let n = part.len();
+            part.copy_from_slice(&flat[at..at + n]);
+            at += n;
+        }
+        Ok(state)
+    }
+
     /// Makes `self` a copy of `other`, reusing its buffers (no allocation once the lengths
     /// match; `clone_from` of a derived `Clone` would allocate).
     pub fn copy_from(&mut self, other: &State) {

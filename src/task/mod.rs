@@ -57,6 +57,18 @@ pub trait PlanningTask: Sync {
     /// Named scalar measures of the final state, for reports (distances, angles …).
     fn measures(&self, final_state: &State) -> Vec<(&'static str, f64)>;
 
+    /// Dimension of the observation a learned policy sees. Default `nq + nv`.
+    fn obs_dim(&self) -> usize {
+        self.model().nq() + self.model().nv()
+    }
+    /// Writes the observation of `data` (positions up to date: after a forward pass) to `obs`
+    /// (obs_dim). Default: `qpos` then `qvel`.
+    fn observe(&self, data: &crate::sim::Data, obs: &mut [f64]) {
+        let nq = self.model().nq();
+        obs[..nq].copy_from_slice(data.qpos());
+        obs[nq..].copy_from_slice(data.qvel());
+    }
+
     /// The iLQG problem of this task.
     fn problem(&self) -> Result<Problem<'_, Self::Running, Self::Terminal>, ProblemError> {
         let (running, running_residual) = self.running();

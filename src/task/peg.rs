@@ -195,6 +195,22 @@ impl PlanningTask for Peg {
     fn horizon(&self) -> usize {
         self.horizon
     }
+    fn obs_dim(&self) -> usize {
+        self.model.nq() + self.model.nv() + 6
+    }
+    /// `qpos`, `qvel`, then the peg bottom and top relative to their targets at the hole floor
+    /// (m, world): what tells a policy where the hole is (GPS's end-effector points).
+    fn observe(&self, data: &Data, obs: &mut [f64]) {
+        let (nq, nv) = (self.model.nq(), self.model.nv());
+        obs[..nq].copy_from_slice(data.qpos());
+        obs[nq..nq + nv].copy_from_slice(data.qvel());
+        let sites = data.site_xpos();
+        for (k, site) in [self.bottom, self.top].into_iter().enumerate() {
+            for i in 0..3 {
+                obs[nq + nv + 3 * k + i] = sites[3 * site + i] - self.floor_targets[3 * k + i];
+            }
+        }
+    }
     fn set_horizon(&mut self, horizon: usize) {
         self.horizon = horizon;
     }

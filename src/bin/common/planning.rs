@@ -70,6 +70,57 @@ pub enum Command {
         #[arg(long, default_value_t = 0.0)]
         noise: f64,
     },
+    /// Expert demonstrations to an .npz dataset (observations, expert actions, rewards,
+    /// episode boundaries, initial states; numpy opens it with np.load). Experts are planned
+    /// for every condition; episodes start from each condition's start state plus noise.
+    Demos {
+        #[command(flatten)]
+        common: Common,
+        #[command(flatten)]
+        learn: crate::learning::LearnArgs,
+        /// Episodes to record (conditions cycle).
+        #[arg(long, default_value_t = 8)]
+        episodes: usize,
+        /// Dataset file to append to (default: demos.npz in the run directory). An existing
+        /// file is extended; it is replaced only once the new file is complete.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: Option<PathBuf>,
+    },
+    /// Behaviour cloning on a dataset (from `demos`); writes policy.safetensors (+ .json),
+    /// metrics.jsonl, loss.svg / loss.png, summary.json; prints success_rate and mean_return.
+    Bc {
+        #[command(flatten)]
+        common: Common,
+        #[command(flatten)]
+        learn: crate::learning::LearnArgs,
+        /// The dataset.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: PathBuf,
+    },
+    /// DAgger with the chosen expert: β-mixed roll-outs, expert labels at every visited state,
+    /// aggregated data, retraining, evaluation after every iteration. `--compare-bc` also runs
+    /// behaviour cloning with the same budget of expert labels and prints both success rates.
+    /// Writes metrics.jsonl, learning_curve.svg / .png, checkpoints and datasets per method.
+    Dagger {
+        #[command(flatten)]
+        common: Common,
+        #[command(flatten)]
+        learn: crate::learning::LearnArgs,
+        /// Also run behaviour cloning with the same label budget.
+        #[arg(long)]
+        compare_bc: bool,
+    },
+    /// Evaluates a checkpoint over episodes from the reset distribution: success rate and mean
+    /// return.
+    Eval {
+        #[command(flatten)]
+        common: Common,
+        #[command(flatten)]
+        learn: crate::learning::LearnArgs,
+        /// The checkpoint (policy.safetensors).
+        #[arg(long, value_name = "FILE.safetensors")]
+        checkpoint: PathBuf,
+    },
 }
 
 #[derive(Parser, Debug)]
@@ -88,6 +139,8 @@ pub struct Config {
     pub mpc: MpcSettings,
     /// Σ = covariance_scale · Quu⁻¹ in the saved controller.
     pub covariance_scale: f64,
+    /// Learning: reset distribution, DAgger, behaviour cloning.
+    pub learn: crate::learning::LearnConfig,
 }
 
 impl Config {
@@ -100,6 +153,7 @@ impl Config {
                 ..MpcSettings::default()
             },
             covariance_scale: 1.0,
+            learn: crate::learning::LearnConfig::default(),
         }
     }
 }
@@ -110,6 +164,7 @@ impl Default for Config {
             ilqg: IlqgSettings::default(),
             mpc: MpcSettings::default(),
             covariance_scale: 1.0,
+            learn: crate::learning::LearnConfig::default(),
         }
     }
 }
@@ -174,6 +229,7 @@ fn progress_bar(len: u64, message: &str) -> ProgressBar {
 pub fn main<T: PlanningTask>(
     name: &str,
     default_model: PathBuf,
+    conditions: usize,
     make: impl Fn(Model, usize) -> Result<T>,
 ) -> Result<()> {
     apprentice::cli::init_logging();
@@ -181,6 +237,10 @@ pub fn main<T: PlanningTask>(
     let (common, command) = match &cli.command {
         Command::Plan { common } => (common, "plan"),
         Command::Mpc { common, .. } => (common, "mpc"),
+        Command::Demos { common, .. } => (common, "demos"),
+        Command::Bc { common, .. } => (common, "bc"),
+        Command::Dagger { common, .. } => (common, "dagger"),
+        Command::Eval { common, .. } => (common, "eval"),
     };
     let threads = common
         .threads
@@ -210,6 +270,19 @@ pub fn main<T: PlanningTask>(
         model_path.display(),
         run.path().display()
     );
+    if !matches!(cli.command, Command::Plan { .. } | Command::Mpc { .. }) {
+        learning_main(name, &cli.command, common, &config, &run, conditions, |c| {
+            let model = Model::from_xml_path(&model_path)
+                .with_context(|| format!("loading the {name} model"))?;
+            let mut task = make(model, c)?;
+            if let Some(h) = common.horizon {
+                task.set_horizon(h);
+            }
+            Ok(task)
+        })?;
+        println!("run_dir: {}", run.path().display());
+        return Ok(());
+    }
 
     // Offline plan (the `plan` result, and MPC's seed).
     let bar = progress_bar(
@@ -260,6 +333,12 @@ pub fn main<T: PlanningTask>(
     let nu = task.model().nu();
 
     let (success, final_cost, summary) = match &cli.command {
+        Command::Demos { .. }
+        | Command::Bc { .. }
+        | Command::Dagger { .. }
+        | Command::Eval { .. } => {
+            unreachable!("handled above")
+        }
         Command::Plan { .. } => {
             run.write_json(
                 "trajectory.json",
@@ -364,4 +443,89 @@ pub fn main<T: PlanningTask>(
     println!("success: {}", u8::from(success));
     println!("final_cost: {final_cost:.6}");
     Ok(())
+}
+
+/// The learning subcommands: build the task set over all conditions, plan the experts if
+/// needed, dispatch.
+fn learning_main<T: PlanningTask>(
+    name: &str,
+    command: &Command,
+    common: &Common,
+    config: &Config,
+    run: &RunDir,
+    conditions: usize,
+    make: impl Fn(usize) -> Result<T>,
+) -> Result<()> {
+    use crate::learning;
+    let (Command::Demos { learn, .. }
+    | Command::Bc { learn, .. }
+    | Command::Dagger { learn, .. }
+    | Command::Eval { learn, .. }) = command
+    else {
+        unreachable!("learning commands only")
+    };
+    let mut reset = config.learn.reset;
+    if let Some(n) = learn.init_noise {
+        if !(n >= 0.0 && n.is_finite()) {
+            bail!("--init-noise must be a non-negative number");
+        }
+        reset.qpos_std = n;
+    }
+    let tasks = (0..conditions).map(&make).collect::<Result<Vec<T>>>()?;
+    let mut set = apprentice::learn::episode::TaskSet { tasks, reset };
+    let mut dagger_settings = config.learn.dagger.clone();
+    if let Some(e) = learn.eval_episodes {
+        dagger_settings.eval_episodes = e;
+    }
+    let eval_episodes = dagger_settings.eval_episodes;
+    match command {
+        Command::Bc { dataset, .. } => learning::bc(
+            name,
+            run,
+            &set,
+            dataset,
+            &config.learn.bc,
+            eval_episodes,
+            common.seed,
+        ),
+        Command::Eval { checkpoint, .. } => learning::eval(
+            run,
+            &set,
+            checkpoint,
+            &config.learn.bc,
+            eval_episodes,
+            common.seed,
+        ),
+        Command::Demos {
+            episodes, dataset, ..
+        } => {
+            let experts = learning::plan_experts(&mut set, config.ilqg, config.covariance_scale)?;
+            learning::demos(
+                name,
+                run,
+                &set,
+                &experts,
+                learn.expert,
+                config.mpc,
+                *episodes,
+                dataset.as_deref(),
+                common.seed,
+            )
+        }
+        Command::Dagger { compare_bc, .. } => {
+            let experts = learning::plan_experts(&mut set, config.ilqg, config.covariance_scale)?;
+            learning::run_dagger(
+                name,
+                run,
+                &set,
+                &experts,
+                learn.expert,
+                config.mpc,
+                &dagger_settings,
+                *compare_bc,
+                common.seed,
+            )
+        }
+        Command::Plan { .. } | Command::Mpc { .. } => unreachable!("planning commands"),
+    }
 }
