@@ -52,11 +52,15 @@ impl AdamSettings {
         if !(0.0..1.0).contains(&self.beta1) || !(0.0..1.0).contains(&self.beta2) {
             return bad("beta1/beta2", "must lie in [0, 1)");
         }
-        if !(self.epsilon >= 0.0) || !(self.weight_decay >= 0.0) {
+        if self.epsilon.is_nan()
+            || self.epsilon < 0.0
+            || self.weight_decay.is_nan()
+            || self.weight_decay < 0.0
+        {
             return bad("epsilon/weight_decay", "must be non-negative");
         }
         if let Some(n) = self.max_grad_norm {
-            if !(n > 0.0) {
+            if n.is_nan() || n <= 0.0 {
                 return bad("max_grad_norm", "must be positive");
             }
         }

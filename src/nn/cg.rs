@@ -47,7 +47,7 @@ pub fn conjugate_gradient<T: Real>(
         }
         product(&p, &mut ap);
         let pap = dot(&p, &ap);
-        if !(pap > 0.0) {
+        if pap.is_nan() || pap <= 0.0 {
             break;
         }
         let alpha = rr / pap;

@@ -229,7 +229,10 @@ impl<T: Real> GaussianPolicy<T> {
             .chain(&n.out_shift)
             .chain(&n.out_scale);
         if all.clone().any(|v| !v.is_finite())
-            || n.in_scale.iter().chain(&n.out_scale).any(|s| !(*s > 0.0))
+            || n.in_scale
+                .iter()
+                .chain(&n.out_scale)
+                .any(|s| s.is_nan() || *s <= 0.0)
         {
             return Err(NnError::NotFinite("normalization"));
         }
@@ -362,6 +365,7 @@ impl<T: Real> GaussianPolicy<T> {
     /// `Σ_b −log π(a|s)`. With `scale = 1/B_total`, chunks of one batch add up to the mean.
     ///
     /// Panics on buffer lengths that do not match (internal use by the trainers).
+    #[allow(clippy::too_many_arguments)]
     pub fn bc_loss_grad(
         &self,
         obs_normalized: &[T],

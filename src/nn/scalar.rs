@@ -127,6 +127,7 @@ const SMALL_DIM: usize = 5;
 /// `c = alpha · a · b + beta · c` on strided views of flat slices.
 ///
 /// Panics if a slice is too short for its view or the shapes do not chain (internal misuse).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn gemm<T: Real>(
     alpha: T,
     a: &[T],

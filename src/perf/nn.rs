@@ -58,7 +58,7 @@ pub fn bc_samples_per_second(
         last = trainer.epoch(&mut policy, obs, act, batch, &mut rng)?;
     }
     let seconds = start.elapsed().as_secs_f64();
-    if !(last < first + 1e-3) {
+    if last.is_nan() || last >= first + 1e-3 {
         return Err(NnError::NotFinite("benchmark loss did not decrease"));
     }
     Ok((epochs * act.len() / ACT_DIM) as f64 / seconds)

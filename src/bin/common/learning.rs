@@ -145,6 +145,7 @@ fn curve(run: &RunDir, name: &str, title: &str, series: &[(&str, Vec<(f64, f64)>
 
 /// `demos`: N expert episodes to an .npz dataset (appended if `--dataset` names an existing
 /// file).
+#[allow(clippy::too_many_arguments)]
 pub fn demos<T: PlanningTask>(
     name: &str,
     run: &RunDir,
