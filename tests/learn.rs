@@ -386,7 +386,10 @@ fn dagger_beats_behaviour_cloning_on_peg2d() {
             .iter()
             .map(|e| Box::new(e.clone()) as Box<dyn Policy>)
             .collect();
-        dagger(&set, &mut boxed, s, 7, |_| {}).unwrap()
+        dagger(&set, &mut boxed, s, 7, None, |_| {
+            std::ops::ControlFlow::Continue(())
+        })
+        .unwrap()
     };
     let d = run(&settings);
     let b = run(&settings.as_bc());
@@ -399,4 +402,63 @@ fn dagger_beats_behaviour_cloning_on_peg2d() {
         dl.success_rate,
         bl.success_rate
     );
+}
+
+/// A DAgger run stopped after its first iteration and resumed from its state directory ends
+/// with exactly the numbers of an uninterrupted run.
+#[test]
+fn dagger_resumes_exactly_from_its_state_directory() {
+    use std::ops::ControlFlow;
+
+    use apprentice::learn::dagger::{DaggerSettings, dagger};
+    use apprentice::learn::episode::{ResetNoise, TaskSet};
+    use apprentice::learn::policy::{Policy, TvlgExpert};
+    use apprentice::task::pendulum::Pendulum;
+    use apprentice::task::{PlanningTask, plan};
+
+    let mut set = TaskSet {
+        tasks: vec![Pendulum::new(common::project_model("pendulum")).unwrap()],
+        reset: ResetNoise {
+            qpos_std: 0.1,
+            qvel_std: 0.1,
+        },
+    };
+    let settings = DaggerSettings {
+        iterations: 3,
+        episodes_per_iteration: 2,
+        epochs_per_iteration: 5,
+        eval_episodes: 2,
+        ..DaggerSettings::default()
+    };
+    let s = set.tasks[0].ilqg_settings();
+    let p = plan(&mut set.tasks[0], s, 1.0).unwrap();
+    let expert = TvlgExpert::new(p.controller, set.tasks[0].model()).unwrap();
+    let boxed = || vec![Box::new(expert.clone()) as Box<dyn Policy>];
+    let whole = dagger(&set, &mut boxed(), &settings, 3, None, |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    let dir = scratch("resume");
+    let first = dagger(&set, &mut boxed(), &settings, 3, Some(&dir), |_| {
+        ControlFlow::Break(())
+    })
+    .unwrap();
+    assert!(!first.complete);
+    assert_eq!(first.reports.len(), 1);
+    let resumed = dagger(&set, &mut boxed(), &settings, 3, Some(&dir), |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    assert!(resumed.complete);
+    assert_eq!(resumed.resumed_iterations, 1);
+    assert_eq!(resumed.reports, whole.reports);
+    assert_eq!(resumed.policy.policy.params, whole.policy.policy.params);
+    assert_eq!(resumed.dataset.episodes(), whole.dataset.episodes());
+    // Another seed on the same directory is refused.
+    let err = dagger(&set, &mut boxed(), &settings, 4, Some(&dir), |_| {
+        ControlFlow::Continue(())
+    })
+    .err()
+    .expect("a mismatched resume is an error");
+    assert!(err.to_string().contains("seed"), "{err}");
 }

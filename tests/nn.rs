@@ -360,3 +360,77 @@ fn bad_inputs_are_errors() {
         .is_err()
     );
 }
+
+#[test]
+fn nll_behaviour_cloning_learns_the_noise_level() {
+    // a = 0.5 s0 − s1 + 0.3 ε: the NLL fit recovers σ ≈ 0.3 in log σ (MSE leaves it alone).
+    let mut rng = ChaCha8Rng::seed_from_u64(10);
+    let n = 3000;
+    let obs = random_vec(&mut rng, n * 2, 1.0);
+    let acts: Vec<f64> = obs
+        .chunks(2)
+        .map(|s| {
+            let eps: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
+            0.5 * s[0] - s[1] + 0.3 * eps
+        })
+        .collect();
+    let mut policy =
+        GaussianPolicy::<f32>::new(2, 1, &[32], Activation::Tanh, 0.0, &mut rng).unwrap();
+    let mut normalized = Vec::new();
+    policy.normalize_obs(&obs, &mut normalized).unwrap();
+    let actions: Vec<f32> = acts.iter().map(|a| *a as f32).collect();
+    let mut trainer = BcTrainer::new(
+        &policy,
+        BcLoss::Nll,
+        AdamSettings {
+            learning_rate: 3e-3,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    for _ in 0..40 {
+        trainer
+            .epoch(&mut policy, &normalized, &actions, 64, &mut rng)
+            .unwrap();
+    }
+    let sigma = (policy.log_std()[0] as f64).exp();
+    assert!((sigma - 0.3).abs() < 0.05, "σ = {sigma}");
+    let mut mse_policy =
+        GaussianPolicy::<f32>::new(2, 1, &[32], Activation::Tanh, 0.0, &mut rng).unwrap();
+    let mut mse = BcTrainer::new(&mse_policy, BcLoss::Mse, AdamSettings::default()).unwrap();
+    mse.epoch(&mut mse_policy, &normalized, &actions, 64, &mut rng)
+        .unwrap();
+    assert_eq!(mse_policy.log_std()[0], 0.0, "MSE does not move log σ");
+}
+
+#[test]
+fn value_function_regresses_a_smooth_target() {
+    use apprentice::nn::ValueFunction;
+    let mut rng = ChaCha8Rng::seed_from_u64(14);
+    let n = 2000;
+    let features: Vec<f32> = (0..n * 3).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let targets: Vec<f32> = features
+        .chunks(3)
+        .map(|f| f[0] * f[1] + (2.0 * f[2]).sin())
+        .collect();
+    let mean = targets.iter().sum::<f32>() / n as f32;
+    let variance = targets
+        .iter()
+        .map(|t| ((t - mean) as f64).powi(2))
+        .sum::<f64>()
+        / n as f64;
+    let mut vf = ValueFunction::new(
+        3,
+        &[64, 64],
+        Activation::Relu,
+        AdamSettings::default(),
+        &mut rng,
+    )
+    .unwrap();
+    let before = vf.mse(&features, &targets).unwrap();
+    let after = vf.fit(&features, &targets, 60, 64, &mut rng).unwrap();
+    assert!(
+        after < 0.02 * variance,
+        "MSE {after} (before {before}, variance {variance})"
+    );
+}

@@ -1,6 +1,6 @@
 //! Policy checkpoints: the weights as safetensors (one `F32` tensor per layer, named
-//! `pi.l{i}.weight` `[out, in]` and `pi.l{i}.bias` `[out]`, plus `pi.log_std`, `pi.in_shift`,
-//! `pi.in_scale`, `pi.out_shift`, `pi.out_scale`), and the metadata as JSON, both inside the
+//! `pi.l{i}.weight` `[out, in]` and `pi.l{i}.bias` `[out]`, plus `pi.log_std`; the
+//! normalization `pi.in_shift`, `pi.in_scale`, `pi.out_shift`, `pi.out_scale` as `F64`), and the metadata as JSON, both inside the
 //! safetensors header (`__metadata__["apprentice"]`) and beside it (`<stem>.json`, for people).
 //! Python reads the weights with `safetensors.numpy.load_file`.
 
@@ -140,33 +140,32 @@ pub fn save_policy(
             f32_bytes(policy.params[b].iter().copied()),
         ));
     }
+    buffers.push((
+        "pi.log_std".to_string(),
+        vec![policy.act_dim()],
+        f32_bytes(policy.log_std().iter().copied()),
+    ));
+    // The normalization stays in f64 (as the policy holds it), so a reload is exact.
     let n = policy.normalization();
-    let vectors: [(&str, Vec<f32>); 5] = [
-        ("pi.log_std", policy.log_std().to_vec()),
-        (
-            "pi.in_shift",
-            n.in_shift.iter().map(|v| *v as f32).collect(),
-        ),
-        (
-            "pi.in_scale",
-            n.in_scale.iter().map(|v| *v as f32).collect(),
-        ),
-        (
-            "pi.out_shift",
-            n.out_shift.iter().map(|v| *v as f32).collect(),
-        ),
-        (
-            "pi.out_scale",
-            n.out_scale.iter().map(|v| *v as f32).collect(),
-        ),
+    let vectors: [(&str, &Vec<f64>); 4] = [
+        ("pi.in_shift", &n.in_shift),
+        ("pi.in_scale", &n.in_scale),
+        ("pi.out_shift", &n.out_shift),
+        ("pi.out_scale", &n.out_scale),
     ];
     for (name, v) in vectors {
-        buffers.push((name.to_string(), vec![v.len()], f32_bytes(v.into_iter())));
+        let bytes = v.iter().flat_map(|x| x.to_le_bytes()).collect();
+        buffers.push((name.to_string(), vec![v.len()], bytes));
     }
     let views: Vec<(String, TensorView<'_>)> = buffers
         .iter()
         .map(|(name, shape, bytes)| {
-            TensorView::new(Dtype::F32, shape.clone(), bytes)
+            let dtype = if name.starts_with("pi.in_") || name.starts_with("pi.out_") {
+                Dtype::F64
+            } else {
+                Dtype::F32
+            };
+            TensorView::new(dtype, shape.clone(), bytes)
                 .map(|v| (name.clone(), v))
                 .map_err(|e| io_err(e.to_string()))
         })
@@ -180,8 +179,7 @@ pub fn save_policy(
 }
 
 /// Reads a checkpoint written by [`save_policy`] (the metadata comes from the safetensors
-/// header; the sidecar is not needed). The normalization is restored exactly as saved (in
-/// `f32` precision).
+/// header; the sidecar is not needed). Weights, log σ and normalization are restored bit for bit.
 ///
 /// Errors: [`CheckpointError::Io`] if the file cannot be read; [`CheckpointError::Corrupt`]
 /// for a truncated or malformed file, a missing tensor, a shape that contradicts the metadata,
@@ -256,12 +254,27 @@ pub fn load_policy(path: &Path) -> Result<(GaussianPolicy<f32>, CheckpointMeta),
     let (od, ad) = (meta.obs_dim, meta.act_dim);
     let log_std = read("pi.log_std", &[ad])?;
     policy.log_std_mut().copy_from_slice(&log_std);
-    let to64 = |v: Vec<f32>| v.into_iter().map(f64::from).collect::<Vec<f64>>();
+    let read64 = |name: &str, len: usize| -> Result<Vec<f64>, CheckpointError> {
+        let t = tensors
+            .tensor(name)
+            .map_err(|_| corrupt(format!("tensor {name} is missing")))?;
+        if t.dtype() != Dtype::F64 || t.shape() != [len] {
+            return Err(corrupt(format!(
+                "tensor {name} is {:?} {:?}, the metadata implies F64 [{len}]",
+                t.dtype(),
+                t.shape()
+            )));
+        }
+        Ok(t.data()
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect())
+    };
     let normalization = Normalization {
-        in_shift: to64(read("pi.in_shift", &[od])?),
-        in_scale: to64(read("pi.in_scale", &[od])?),
-        out_shift: to64(read("pi.out_shift", &[ad])?),
-        out_scale: to64(read("pi.out_scale", &[ad])?),
+        in_shift: read64("pi.in_shift", od)?,
+        in_scale: read64("pi.in_scale", od)?,
+        out_shift: read64("pi.out_shift", ad)?,
+        out_scale: read64("pi.out_scale", ad)?,
     };
     policy
         .set_normalization(normalization)
@@ -314,4 +327,61 @@ pub fn load_policy_expecting(
         ));
     }
     Ok((policy, meta))
+}
+
+/// Writes named `f32` vectors as a safetensors file, atomically (optimizer state and the like).
+///
+/// Errors: [`CheckpointError::Io`].
+pub fn save_vectors(path: &Path, vectors: &[(&str, &[f32])]) -> Result<(), CheckpointError> {
+    let io_err = |e: String| CheckpointError::Io {
+        path: path.to_path_buf(),
+        message: e,
+    };
+    let buffers: Vec<(String, Vec<usize>, Vec<u8>)> = vectors
+        .iter()
+        .map(|(n, v)| (n.to_string(), vec![v.len()], f32_bytes(v.iter().copied())))
+        .collect();
+    let views: Vec<(String, TensorView<'_>)> = buffers
+        .iter()
+        .map(|(name, shape, bytes)| {
+            TensorView::new(Dtype::F32, shape.clone(), bytes)
+                .map(|v| (name.clone(), v))
+                .map_err(|e| io_err(e.to_string()))
+        })
+        .collect::<Result<_, _>>()?;
+    let bytes = safetensors::serialize(views, None).map_err(|e| io_err(e.to_string()))?;
+    write_atomic(path, &bytes).map_err(|e| io_err(e.to_string()))
+}
+
+/// Reads the `F32` vectors of a safetensors file written by [`save_vectors`].
+///
+/// Errors: [`CheckpointError::Io`]; [`CheckpointError::Corrupt`] for a malformed file or a
+/// tensor that is not `F32`.
+pub fn load_vectors(path: &Path) -> Result<Vec<(String, Vec<f32>)>, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|e| CheckpointError::Io {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let corrupt = |m: String| CheckpointError::Corrupt {
+        path: path.to_path_buf(),
+        message: m,
+    };
+    let tensors =
+        safetensors::SafeTensors::deserialize(&bytes).map_err(|e| corrupt(e.to_string()))?;
+    let mut out = Vec::new();
+    for (name, t) in tensors.iter() {
+        if t.dtype() != Dtype::F32 {
+            return Err(corrupt(format!(
+                "tensor {name} is {:?}, not F32",
+                t.dtype()
+            )));
+        }
+        let values = t
+            .data()
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        out.push((name.to_string(), values));
+    }
+    Ok(out)
 }

@@ -155,20 +155,138 @@ pub struct DaggerResult {
     pub dataset: Dataset,
     /// One report per iteration.
     pub reports: Vec<IterationReport>,
+    /// Iterations taken over from a saved state (0 for a fresh run).
+    pub resumed_iterations: usize,
+    /// Whether every iteration of the settings ran (false if `progress` stopped the run).
+    pub complete: bool,
+}
+
+/// The random generator of iteration `iteration` (`usize::MAX`: the policy's initialization),
+/// derived from the run's seed so that a resumed run draws exactly what an uninterrupted one
+/// would.
+fn iteration_rng(seed: u64, iteration: usize) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(
+        seed ^ (iteration as u64)
+            .wrapping_add(1)
+            .wrapping_mul(0xD134_2543_DE82_EF95),
+    )
+}
+
+/// What a DAgger run saves after every iteration in its state directory.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct SavedProgress {
+    seed: u64,
+    settings: DaggerSettings,
+    reports: Vec<IterationReport>,
+    adam_steps: u64,
+}
+
+const PROGRESS_FILE: &str = "progress.json";
+const POLICY_FILE: &str = "policy.safetensors";
+const ADAM_FILE: &str = "adam.safetensors";
+const DATA_FILE: &str = "data.npz";
+
+fn save_progress(
+    dir: &std::path::Path,
+    seed: u64,
+    settings: &DaggerSettings,
+    reports: &[IterationReport],
+    learner: &(NeuralPolicy, BcTrainer),
+    dataset: &Dataset,
+) -> Result<(), LearnError> {
+    let io =
+        |e: String| LearnError::Invalid(format!("saving DAgger state in {}: {e}", dir.display()));
+    std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
+    let (policy, trainer) = learner;
+    crate::io::checkpoint::save_policy(
+        &dir.join(POLICY_FILE),
+        &policy.policy,
+        None,
+        serde_json::Value::Null,
+    )
+    .map_err(|e| io(e.to_string()))?;
+    crate::io::checkpoint::save_vectors(
+        &dir.join(ADAM_FILE),
+        &[
+            ("adam.m", trainer.adam.moments().0),
+            ("adam.v", trainer.adam.moments().1),
+        ],
+    )
+    .map_err(|e| io(e.to_string()))?;
+    dataset.save(&dir.join(DATA_FILE))?;
+    // The progress file goes last: it marks the iteration as complete.
+    let progress = SavedProgress {
+        seed,
+        settings: settings.clone(),
+        reports: reports.to_vec(),
+        adam_steps: trainer.adam.steps(),
+    };
+    let json = serde_json::to_vec_pretty(&progress).map_err(|e| io(e.to_string()))?;
+    crate::io::run_dir::write_atomic(&dir.join(PROGRESS_FILE), &json)
+        .map_err(|e| io(e.to_string()))?;
+    Ok(())
+}
+
+type Resumed = (Vec<IterationReport>, (NeuralPolicy, BcTrainer), Dataset);
+
+fn load_progress(
+    dir: &std::path::Path,
+    seed: u64,
+    settings: &DaggerSettings,
+) -> Result<Option<Resumed>, LearnError> {
+    let path = dir.join(PROGRESS_FILE);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let bad = |e: String| LearnError::Invalid(format!("resuming from {}: {e}", dir.display()));
+    let text = std::fs::read(&path).map_err(|e| bad(e.to_string()))?;
+    let saved: SavedProgress = serde_json::from_slice(&text).map_err(|e| bad(e.to_string()))?;
+    if saved.seed != seed || saved.settings != *settings {
+        return Err(bad(format!(
+            "the saved run used seed {} and other settings; resume with the same seed and config, or use a new --out directory",
+            saved.seed
+        )));
+    }
+    let (policy, _) = crate::io::checkpoint::load_policy(&dir.join(POLICY_FILE))
+        .map_err(|e| bad(e.to_string()))?;
+    let mut trainer = BcTrainer::new(&policy, settings.bc.loss, settings.bc.adam)?;
+    let vectors = crate::io::checkpoint::load_vectors(&dir.join(ADAM_FILE))
+        .map_err(|e| bad(e.to_string()))?;
+    let get = |name: &str| {
+        vectors
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, v)| v.clone())
+            .ok_or_else(|| bad(format!("{ADAM_FILE} has no {name}")))
+    };
+    trainer
+        .adam
+        .restore(get("adam.m")?, get("adam.v")?, saved.adam_steps)?;
+    let dataset = Dataset::load(&dir.join(DATA_FILE))?;
+    Ok(Some((
+        saved.reports,
+        (NeuralPolicy::new(policy), trainer),
+        dataset,
+    )))
 }
 
 /// DAgger on `tasks` with one expert per condition (`experts[c]` labels condition `c`),
-/// seeded `seed`; `progress` sees every iteration's report.
+/// seeded `seed`; `progress` sees every iteration's report and may stop the run after it
+/// (`ControlFlow::Break`, e.g. on an interrupt; the state is saved first). With `state_dir`, the learner, the
+/// optimizer, the aggregated data and the reports are saved there after every iteration, and a
+/// run started on a directory holding a saved state (same seed and settings) continues after
+/// its last complete iteration with the same numbers an uninterrupted run would produce.
 ///
-/// Errors: [`LearnError::Invalid`] if the experts do not match the conditions or a setting is
-/// out of range; [`LearnError::Sim`] if the expert itself fails during collection; training
-/// errors.
+/// Errors: [`LearnError::Invalid`] if the experts do not match the conditions, a setting is
+/// out of range, or a saved state does not match; [`LearnError::Sim`] if the expert itself
+/// fails during collection; training and file errors.
 pub fn dagger<T: PlanningTask>(
     tasks: &TaskSet<T>,
     experts: &mut [Box<dyn Policy + '_>],
     settings: &DaggerSettings,
     seed: u64,
-    mut progress: impl FnMut(&IterationReport),
+    state_dir: Option<&std::path::Path>,
+    mut progress: impl FnMut(&IterationReport) -> std::ops::ControlFlow<()>,
 ) -> Result<DaggerResult, LearnError> {
     if experts.len() != tasks.conditions() {
         return Err(LearnError::Invalid(format!(
@@ -182,7 +300,6 @@ pub fn dagger<T: PlanningTask>(
             "DAgger needs at least one iteration and one episode per iteration".into(),
         ));
     }
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (od, ad) = (tasks.obs_dim(), tasks.act_dim());
     let metadata = serde_json::json!({
         "task": tasks.tasks[0].name(),
@@ -194,12 +311,22 @@ pub fn dagger<T: PlanningTask>(
     let mut dataset = Dataset::new(od, ad, tasks.state_dim(), metadata);
     let mut learner: Option<(NeuralPolicy, BcTrainer)> = None;
     let mut reports = Vec::with_capacity(settings.iterations);
-    let mut episode_index = 0;
-    for iteration in 0..settings.iterations {
+    if let Some(dir) = state_dir {
+        if let Some((saved_reports, saved_learner, saved_data)) =
+            load_progress(dir, seed, settings)?
+        {
+            reports = saved_reports;
+            learner = Some(saved_learner);
+            dataset = saved_data;
+        }
+    }
+    let resumed_iterations = reports.len();
+    for iteration in resumed_iterations..settings.iterations {
+        let mut rng = iteration_rng(seed, iteration);
         let beta = settings.beta(iteration);
-        for _ in 0..settings.episodes_per_iteration {
+        for k in 0..settings.episodes_per_iteration {
+            let episode_index = iteration * settings.episodes_per_iteration + k;
             let (condition, init) = tasks.episode_start(seed, episode_index)?;
-            episode_index += 1;
             let expert = &mut experts[condition];
             let mut learner_action = vec![0.0; ad];
             let mut mix_rng = ChaCha8Rng::seed_from_u64(rng.random());
@@ -231,7 +358,8 @@ pub fn dagger<T: PlanningTask>(
         }
         let (obs, act) = dataset.flat();
         if learner.is_none() {
-            let policy = new_policy(&obs, &act, od, ad, &settings.bc, &mut rng)?;
+            let mut init_rng = iteration_rng(seed, usize::MAX);
+            let policy = new_policy(&obs, &act, od, ad, &settings.bc, &mut init_rng)?;
             let trainer = BcTrainer::new(&policy, settings.bc.loss, settings.bc.adam)?;
             learner = Some((NeuralPolicy::new(policy), trainer));
         }
@@ -260,13 +388,28 @@ pub fn dagger<T: PlanningTask>(
             success_rate: eval.success_rate,
             mean_return: eval.mean_return,
         };
-        progress(&report);
+        let flow = progress(&report);
         reports.push(report);
+        if let Some(dir) = state_dir {
+            save_progress(
+                dir,
+                seed,
+                settings,
+                &reports,
+                learner.as_ref().expect("learner"),
+                &dataset,
+            )?;
+        }
+        if flow.is_break() {
+            break;
+        }
     }
     let (policy, _) = learner.expect("at least one iteration");
     Ok(DaggerResult {
         policy,
         dataset,
+        complete: reports.len() == settings.iterations,
         reports,
+        resumed_iterations,
     })
 }

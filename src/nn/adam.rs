@@ -97,6 +97,33 @@ impl<T: Real> Adam<T> {
         self.steps
     }
 
+    /// The first and second moment estimates (for saving a run).
+    pub fn moments(&self) -> (&[T], &[T]) {
+        (&self.m, &self.v)
+    }
+
+    /// Restores saved moments and the step count.
+    ///
+    /// Errors: [`NnError::Dimension`] if the moments do not have this optimizer's length;
+    /// [`NnError::NotFinite`] for non-finite or negative second moments.
+    pub fn restore(&mut self, m: Vec<T>, v: Vec<T>, steps: u64) -> Result<(), NnError> {
+        if m.len() != self.m.len() || v.len() != self.v.len() {
+            return Err(NnError::Dimension(format!(
+                "Adam state of {} / {} values for {} parameters",
+                m.len(),
+                v.len(),
+                self.m.len()
+            )));
+        }
+        if m.iter().chain(&v).any(|x| !x.is_finite()) || v.iter().any(|x| *x < T::zero()) {
+            return Err(NnError::NotFinite("Adam state"));
+        }
+        self.m = m;
+        self.v = v;
+        self.steps = steps;
+        Ok(())
+    }
+
     /// One update of `params` with `grad` (which is modified: decay added, clipped). Returns
     /// the gradient's global norm before clipping.
     ///

@@ -330,14 +330,30 @@ pub fn run_dagger<T: PlanningTask>(
     let mut all_lines = Vec::new();
     for (label, s) in &runs {
         let result = with_experts(tasks, experts, kind, mpc_settings, |boxed| {
-            Ok(dagger(tasks, boxed, s, seed, |r: &IterationReport| {
-                bar.inc(1);
-                bar.set_message(format!(
-                    "{label} iteration {}: success {:.2}",
-                    r.iteration, r.success_rate
-                ));
-            })?)
+            let state_dir = run.file(&format!("{label}_state"));
+            Ok(dagger(
+                tasks,
+                boxed,
+                s,
+                seed,
+                Some(&state_dir),
+                |r: &IterationReport| {
+                    bar.inc(1);
+                    bar.set_message(format!(
+                        "{label} iteration {}: success {:.2}",
+                        r.iteration, r.success_rate
+                    ));
+                    std::ops::ControlFlow::Continue(())
+                },
+            )?)
         })?;
+        if result.resumed_iterations > 0 {
+            eprintln!(
+                "{label}: resumed after {} saved iterations in {}",
+                result.resumed_iterations,
+                run.path().display()
+            );
+        }
         let points: Vec<(f64, f64)> = result
             .reports
             .iter()
