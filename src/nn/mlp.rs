@@ -380,13 +380,16 @@ fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ar, br) = (ac.remainder(), bc.remainder());
     for (x, y) in ac.zip(bc) {
+        let x: &[T; 8] = x.try_into().expect("chunk of 8");
+        let y: &[T; 8] = y.try_into().expect("chunk of 8");
         for k in 0..8 {
-            acc[k] += x[k] * y[k];
+            acc[k] = acc[k] + x[k] * y[k];
         }
     }
-    let mut sum = ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
-    for (x, y) in ar.iter().zip(br) {
-        sum += *x * *y;
+    // The remainder goes to separate accumulators too (a serial chain of adds would cost
+    // its latency per element).
+    for (k, (x, y)) in ar.iter().zip(br).enumerate() {
+        acc[k] = acc[k] + *x * *y;
     }
-    sum
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
 }

@@ -21,6 +21,27 @@ struct Chunk {
     ws: PolicyWorkspace<f32>,
     grad: Vec<f32>,
     loss: f64,
+    /// This chunk's gathered rows (epochs over a permutation).
+    obs: Vec<f32>,
+    act: Vec<f32>,
+}
+
+/// Which rows of the training set a step uses.
+#[derive(Debug, Clone, Copy)]
+enum Rows<'a> {
+    /// `first..first + len`.
+    Range(usize, usize),
+    /// The listed rows.
+    Indexed(&'a [usize]),
+}
+
+impl Rows<'_> {
+    fn len(&self) -> usize {
+        match self {
+            Rows::Range(_, len) => *len,
+            Rows::Indexed(idx) => idx.len(),
+        }
+    }
 }
 
 /// Adam, the data-parallel workspaces and the minibatch buffers of behaviour cloning.
@@ -32,8 +53,6 @@ pub struct BcTrainer {
     pub loss: BcLoss,
     chunks: Vec<Chunk>,
     grad: Vec<f32>,
-    batch_obs: Vec<f32>,
-    batch_act: Vec<f32>,
     order: Vec<usize>,
 }
 
@@ -51,8 +70,6 @@ impl BcTrainer {
             loss,
             chunks: Vec::new(),
             grad: vec![0.0; policy.num_params()],
-            batch_obs: Vec::new(),
-            batch_act: Vec::new(),
             order: Vec::new(),
         })
     }
@@ -77,6 +94,20 @@ impl BcTrainer {
                 actions.len()
             )));
         }
+        self.step_rows(policy, obs_normalized, actions, Rows::Range(0, batch))
+    }
+
+    /// The step on rows of the training set: each chunk gathers its own rows inside the
+    /// parallel section (so no thread waits on a serial gather between steps).
+    fn step_rows(
+        &mut self,
+        policy: &mut GaussianPolicy<f32>,
+        obs_all: &[f32],
+        act_all: &[f32],
+        rows: Rows<'_>,
+    ) -> Result<f64, NnError> {
+        let (od, ad) = (policy.obs_dim(), policy.act_dim());
+        let batch = rows.len();
         let threads = rayon::current_num_threads().max(1);
         let n_chunks = threads.min((batch / MIN_CHUNK_ROWS).max(1));
         if self.chunks.len() < n_chunks {
@@ -88,22 +119,37 @@ impl BcTrainer {
         let n_params = policy.num_params();
         let pol = &*policy;
         let work = |(c, chunk): (usize, &mut Chunk)| {
+            let Chunk {
+                ws,
+                grad,
+                loss: chunk_loss,
+                obs: obs_buf,
+                act: act_buf,
+            } = chunk;
             let start = (c * rows_per).min(batch);
             let end = ((c + 1) * rows_per).min(batch);
-            chunk.grad.resize(n_params, 0.0);
-            chunk.grad.fill(0.0);
-            chunk.loss = 0.0;
-            if end > start {
-                chunk.loss = pol.bc_loss_grad(
-                    &obs_normalized[start * od..end * od],
-                    &actions[start * ad..end * ad],
-                    end - start,
-                    loss,
-                    scale,
-                    &mut chunk.ws,
-                    &mut chunk.grad,
-                );
+            grad.resize(n_params, 0.0);
+            grad.fill(0.0);
+            *chunk_loss = 0.0;
+            if end == start {
+                return;
             }
+            let (obs, act): (&[f32], &[f32]) = match rows {
+                Rows::Range(first, _) => (
+                    &obs_all[(first + start) * od..(first + end) * od],
+                    &act_all[(first + start) * ad..(first + end) * ad],
+                ),
+                Rows::Indexed(idx) => {
+                    obs_buf.clear();
+                    act_buf.clear();
+                    for &i in &idx[start..end] {
+                        obs_buf.extend_from_slice(&obs_all[i * od..(i + 1) * od]);
+                        act_buf.extend_from_slice(&act_all[i * ad..(i + 1) * ad]);
+                    }
+                    (obs_buf, act_buf)
+                }
+            };
+            *chunk_loss = pol.bc_loss_grad(obs, act, end - start, loss, scale, ws, grad);
         };
         if n_chunks == 1 {
             work((0, &mut self.chunks[0]));
@@ -162,26 +208,22 @@ impl BcTrainer {
         self.order.clear();
         self.order.extend(0..rows);
         self.order.shuffle(rng);
-        let mut order = std::mem::take(&mut self.order);
+        let order = std::mem::take(&mut self.order);
         let mut sum = 0.0;
         let mut batches = 0;
+        let mut result = Ok(());
         for idx in order.chunks(batch_size) {
-            let mut bo = std::mem::take(&mut self.batch_obs);
-            let mut ba = std::mem::take(&mut self.batch_act);
-            bo.clear();
-            ba.clear();
-            for &i in idx {
-                bo.extend_from_slice(&obs_normalized[i * od..(i + 1) * od]);
-                ba.extend_from_slice(&actions[i * ad..(i + 1) * ad]);
+            match self.step_rows(policy, obs_normalized, actions, Rows::Indexed(idx)) {
+                Ok(l) => sum += l,
+                Err(e) => {
+                    result = Err(e);
+                    break;
+                }
             }
-            let result = self.step(policy, &bo, &ba);
-            self.batch_obs = bo;
-            self.batch_act = ba;
-            sum += result?;
             batches += 1;
         }
-        order.clear();
         self.order = order;
+        result?;
         Ok(sum / batches as f64)
     }
 }
