@@ -383,13 +383,13 @@ fn dot<T: Real>(a: &[T], b: &[T]) -> T {
         let x: &[T; 8] = x.try_into().expect("chunk of 8");
         let y: &[T; 8] = y.try_into().expect("chunk of 8");
         for k in 0..8 {
-            acc[k] = acc[k] + x[k] * y[k];
+            acc[k] += x[k] * y[k];
         }
     }
     // The remainder goes to separate accumulators too (a serial chain of adds would cost
     // its latency per element).
     for (k, (x, y)) in ar.iter().zip(br).enumerate() {
-        acc[k] = acc[k] + *x * *y;
+        acc[k] += *x * *y;
     }
     ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
 }
