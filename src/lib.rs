@@ -13,6 +13,7 @@
 
 pub mod cli;
 pub mod control;
+pub mod dmp;
 pub mod io;
 pub mod learn;
 pub mod models;
