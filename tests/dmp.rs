@@ -428,3 +428,66 @@ fn enac_equals_the_explicit_inverse_fisher_times_the_gradient() {
         );
     }
 }
+
+mod common;
+
+fn arm_task(objective: Objective) -> apprentice::task::reach::DmpArmTask {
+    use apprentice::task::reach::{DmpArmTask, Tracking};
+    let model = common::project_model("reach");
+    let dmp = DiscreteDmp::new(DmpSettings::default(), &[0.0, 0.0], &[1.0, 1.0], 1.0).unwrap();
+    DmpArmTask::new(model, dmp, Tracking::PositionActuators, 100, objective).unwrap()
+}
+
+#[test]
+fn the_simulated_arm_tracks_the_dmp() {
+    let task = arm_task(Objective::MinimumMotorCommand);
+    let r = task.simulate(&[0.0; 20], &[], None).unwrap();
+    let dofs = 2;
+    let last = &r.q[100 * dofs..];
+    assert!(
+        last.iter().all(|q| (q - 1.0).abs() < 0.05),
+        "final joints {last:?}"
+    );
+    let lag =
+        r.q.iter()
+            .zip(&r.dmp_y)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+    assert!(
+        lag < 0.4,
+        "the servos (kp 20) follow the DMP within 0.4 rad: {lag}"
+    );
+    assert!(r.rewards.iter().all(|x| x.is_finite() && *x <= 0.0));
+    // A DMP of the wrong dimension is refused.
+    let dmp3 = DiscreteDmp::new(DmpSettings::default(), &[0.0; 3], &[1.0; 3], 1.0).unwrap();
+    assert!(
+        apprentice::task::reach::DmpArmTask::new(
+            common::project_model("reach"),
+            dmp3,
+            apprentice::task::reach::Tracking::PositionActuators,
+            100,
+            Objective::ViaPoint
+        )
+        .is_err()
+    );
+}
+
+#[test]
+fn every_method_improves_the_via_point_return_on_the_arm() {
+    use apprentice::dmp::episodic::{LearnSettings, Method, learn};
+    let task = arm_task(Objective::ViaPoint);
+    let theta0 = vec![0.0; task.params()];
+    let settings = LearnSettings {
+        rollouts: 300,
+        ..Default::default()
+    };
+    for method in Method::ALL {
+        let curve = learn(&task, &theta0, method, &settings, 3).unwrap();
+        let (first, last) = (curve.returns[0], *curve.returns.last().unwrap());
+        assert!(
+            last > first + 0.2 * first.abs(),
+            "{method:?}: {first} -> {last}"
+        );
+        assert!(*curve.rollouts.last().unwrap() <= 300);
+    }
+}

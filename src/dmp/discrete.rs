@@ -153,7 +153,10 @@ impl DiscreteDmp {
                 goal.len()
             )));
         }
-        if !(settings.integration_dt > 0.0) || !settings.alpha_z.is_finite() {
+        if settings.integration_dt.is_nan()
+            || settings.integration_dt <= 0.0
+            || !settings.alpha_z.is_finite()
+        {
             return Err(DmpError::Invalid("integration_dt must be positive".into()));
         }
         let basis = BasisSet::new(settings.kernels, settings.canonical, settings.widths);
@@ -355,7 +358,7 @@ impl DiscreteDmp {
                 }
             }
         }
-        if !(dt > 0.0) {
+        if dt.is_nan() || dt <= 0.0 {
             return Err(DmpError::Invalid(format!("dt {dt}")));
         }
         let slowdown = 1.0
@@ -535,7 +538,9 @@ impl DiscreteDmp {
                     pos.len()
                 )));
             }
-            if times.windows(2).any(|w| !(w[1] > w[0])) || pos.iter().any(|v| !v.is_finite()) {
+            if times.windows(2).any(|w| w[1].is_nan() || w[1] <= w[0])
+                || pos.iter().any(|v| !v.is_finite())
+            {
                 return Err(DmpError::Invalid(
                     "times must increase and positions be finite".into(),
                 ));
@@ -575,9 +580,8 @@ impl DiscreteDmp {
         let (y0, g, tau) = first.expect("at least one demo");
         let mut sq = 0.0;
         let mut count = 0usize;
-        for d in 0..dofs {
+        for (d, r) in rows.iter().enumerate() {
             let w = &mut self.weights[d * n..(d + 1) * n];
-            let r = &rows[d];
             if r.iter()
                 .all(|(phi, _)| phi.iter().all(|v| v.abs() < 1e-300))
             {

@@ -52,7 +52,7 @@ pub trait EpisodicTask: Sync {
 
 /// Which learning rule.
 #[derive(
-    Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+    Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum,
 )]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
@@ -89,6 +89,16 @@ impl Method {
     }
 }
 
+/// The step rule of the vanilla gradient methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum VanillaStep {
+    /// `Δθ = α g` with α fixed for the run: the first update's `√(ε / gᵀ F g)` (default).
+    FixedRate,
+    /// `Δθ = √(ε / gᵀ F g) g` at every update.
+    FisherNormalized,
+}
+
 /// Settings of [`learn`]. Missing fields in a config take their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -97,9 +107,9 @@ pub struct LearnSettings {
     pub rollouts: usize,
     /// Rollouts per update (0: the method's default: FD n + 1, VPG/eNAC 2n, PoWER n).
     pub batch: usize,
-    /// Exploration noise σ on the forcing term. Default 1.
+    /// Exploration noise σ on the forcing term (its units: those of `τ ż`). Default 30.
     pub sigma: f64,
-    /// Fisher-metric step ε of the gradient methods. Default 0.05.
+    /// Fisher-metric step ε (see [`VanillaStep`] for the vanilla methods). Default 3.
     pub step: f64,
     /// Half-width of FD's uniform parameter perturbations, in units of σ / √(F_ii) (the
     /// perturbation that changes the forcing as much as the noise). Default 0.5.
@@ -111,6 +121,8 @@ pub struct LearnSettings {
     pub power_sigma: f64,
     /// Temperature of PoWER's exponentiated normalized returns. Default 10.
     pub power_temperature: f64,
+    /// Step rule of FD, VPG and VPG-TV. Default fixed rate.
+    pub vanilla_step: VanillaStep,
 }
 
 impl Default for LearnSettings {
@@ -118,12 +130,13 @@ impl Default for LearnSettings {
         LearnSettings {
             rollouts: 2000,
             batch: 0,
-            sigma: 1.0,
-            step: 0.05,
+            sigma: 30.0,
+            step: 3.0,
             fd_delta: 0.5,
             ridge: 1e-6,
             power_sigma: 0.5,
             power_temperature: 10.0,
+            vanilla_step: VanillaStep::FixedRate,
         }
     }
 }
@@ -190,7 +203,8 @@ pub fn sample_batch(
     let (h, n, dofs) = (task.steps(), task.params(), task.dofs());
     let normal =
         Normal::new(0.0, sigma.max(1e-300)).map_err(|e| DmpError::Invalid(e.to_string()))?;
-    let results: Vec<Result<(Vec<f64>, Vec<f64>, Vec<f64>), DmpError>> = (0..count)
+    type Sample = (Vec<f64>, Vec<f64>, Vec<f64>);
+    let results: Vec<Result<Sample, DmpError>> = (0..count)
         .into_par_iter()
         .map(|j| {
             let mut rng = rollout_rng(seed, first + j as u64);
@@ -362,6 +376,10 @@ fn noiseless_return(task: &dyn EpisodicTask, theta: &[f64]) -> Result<(f64, Vec<
     Ok((rewards.iter().sum(), features))
 }
 
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
 fn fisher_step(direction: &[f64], fisher: &[f64], epsilon: f64) -> Vec<f64> {
     let n = direction.len();
     let mut quad = 0.0;
@@ -414,6 +432,20 @@ pub fn learn(
     let mut used = 0usize;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut fisher = fisher_from_features(&features, n, settings.sigma);
+    let mut fixed_rate: Option<f64> = None;
+    let vanilla = |dir: &[f64], fisher: &[f64], fixed_rate: &mut Option<f64>| -> Vec<f64> {
+        match settings.vanilla_step {
+            VanillaStep::FisherNormalized => fisher_step(dir, fisher, settings.step),
+            VanillaStep::FixedRate => {
+                let rate = *fixed_rate.get_or_insert_with(|| {
+                    let s = fisher_step(dir, fisher, settings.step);
+                    let (ns, nd) = (norm(&s), norm(dir));
+                    if nd > 0.0 { ns / nd } else { 0.0 }
+                });
+                dir.iter().map(|d| rate * d).collect()
+            }
+        }
+    };
     while used + batch <= settings.rollouts {
         // Parameter scale per weight: the perturbation that changes the forcing as much as σ.
         let scale: Vec<f64> = (0..n)
@@ -426,12 +458,15 @@ pub fn learn(
             Method::Vpg | Method::VpgTv | Method::Enac => {
                 let b = sample_batch(task, &theta, settings.sigma, batch, seed, used as u64)?;
                 fisher = fisher_from_features(&b.features, n, settings.sigma);
-                let dir = match method {
-                    Method::Vpg => vpg_gradient(&b, n),
-                    Method::VpgTv => vpg_tv_gradient(&b, n),
-                    _ => enac_gradient(&b, n, settings.ridge)?.0,
-                };
-                fisher_step(&dir, &fisher, settings.step)
+                match method {
+                    Method::Vpg => vanilla(&vpg_gradient(&b, n), &fisher, &mut fixed_rate),
+                    Method::VpgTv => vanilla(&vpg_tv_gradient(&b, n), &fisher, &mut fixed_rate),
+                    _ => fisher_step(
+                        &enac_gradient(&b, n, settings.ridge)?.0,
+                        &fisher,
+                        settings.step,
+                    ),
+                }
             }
             Method::Fd => {
                 let mut rows = Vec::with_capacity(batch);
@@ -471,7 +506,7 @@ pub fn learn(
                     .lu()
                     .solve(&atb)
                     .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))?;
-                fisher_step(&sol.as_slice()[..n], &fisher, settings.step)
+                vanilla(&sol.as_slice()[..n], &fisher, &mut fixed_rate)
             }
             Method::Power => {
                 let normal = Normal::new(0.0, 1.0).expect("unit normal");

@@ -8,6 +8,7 @@
 pub mod cartpole;
 pub mod peg;
 pub mod pendulum;
+pub mod reach;
 
 use crate::control::cost::{Residual, Term};
 use crate::control::problem::{Problem, ProblemError};

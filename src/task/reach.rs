@@ -1,0 +1,238 @@
+//! Movement-primitive tasks on a simulated arm: a joint-space DMP (one dof per actuated joint)
+//! is tracked by the arm — directly by position actuators (`models/reach.xml`: the 2-link
+//! arm) or by a PD law on torque motors (the 7-joint arm of `models/peg3d.xml`) — and the
+//! reward of Peters & Schaal's benchmarks ([`Objective`]: minimum motor command, via point) is
+//! computed on the simulated joint trajectory (positions, velocities, and accelerations from
+//! the velocity change per control step).
+
+use crate::dmp::DmpError;
+use crate::dmp::discrete::{DiscreteDmp, StepInput};
+use crate::dmp::episodic::{EpisodicTask, Objective};
+use crate::sim::{Data, Model, SimResult};
+
+/// How the arm follows the DMP's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Tracking {
+    /// The controls are the joint targets (position actuators).
+    PositionActuators,
+    /// Torque motors: `u = kp (y − q) + kd (ẏ − q̇)`, clamped to the control range.
+    Pd {
+        /// Stiffness (N·m/rad).
+        kp: f64,
+        /// Damping (N·m·s/rad).
+        kd: f64,
+    },
+}
+
+/// A DMP-tracking task on an arm: every actuator drives one joint; the DMP runs from the
+/// joints' start to `goal` over `tau` seconds in `steps` control steps of `substeps` physics
+/// steps.
+#[derive(Debug, Clone)]
+pub struct DmpArmTask {
+    model: Model,
+    /// The primitive (dofs = actuators).
+    pub dmp: DiscreteDmp,
+    joints_qpos: Vec<usize>,
+    joints_dof: Vec<usize>,
+    /// Tracking law.
+    pub tracking: Tracking,
+    /// Control steps per rollout.
+    pub steps: usize,
+    /// Physics steps per control step.
+    pub substeps: usize,
+    /// The objective (on every joint, summed).
+    pub objective: Objective,
+    /// Weight of an effort term `−w Σ u²` per step (0: none).
+    pub effort_weight: f64,
+}
+
+impl DmpArmTask {
+    /// The task on `model` with the DMP `dmp` (its dofs must equal the actuators, each on a
+    /// hinge or slide joint), `steps` control steps of `dt = tau / steps` (a multiple of the
+    /// model's timestep).
+    ///
+    /// Errors: [`crate::sim::SimError::ModelMismatch`] for actuators that do not drive one
+    /// scalar joint each, a DMP of the wrong dofs, or a control period that is not a whole
+    /// number of physics steps.
+    pub fn new(
+        model: Model,
+        dmp: DiscreteDmp,
+        tracking: Tracking,
+        steps: usize,
+        objective: Objective,
+    ) -> SimResult<Self> {
+        let nu = model.nu();
+        let mismatch = |m: String| crate::sim::SimError::ModelMismatch(m);
+        if dmp.dofs() != nu || nu == 0 {
+            return Err(mismatch(format!(
+                "a DMP of {} dofs for {} actuators of {}",
+                dmp.dofs(),
+                nu,
+                model.source()
+            )));
+        }
+        let (mut joints_qpos, mut joints_dof) = (Vec::new(), Vec::new());
+        for a in 0..nu {
+            let j = model.actuator_joint(a)?.ok_or_else(|| {
+                mismatch(format!(
+                    "actuator {a} of {} drives no joint",
+                    model.source()
+                ))
+            })?;
+            joints_qpos.push(model.joint_qpos_address(j)?);
+            joints_dof.push(model.joint_dof_address(j)?);
+        }
+        let dt = dmp.tau() / steps.max(1) as f64;
+        let ratio = dt / model.timestep();
+        if (ratio - ratio.round()).abs() > 1e-6 || ratio.round() < 1.0 {
+            return Err(mismatch(format!(
+                "control period {dt} s is not a whole number of timesteps ({} s)",
+                model.timestep()
+            )));
+        }
+        Ok(DmpArmTask {
+            substeps: ratio.round() as usize,
+            model,
+            dmp,
+            joints_qpos,
+            joints_dof,
+            tracking,
+            steps,
+            objective,
+            effort_weight: 0.0,
+        })
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// One rollout: the DMP's output and the simulated joints, each (steps + 1) × dofs, and the
+    /// rewards (steps).
+    ///
+    /// Errors: [`DmpError::Invalid`] wrapping a simulation failure or bad input.
+    pub fn simulate(
+        &self,
+        theta: &[f64],
+        noise: &[f64],
+        features: Option<&mut [f64]>,
+    ) -> Result<ArmRollout, DmpError> {
+        let sim = |e: crate::sim::SimError| DmpError::Invalid(format!("simulation: {e}"));
+        let mut dmp = self.dmp.clone();
+        dmp.set_weights(theta)?;
+        let (y0, g, tau) = (dmp.start().to_vec(), dmp.goal().to_vec(), dmp.tau());
+        dmp.reset(&y0, &g, tau)?;
+        let dofs = dmp.dofs();
+        let (n, k) = (dmp.weights().len(), dmp.kernels());
+        let dt = tau / self.steps as f64;
+        let mut data = Data::new(&self.model).map_err(sim)?;
+        for (d, &adr) in self.joints_qpos.iter().enumerate() {
+            data.qpos_mut()[adr] = y0[d];
+        }
+        data.forward(&self.model).map_err(sim)?;
+        let mut out = ArmRollout {
+            dmp_y: Vec::with_capacity((self.steps + 1) * dofs),
+            q: Vec::with_capacity((self.steps + 1) * dofs),
+            rewards: Vec::with_capacity(self.steps),
+        };
+        let read = |data: &Data| -> (Vec<f64>, Vec<f64>) {
+            (
+                self.joints_qpos.iter().map(|&a| data.qpos()[a]).collect(),
+                self.joints_dof.iter().map(|&a| data.qvel()[a]).collect(),
+            )
+        };
+        out.dmp_y.extend_from_slice(&dmp.state().y);
+        out.q.extend(read(&data).0);
+        let mut features = features;
+        let mut phi = vec![0.0; k];
+        let mut ctrl = vec![0.0; dofs];
+        let ranges = self.model.ctrl_ranges();
+        for t in 0..self.steps {
+            if let Some(f) = features.as_deref_mut() {
+                let row = &mut f[t * n..(t + 1) * n];
+                row.fill(0.0);
+                let x = dmp.state().x;
+                for d in 0..dofs {
+                    dmp.features(d, x, &mut phi);
+                    row[d * k..(d + 1) * k].copy_from_slice(&phi);
+                }
+            }
+            let e = if noise.is_empty() {
+                None
+            } else {
+                Some(&noise[t * dofs..(t + 1) * dofs])
+            };
+            dmp.step(
+                dt,
+                StepInput {
+                    noise: e,
+                    ..Default::default()
+                },
+            )?;
+            let target = dmp.state().y.clone();
+            let target_vel: Vec<f64> = dmp.state().z.iter().map(|z| z / tau).collect();
+            let (q, qd) = read(&data);
+            for d in 0..dofs {
+                ctrl[d] = match self.tracking {
+                    Tracking::PositionActuators => target[d],
+                    Tracking::Pd { kp, kd } => {
+                        kp * (target[d] - q[d]) + kd * (target_vel[d] - qd[d])
+                    }
+                };
+                if let Some(Some((lo, hi))) = ranges.get(d) {
+                    ctrl[d] = ctrl[d].clamp(*lo, *hi);
+                }
+            }
+            data.control_step(&self.model, &ctrl, self.substeps)
+                .map_err(sim)?;
+            let (q1, qd1) = read(&data);
+            let mut r = 0.0;
+            for d in 0..dofs {
+                let qdd = (qd1[d] - qd[d]) / dt;
+                r += self
+                    .objective
+                    .reward(t, self.steps, q1[d], qd1[d], qdd, g[d]);
+            }
+            r -= self.effort_weight * ctrl.iter().map(|u| u * u).sum::<f64>();
+            out.rewards.push(r);
+            out.dmp_y.extend_from_slice(&target);
+            out.q.extend_from_slice(&q1);
+        }
+        Ok(out)
+    }
+}
+
+/// What [`DmpArmTask::simulate`] records.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmRollout {
+    /// The DMP's output ((steps + 1) × dofs).
+    pub dmp_y: Vec<f64>,
+    /// The simulated joint positions ((steps + 1) × dofs).
+    pub q: Vec<f64>,
+    /// Rewards (steps).
+    pub rewards: Vec<f64>,
+}
+
+impl EpisodicTask for DmpArmTask {
+    fn params(&self) -> usize {
+        self.dmp.weights().len()
+    }
+    fn steps(&self) -> usize {
+        self.steps
+    }
+    fn dofs(&self) -> usize {
+        self.dmp.dofs()
+    }
+    fn rollout(
+        &self,
+        theta: &[f64],
+        noise: &[f64],
+        rewards: &mut [f64],
+        features: &mut [f64],
+    ) -> Result<(), DmpError> {
+        let r = self.simulate(theta, noise, Some(features))?;
+        rewards.copy_from_slice(&r.rewards);
+        Ok(())
+    }
+}
