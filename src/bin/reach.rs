@@ -297,8 +297,11 @@ fn make_task(common: &Common, config: &Config, objective: Objective) -> Result<D
     Ok(DmpArmTask::new(model, dmp, tracking, steps, objective)?)
 }
 
+/// (rollouts, mean return, standard error).
+type CurvePoint = (usize, f64, f64);
+
 /// Mean and standard error across runs at every point (the runs share the rollout grid).
-fn mean_se(curves: &[Curve]) -> Vec<(usize, f64, f64)> {
+fn mean_se(curves: &[Curve]) -> Vec<CurvePoint> {
     let len = curves.iter().map(|c| c.returns.len()).min().unwrap_or(0);
     (0..len)
         .map(|i| {
@@ -321,7 +324,7 @@ fn learn_command(
     let task = make_task(common, config, objective)?;
     let theta0 = vec![0.0; task.dmp.weights().len()];
     let bar = ProgressBar::new((methods.len() * seeds) as u64);
-    let mut results: Vec<(Method, Vec<(usize, f64, f64)>)> = Vec::new();
+    let mut results: Vec<(Method, Vec<CurvePoint>)> = Vec::new();
     let mut lines = Vec::new();
     for &m in methods {
         let mut curves = Vec::with_capacity(seeds);
