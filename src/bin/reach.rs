@@ -125,7 +125,13 @@ impl Default for Config {
 fn load_model(common: &Common) -> Result<(Model, Tracking)> {
     let (name, tracking) = match common.arm {
         Arm::Reach => ("reach", Tracking::PositionActuators),
-        Arm::Peg3d => ("peg3d", Tracking::Pd { kp: 60.0, kd: 6.0 }),
+        Arm::Peg3d => (
+            "peg3d",
+            Tracking::Pd {
+                kp: 100.0,
+                kd: 10.0,
+            },
+        ),
     };
     let path = common
         .model
@@ -407,14 +413,45 @@ fn learn_command(
     }
     summary.insert("threshold".into(), threshold.into());
     summary.insert("initial_return".into(), initial.into());
-    if let (Some(Some(v)), Some(Some(e))) = (to95.get(&Method::Vpg), to95.get(&Method::Enac)) {
-        let ratio = *v as f64 / *e as f64;
-        println!("enac_vs_vpg: {ratio:.2}");
-        summary.insert("enac_vs_vpg".into(), ratio.into());
-    } else if let (Some(None), Some(Some(e))) = (to95.get(&Method::Vpg), to95.get(&Method::Enac)) {
-        let ratio = config.learn.rollouts as f64 / *e as f64;
-        println!("enac_vs_vpg: >{ratio:.2}");
-        summary.insert("enac_vs_vpg_lower_bound".into(), ratio.into());
+    // eNAC against vanilla PG: the rollouts each needs to reach 95 % of the way to the best
+    // final return among the gradient methods (the black-box reference can dominate them all,
+    // which would leave both without a figure above).
+    let gradient_methods = [Method::Fd, Method::Vpg, Method::VpgTv, Method::Enac];
+    let best_pg = results
+        .iter()
+        .filter(|(m, _)| gradient_methods.contains(m))
+        .map(|(_, p)| p.last().map_or(f64::NEG_INFINITY, |l| l.1))
+        .fold(f64::NEG_INFINITY, f64::max);
+    let threshold_pg = initial + 0.95 * (best_pg - initial);
+    let reach_pg = |m: Method| {
+        results
+            .iter()
+            .find(|(x, _)| *x == m)
+            .and_then(|(_, p)| p.iter().find(|(_, mu, _)| *mu >= threshold_pg).map(|q| q.0))
+    };
+    if results.iter().any(|(m, _)| *m == Method::Vpg)
+        && results.iter().any(|(m, _)| *m == Method::Enac)
+    {
+        let (v, e) = (reach_pg(Method::Vpg), reach_pg(Method::Enac));
+        let show =
+            |r: Option<usize>| r.map_or(format!(">{}", config.learn.rollouts), |r| r.to_string());
+        println!("rollouts_to_95_of_best_gradient_vpg: {}", show(v));
+        println!("rollouts_to_95_of_best_gradient_enac: {}", show(e));
+        match (v, e) {
+            (Some(v), Some(e)) => {
+                let ratio = v as f64 / e as f64;
+                println!("enac_vs_vpg: {ratio:.2}");
+                summary.insert("enac_vs_vpg".into(), ratio.into());
+            }
+            (None, Some(e)) => {
+                let ratio = config.learn.rollouts as f64 / e as f64;
+                println!("enac_vs_vpg: >{ratio:.2}");
+                summary.insert("enac_vs_vpg_lower_bound".into(), ratio.into());
+            }
+            (_, None) => {
+                println!("enac_vs_vpg: n/a (eNAC did not reach the threshold)");
+            }
+        }
     }
     run.write_json("summary.json", &summary)?;
     println!("run_dir: {}", run.path().display());
