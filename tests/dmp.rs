@@ -190,6 +190,35 @@ fn anchor_5_edge_cases() {
 }
 
 #[test]
+fn phase_stopping_slows_the_phase_while_tracking_lags() {
+    let settings = DmpSettings {
+        phase_stop_gain: 100.0,
+        ..Default::default()
+    };
+    let mut free = DiscreteDmp::new(settings, &[0.0], &[1.0], 1.0).unwrap();
+    let mut held = free.clone();
+    for _ in 0..300 {
+        free.step(0.001, StepInput::default()).unwrap();
+        held.step(
+            0.001,
+            StepInput {
+                tracking_error: Some(&[0.3]),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    }
+    // 1 + 100 · 0.09 = 10× slower phase.
+    let expected = (-(100f64.ln()) * 0.3 / 10.0).exp();
+    assert!(
+        (held.state().x - expected).abs() < 1e-6,
+        "{} vs {expected}",
+        held.state().x
+    );
+    assert!(held.state().x > free.state().x);
+}
+
+#[test]
 fn anchor_6_obstacle_avoidance() {
     let start = [0.0, 0.0];
     let goal = [1.0, 1.0];

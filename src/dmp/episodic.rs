@@ -352,6 +352,50 @@ pub fn enac_gradient(
     Ok((sol.as_slice()[..params].to_vec(), sol[params]))
 }
 
+/// The finite-difference gradient of the noiseless return at `theta` from the rollouts at
+/// `theta + Δθ_i` (one per perturbation, in parallel): least squares
+/// `[ΔΘ 1] [g; J_ref] ≈ J` (the offset column estimates the return at θ; ridge
+/// `ridge × trace / n` on the g block).
+///
+/// Errors: the task's; [`DmpError::Invalid`] if the regression is singular (fewer than n + 1
+/// independent perturbations).
+pub fn fd_gradient(
+    task: &dyn EpisodicTask,
+    theta: &[f64],
+    perturbations: &[Vec<f64>],
+    ridge: f64,
+) -> Result<Vec<f64>, DmpError> {
+    let n = theta.len();
+    let returns: Vec<f64> = perturbations
+        .par_iter()
+        .map(|d| {
+            let th: Vec<f64> = theta.iter().zip(d).map(|(a, b)| a + b).collect();
+            noiseless_return(task, &th).map(|r| r.0)
+        })
+        .collect::<Result<_, _>>()?;
+    let k = n + 1;
+    let mut ata = nalgebra::DMatrix::<f64>::zeros(k, k);
+    let mut atb = nalgebra::DVector::<f64>::zeros(k);
+    for (d, j) in perturbations.iter().zip(&returns) {
+        let row: Vec<f64> = d.iter().copied().chain(std::iter::once(1.0)).collect();
+        for a in 0..k {
+            atb[a] += row[a] * j;
+            for b in 0..k {
+                ata[(a, b)] += row[a] * row[b];
+            }
+        }
+    }
+    let trace: f64 = (0..n).map(|i| ata[(i, i)]).sum::<f64>() / n.max(1) as f64;
+    for i in 0..n {
+        ata[(i, i)] += ridge * trace;
+    }
+    let sol = ata
+        .lu()
+        .solve(&atb)
+        .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))?;
+    Ok(sol.as_slice()[..n].to_vec())
+}
+
 /// A learning curve: the noiseless return after every update against the rollouts used.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Curve {
@@ -469,44 +513,15 @@ pub fn learn(
                 }
             }
             Method::Fd => {
-                let mut rows = Vec::with_capacity(batch);
-                let results: Vec<Result<(Vec<f64>, f64), DmpError>> = (0..batch)
+                let perturbations: Vec<Vec<f64>> = (0..batch)
                     .map(|_| {
                         (0..n)
                             .map(|i| settings.fd_delta * scale[i] * rng.random_range(-1.0..1.0))
-                            .collect::<Vec<f64>>()
-                    })
-                    .collect::<Vec<_>>()
-                    .into_par_iter()
-                    .map(|d| {
-                        let th: Vec<f64> = theta.iter().zip(&d).map(|(a, b)| a + b).collect();
-                        Ok((d, noiseless_return(task, &th)?.0))
+                            .collect()
                     })
                     .collect();
-                for r in results {
-                    rows.push(r?);
-                }
-                let k = n + 1;
-                let mut ata = nalgebra::DMatrix::<f64>::zeros(k, k);
-                let mut atb = nalgebra::DVector::<f64>::zeros(k);
-                for (d, j) in &rows {
-                    let row: Vec<f64> = d.iter().copied().chain(std::iter::once(1.0)).collect();
-                    for a in 0..k {
-                        atb[a] += row[a] * j;
-                        for b in 0..k {
-                            ata[(a, b)] += row[a] * row[b];
-                        }
-                    }
-                }
-                let trace: f64 = (0..n).map(|i| ata[(i, i)]).sum::<f64>() / n as f64;
-                for i in 0..n {
-                    ata[(i, i)] += settings.ridge * trace;
-                }
-                let sol = ata
-                    .lu()
-                    .solve(&atb)
-                    .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))?;
-                vanilla(&sol.as_slice()[..n], &fisher, &mut fixed_rate)
+                let g = fd_gradient(task, &theta, &perturbations, settings.ridge)?;
+                vanilla(&g, &fisher, &mut fixed_rate)
             }
             Method::Power => {
                 let normal = Normal::new(0.0, 1.0).expect("unit normal");
