@@ -43,6 +43,30 @@ pub struct LearnArgs {
     /// Evaluation episodes (conditions cycle).
     #[arg(long)]
     pub eval_episodes: Option<usize>,
+    /// Behaviour-cloning loss (overrides the config's `[learn.bc] loss` and
+    /// `[learn.dagger.bc] loss`): mse on the mean, or nll (Gaussian negative log-likelihood,
+    /// which also fits log σ).
+    #[arg(long, value_enum)]
+    pub loss: Option<LossArg>,
+}
+
+/// `--loss` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LossArg {
+    /// Mean squared error of the mean action.
+    Mse,
+    /// Gaussian negative log-likelihood.
+    Nll,
+}
+
+impl LossArg {
+    /// The library's loss.
+    pub fn loss(self) -> apprentice::nn::BcLoss {
+        match self {
+            LossArg::Mse => apprentice::nn::BcLoss::Mse,
+            LossArg::Nll => apprentice::nn::BcLoss::Nll,
+        }
+    }
 }
 
 /// The `[learn]` table of the config file.

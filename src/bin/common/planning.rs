@@ -474,8 +474,13 @@ fn learning_main<T: PlanningTask>(
     let tasks = (0..conditions).map(&make).collect::<Result<Vec<T>>>()?;
     let mut set = apprentice::learn::episode::TaskSet { tasks, reset };
     let mut dagger_settings = config.learn.dagger.clone();
+    let mut bc_settings = config.learn.bc.clone();
     if let Some(e) = learn.eval_episodes {
         dagger_settings.eval_episodes = e;
+    }
+    if let Some(l) = learn.loss {
+        dagger_settings.bc.loss = l.loss();
+        bc_settings.loss = l.loss();
     }
     let eval_episodes = dagger_settings.eval_episodes;
     match command {
