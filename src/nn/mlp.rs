@@ -353,7 +353,7 @@ fn affine<T: Real>(
     if batch <= SMALL_BATCH {
         for (row, x) in out.chunks_exact_mut(outputs).zip(prev.chunks_exact(inputs)) {
             for ((o, w), b) in row.iter_mut().zip(weight.chunks_exact(inputs)).zip(bias) {
-                *o = *b + dot(w, x);
+                *o = *b + T::dot(w, x);
             }
         }
         return;
@@ -371,25 +371,4 @@ fn affine<T: Real>(
         out,
         Strides::row_major(batch, outputs),
     );
-}
-
-/// A dot product with eight independent accumulators (so the loop vectorizes).
-#[inline]
-fn dot<T: Real>(a: &[T], b: &[T]) -> T {
-    let mut acc = [T::zero(); 8];
-    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
-    let (ar, br) = (ac.remainder(), bc.remainder());
-    for (x, y) in ac.zip(bc) {
-        let x: &[T; 8] = x.try_into().expect("chunk of 8");
-        let y: &[T; 8] = y.try_into().expect("chunk of 8");
-        for k in 0..8 {
-            acc[k] += x[k] * y[k];
-        }
-    }
-    // The remainder goes to separate accumulators too (a serial chain of adds would cost
-    // its latency per element).
-    for (k, (x, y)) in ar.iter().zip(br).enumerate() {
-        acc[k] += *x * *y;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
 }
