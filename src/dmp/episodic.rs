@@ -107,9 +107,9 @@ pub struct LearnSettings {
     pub rollouts: usize,
     /// Rollouts per update (0: the method's default: FD n + 1, VPG/eNAC 2n, PoWER n).
     pub batch: usize,
-    /// Exploration noise σ on the forcing term (its units: those of `τ ż`). Default 30.
+    /// Exploration noise σ on the forcing term (its units: those of `τ ż`). Default 10.
     pub sigma: f64,
-    /// Fisher-metric step ε (see [`VanillaStep`] for the vanilla methods). Default 3.
+    /// Fisher-metric step ε (see [`VanillaStep`] for the vanilla methods). Default 10.
     pub step: f64,
     /// Half-width of FD's uniform parameter perturbations, in units of σ / √(F_ii) (the
     /// perturbation that changes the forcing as much as the noise). Default 0.5.
@@ -130,8 +130,8 @@ impl Default for LearnSettings {
         LearnSettings {
             rollouts: 2000,
             batch: 0,
-            sigma: 30.0,
-            step: 3.0,
+            sigma: 10.0,
+            step: 10.0,
             fd_delta: 0.5,
             ridge: 1e-6,
             power_sigma: 0.5,
