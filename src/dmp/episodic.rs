@@ -103,7 +103,7 @@ pub enum VanillaStep {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LearnSettings {
-    /// Rollout budget. Default 2000.
+    /// Rollout budget. Default 10 000.
     pub rollouts: usize,
     /// Rollouts per update (0: the method's default: FD n + 1, VPG/eNAC 2n, PoWER n).
     pub batch: usize,
@@ -128,7 +128,7 @@ pub struct LearnSettings {
 impl Default for LearnSettings {
     fn default() -> Self {
         LearnSettings {
-            rollouts: 2000,
+            rollouts: 10_000,
             batch: 0,
             sigma: 10.0,
             step: 10.0,
