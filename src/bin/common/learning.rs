@@ -35,7 +35,7 @@ pub enum ExpertKind {
 #[derive(Args, Debug, Clone)]
 pub struct LearnArgs {
     /// Which expert labels the states.
-    #[arg(long, value_enum, default_value_t = ExpertKind::Tvlg)]
+    #[arg(long, value_enum, default_value_t = ExpertKind::Mpc)]
     pub expert: ExpertKind,
     /// Standard deviation of the noise on the start state's qpos (rad or m).
     #[arg(long)]
