@@ -120,6 +120,42 @@ pub struct DiscreteDmp {
     psi: Vec<f64>,
     /// Set when the Ijspeert form met `g = y₀` in some dof (its forcing term is zero there).
     pub degenerate_goal: bool,
+    scratch: Scratch,
+}
+
+/// Integration buffers of [`DiscreteDmp::step`]: the substep's start state, the stage state and
+/// the four stage derivatives of (y, z, g).
+#[derive(Debug, Clone, Default)]
+struct Scratch {
+    y: Vec<f64>,
+    z: Vec<f64>,
+    g: Vec<f64>,
+    yt: Vec<f64>,
+    zt: Vec<f64>,
+    gt: Vec<f64>,
+    ky: [Vec<f64>; 4],
+    kz: [Vec<f64>; 4],
+    kg: [Vec<f64>; 4],
+}
+
+impl Scratch {
+    fn resize(&mut self, dofs: usize) {
+        let all = [
+            &mut self.y,
+            &mut self.z,
+            &mut self.g,
+            &mut self.yt,
+            &mut self.zt,
+            &mut self.gt,
+        ]
+        .into_iter()
+        .chain(self.ky.iter_mut())
+        .chain(self.kz.iter_mut())
+        .chain(self.kg.iter_mut());
+        for v in all {
+            v.resize(dofs, 0.0);
+        }
+    }
 }
 
 /// One rollout of a DMP: positions, velocities, accelerations at every output step.
@@ -178,6 +214,7 @@ impl DiscreteDmp {
             },
             psi: vec![0.0; n],
             degenerate_goal: false,
+            scratch: Scratch::default(),
         };
         dmp.reset(y0, goal, tau)?;
         Ok(dmp)
@@ -369,78 +406,61 @@ impl DiscreteDmp {
         let substeps = (dt / self.settings.integration_dt).ceil().max(1.0) as usize;
         let h = dt / substeps as f64;
         let mut ydd = vec![0.0; dofs];
-        let (mut k_y, mut k_z, mut k_g) = (
-            vec![vec![0.0; dofs]; 4],
-            vec![vec![0.0; dofs]; 4],
-            vec![vec![0.0; dofs]; 4],
-        );
+        // Buffers reused across steps (no allocation per substep once sized).
+        let mut sc = std::mem::take(&mut self.scratch);
+        sc.resize(dofs);
         let mut k_x = [0.0; 4];
-        let (mut yt, mut zt, mut gt) = (vec![0.0; dofs], vec![0.0; dofs], vec![0.0; dofs]);
         for _ in 0..substeps {
-            let (y, z, x, g) = (
-                self.state.y.clone(),
-                self.state.z.clone(),
-                self.state.x,
-                self.state.g.clone(),
-            );
-            match self.settings.integrator {
-                Integrator::Euler => {
-                    k_x[0] = self.derivatives(
-                        &y,
-                        &z,
-                        x,
-                        &g,
-                        &input,
-                        slowdown,
-                        &mut k_y[0],
-                        &mut k_z[0],
-                        &mut k_g[0],
-                    );
-                    for d in 0..dofs {
-                        self.state.y[d] += h * k_y[0][d];
-                        self.state.z[d] += h * k_z[0][d];
-                        self.state.g[d] += h * k_g[0][d];
-                    }
-                    self.state.x += h * k_x[0];
+            sc.y.copy_from_slice(&self.state.y);
+            sc.z.copy_from_slice(&self.state.z);
+            sc.g.copy_from_slice(&self.state.g);
+            let x = self.state.x;
+            let stages = match self.settings.integrator {
+                Integrator::Euler => 1,
+                Integrator::Rk4 => 4,
+            };
+            let coef = [0.0, 0.5, 0.5, 1.0];
+            for s in 0..stages {
+                let c = coef[s] * h;
+                let xt = if s == 0 { x } else { x + c * k_x[s - 1] };
+                for d in 0..dofs {
+                    let (py, pz, pg) = if s == 0 {
+                        (0.0, 0.0, 0.0)
+                    } else {
+                        (sc.ky[s - 1][d], sc.kz[s - 1][d], sc.kg[s - 1][d])
+                    };
+                    sc.yt[d] = sc.y[d] + c * py;
+                    sc.zt[d] = sc.z[d] + c * pz;
+                    sc.gt[d] = sc.g[d] + c * pg;
                 }
-                Integrator::Rk4 => {
-                    let coef = [0.0, 0.5, 0.5, 1.0];
-                    for s in 0..4 {
-                        let c = coef[s] * h;
-                        let xt = if s == 0 { x } else { x + c * k_x[s - 1] };
-                        for d in 0..dofs {
-                            let (py, pz, pg) = if s == 0 {
-                                (0.0, 0.0, 0.0)
-                            } else {
-                                (k_y[s - 1][d], k_z[s - 1][d], k_g[s - 1][d])
-                            };
-                            yt[d] = y[d] + c * py;
-                            zt[d] = z[d] + c * pz;
-                            gt[d] = g[d] + c * pg;
-                        }
-                        let (mut ky, mut kz, mut kg) =
-                            (vec![0.0; dofs], vec![0.0; dofs], vec![0.0; dofs]);
-                        k_x[s] = self.derivatives(
-                            &yt, &zt, xt, &gt, &input, slowdown, &mut ky, &mut kz, &mut kg,
-                        );
-                        k_y[s] = ky;
-                        k_z[s] = kz;
-                        k_g[s] = kg;
-                    }
-                    for d in 0..dofs {
-                        self.state.y[d] +=
-                            h / 6.0 * (k_y[0][d] + 2.0 * k_y[1][d] + 2.0 * k_y[2][d] + k_y[3][d]);
-                        self.state.z[d] +=
-                            h / 6.0 * (k_z[0][d] + 2.0 * k_z[1][d] + 2.0 * k_z[2][d] + k_z[3][d]);
-                        self.state.g[d] +=
-                            h / 6.0 * (k_g[0][d] + 2.0 * k_g[1][d] + 2.0 * k_g[2][d] + k_g[3][d]);
-                    }
-                    self.state.x += h / 6.0 * (k_x[0] + 2.0 * k_x[1] + 2.0 * k_x[2] + k_x[3]);
-                }
+                let Scratch {
+                    yt,
+                    zt,
+                    gt,
+                    ky,
+                    kz,
+                    kg,
+                    ..
+                } = &mut sc;
+                k_x[s] = self.derivatives(
+                    yt, zt, xt, gt, &input, slowdown, &mut ky[s], &mut kz[s], &mut kg[s],
+                );
             }
+            let combine = |k: &[f64; 4]| match stages {
+                1 => h * k[0],
+                _ => h / 6.0 * (k[0] + 2.0 * k[1] + 2.0 * k[2] + k[3]),
+            };
+            for d in 0..dofs {
+                let at = |k: &[Vec<f64>; 4]| [k[0][d], k[1][d], k[2][d], k[3][d]];
+                self.state.y[d] += combine(&at(&sc.ky));
+                self.state.z[d] += combine(&at(&sc.kz));
+                self.state.g[d] += combine(&at(&sc.kg));
+            }
+            self.state.x += combine(&k_x);
             self.state.x = self.state.x.max(0.0);
             self.state.t += h;
         }
+        self.scratch = sc;
         // ÿ = ż / τ at the new state.
         let (y, z, x, g) = (
             self.state.y.clone(),

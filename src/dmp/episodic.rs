@@ -329,27 +329,36 @@ pub fn enac_gradient(
     ridge: f64,
 ) -> Result<(Vec<f64>, f64), DmpError> {
     let psi = batch.episode_scores(params);
-    let ret = batch.returns();
-    let k = params + 1;
+    regression_with_offset(&psi, &batch.returns(), ridge)
+        .ok_or_else(|| DmpError::Invalid("eNAC regression is singular (too few rollouts?)".into()))
+}
+
+/// Least squares `[x_j 1] [w; c] ≈ y_j` with ridge `ridge × trace / n` on the w block (the
+/// regression of eNAC and of FD). Returns `(w, c)`, or None if the system is singular.
+fn regression_with_offset(
+    rows: &[Vec<f64>],
+    targets: &[f64],
+    ridge: f64,
+) -> Option<(Vec<f64>, f64)> {
+    let n = rows.first().map_or(0, Vec::len);
+    let k = n + 1;
     let mut ata = nalgebra::DMatrix::<f64>::zeros(k, k);
     let mut atb = nalgebra::DVector::<f64>::zeros(k);
-    for (p, r) in psi.iter().zip(&ret) {
-        let row: Vec<f64> = p.iter().copied().chain(std::iter::once(1.0)).collect();
-        for i in 0..k {
-            atb[i] += row[i] * r;
-            for j in 0..k {
-                ata[(i, j)] += row[i] * row[j];
+    for (x, y) in rows.iter().zip(targets) {
+        let row: Vec<f64> = x.iter().copied().chain(std::iter::once(1.0)).collect();
+        for a in 0..k {
+            atb[a] += row[a] * y;
+            for b in 0..k {
+                ata[(a, b)] += row[a] * row[b];
             }
         }
     }
-    let trace: f64 = (0..params).map(|i| ata[(i, i)]).sum::<f64>() / params.max(1) as f64;
-    for i in 0..params {
+    let trace: f64 = (0..n).map(|i| ata[(i, i)]).sum::<f64>() / n.max(1) as f64;
+    for i in 0..n {
         ata[(i, i)] += ridge * trace;
     }
-    let sol = ata.lu().solve(&atb).ok_or_else(|| {
-        DmpError::Invalid("eNAC regression is singular (too few rollouts?)".into())
-    })?;
-    Ok((sol.as_slice()[..params].to_vec(), sol[params]))
+    let sol = ata.lu().solve(&atb)?;
+    Some((sol.as_slice()[..n].to_vec(), sol[n]))
 }
 
 /// The finite-difference gradient of the noiseless return at `theta` from the rollouts at
@@ -365,7 +374,6 @@ pub fn fd_gradient(
     perturbations: &[Vec<f64>],
     ridge: f64,
 ) -> Result<Vec<f64>, DmpError> {
-    let n = theta.len();
     let returns: Vec<f64> = perturbations
         .par_iter()
         .map(|d| {
@@ -373,27 +381,9 @@ pub fn fd_gradient(
             noiseless_return(task, &th).map(|r| r.0)
         })
         .collect::<Result<_, _>>()?;
-    let k = n + 1;
-    let mut ata = nalgebra::DMatrix::<f64>::zeros(k, k);
-    let mut atb = nalgebra::DVector::<f64>::zeros(k);
-    for (d, j) in perturbations.iter().zip(&returns) {
-        let row: Vec<f64> = d.iter().copied().chain(std::iter::once(1.0)).collect();
-        for a in 0..k {
-            atb[a] += row[a] * j;
-            for b in 0..k {
-                ata[(a, b)] += row[a] * row[b];
-            }
-        }
-    }
-    let trace: f64 = (0..n).map(|i| ata[(i, i)]).sum::<f64>() / n.max(1) as f64;
-    for i in 0..n {
-        ata[(i, i)] += ridge * trace;
-    }
-    let sol = ata
-        .lu()
-        .solve(&atb)
-        .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))?;
-    Ok(sol.as_slice()[..n].to_vec())
+    regression_with_offset(perturbations, &returns, ridge)
+        .map(|(g, _)| g)
+        .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))
 }
 
 /// A learning curve: the noiseless return after every update against the rollouts used.

@@ -94,6 +94,14 @@ pub fn sidecar_path(path: &Path) -> PathBuf {
     path.with_extension("json")
 }
 
+/// Little-endian `f32` values of a tensor's bytes.
+fn f32_values(bytes: &[u8]) -> Vec<f32> {
+    bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
 fn f32_bytes(values: impl Iterator<Item = f32>) -> Vec<u8> {
     values.flat_map(|v| v.to_le_bytes()).collect()
 }
@@ -232,11 +240,7 @@ pub fn load_policy(path: &Path) -> Result<(GaussianPolicy<f32>, CheckpointMeta),
                 t.shape()
             )));
         }
-        let values: Vec<f32> = t
-            .data()
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
+        let values = f32_values(t.data());
         if values.iter().any(|v| !v.is_finite()) {
             return Err(corrupt(format!("tensor {name} has non-finite values")));
         }
@@ -376,11 +380,7 @@ pub fn load_vectors(path: &Path) -> Result<Vec<(String, Vec<f32>)>, CheckpointEr
                 t.dtype()
             )));
         }
-        let values = t
-            .data()
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect();
+        let values = f32_values(t.data());
         out.push((name.to_string(), values));
     }
     Ok(out)

@@ -412,16 +412,7 @@ impl<T: Real> GaussianPolicy<T> {
                 total *= scale;
             }
         }
-        let d_out = std::mem::take(&mut ws.d_out);
-        self.mlp.backward(
-            self.network_params(),
-            obs_normalized,
-            &mut ws.mlp,
-            &d_out[..batch * ad],
-            &mut grad[..n_net],
-            None,
-        );
-        ws.d_out = d_out;
+        self.backward_d_out(obs_normalized, batch, ws, &mut grad[..n_net]);
         total
     }
 
@@ -460,13 +451,25 @@ impl<T: Real> GaussianPolicy<T> {
                 o[j] = row[j] * weights[j];
             }
         }
+        self.backward_d_out(obs_normalized, batch, ws, &mut out[..n_net]);
+    }
+
+    /// Back-propagates the output gradient held in `ws.d_out` (batch × act_dim, for the
+    /// network's last forward pass) into `grad_net` (the network parameters' gradient, added).
+    fn backward_d_out(
+        &self,
+        obs_normalized: &[T],
+        batch: usize,
+        ws: &mut PolicyWorkspace<T>,
+        grad_net: &mut [T],
+    ) {
         let d_out = std::mem::take(&mut ws.d_out);
         self.mlp.backward(
             self.network_params(),
             obs_normalized,
             &mut ws.mlp,
-            &d_out[..batch * ad],
-            &mut out[..n_net],
+            &d_out[..batch * self.act_dim()],
+            grad_net,
             None,
         );
         ws.d_out = d_out;
