@@ -14,6 +14,7 @@
 pub mod cli;
 pub mod control;
 pub mod dmp;
+pub mod env;
 pub mod io;
 pub mod learn;
 pub mod models;

@@ -5,7 +5,9 @@
 //! - [`pendulum`] and [`cartpole`]: swing-up and balance;
 //! - [`peg`]: 2D and 3D peg insertion (GPS's benchmark), with hole offsets as conditions.
 
+pub mod adroit;
 pub mod cartpole;
+pub mod env_task;
 pub mod peg;
 pub mod pendulum;
 pub mod reach;

@@ -1,0 +1,281 @@
+//! Gymnasium-shaped environments: a task ([`EnvTask`]) with its own model copy and a `Data`.
+//!
+//! - [`Env`]: `reset(seed)` → observation; `step(action)` → observation, reward,
+//!   terminated, truncated, info (the per-step goal, the goal steps so far, episode success);
+//! - [`TaskEnv`]: the one implementation, over any [`EnvTask`];
+//! - [`vec_env::VecEnv`]: one environment per rayon worker, whole episodes per worker,
+//!   deterministic per-episode seeds (results do not depend on the thread count).
+
+pub mod vec_env;
+
+use rand::SeedableRng;
+
+use crate::sim::{Data, SimError, State};
+use crate::task::env_task::EnvTask;
+
+pub use vec_env::{EnvPolicy, EpisodeRecord, EpisodeSummary, FnPolicy, VecEnv, episode_seed};
+
+/// Errors of an environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    /// The action has the wrong length.
+    #[error("action has {got} entries, the environment takes {expected}")]
+    ActionDimension {
+        /// The environment's action dimension.
+        expected: usize,
+        /// What was passed.
+        got: usize,
+    },
+    /// An action entry is NaN or infinite.
+    #[error("action[{index}] = {value} is not finite")]
+    NonFiniteAction {
+        /// Which entry.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// `step` before the first `reset`, or after the episode ended.
+    #[error("the episode is over (or was never started): call reset first")]
+    NeedsReset,
+    /// A saved state of another task or model.
+    #[error("state does not fit this environment: {0}")]
+    StateMismatch(String),
+    /// The simulator failed (an unstable state, an engine error).
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+/// What a step reports beside observation and reward.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepInfo {
+    /// Whether the task's per-step goal holds after this step (gymnasium's
+    /// `info["success"]`).
+    pub success: bool,
+    /// Goal steps in the episode so far.
+    pub goal_steps: usize,
+    /// Whether the episode counts as a success so far (goal steps ≥ the task's threshold).
+    pub episode_success: bool,
+    /// Control steps taken in the episode, this one included.
+    pub step: usize,
+}
+
+/// The result of [`Env::step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transition<'a> {
+    /// The observation after the step.
+    pub obs: &'a [f64],
+    /// The reward of the step.
+    pub reward: f64,
+    /// The episode ended in a terminal state (a dropped pen in the paper mode).
+    pub terminated: bool,
+    /// The episode reached its horizon.
+    pub truncated: bool,
+    /// Per-step goal and success counters.
+    pub info: StepInfo,
+}
+
+/// A Gymnasium-shaped environment.
+pub trait Env {
+    /// Observation dimension.
+    fn obs_dim(&self) -> usize;
+    /// Action dimension.
+    fn action_dim(&self) -> usize;
+    /// Starts an episode whose reset parameters are drawn from `seed`; returns the first
+    /// observation. Errors: the simulator's.
+    fn reset(&mut self, seed: u64) -> Result<&[f64], EnvError>;
+    /// Applies `action` for one control step. Errors: [`EnvError::ActionDimension`],
+    /// [`EnvError::NonFiniteAction`], [`EnvError::NeedsReset`], the simulator's.
+    fn step(&mut self, action: &[f64]) -> Result<Transition<'_>, EnvError>;
+    /// The current observation.
+    fn observation(&self) -> &[f64];
+}
+
+/// The full state of an environment mid-episode: restoring it with [`TaskEnv::set_state`]
+/// and applying the same actions reproduces the episode bit for bit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EnvState {
+    /// The physical state.
+    pub physics: State,
+    /// The task's reset parameters (model fields; see [`EnvTask::params`]).
+    pub params: Vec<f64>,
+    /// Control steps taken.
+    pub step: usize,
+    /// Goal steps so far.
+    pub goal_steps: usize,
+    /// Whether the episode has ended.
+    pub done: bool,
+}
+
+impl EnvState {
+    /// The physics state and the reset parameters as one flat vector (for datasets:
+    /// [`State::to_flat`] followed by the parameters).
+    pub fn to_flat(&self) -> Vec<f64> {
+        let mut flat = self.physics.to_flat();
+        flat.extend_from_slice(&self.params);
+        flat
+    }
+}
+
+/// An environment over a task: the task (with its own model copy), a `Data`, and the episode's
+/// counters.
+#[derive(Debug)]
+pub struct TaskEnv<T: EnvTask> {
+    task: T,
+    data: Data,
+    obs: Vec<f64>,
+    ctrl: Vec<f64>,
+    step: usize,
+    goal_steps: usize,
+    /// `true` before the first reset and after the episode ends.
+    done: bool,
+}
+
+impl<T: EnvTask> TaskEnv<T> {
+    /// An environment over `task`. Errors: [`SimError::Engine`] if MuJoCo cannot allocate the
+    /// `Data`.
+    pub fn new(task: T) -> Result<TaskEnv<T>, EnvError> {
+        let data = Data::new(task.model())?;
+        Ok(TaskEnv {
+            obs: vec![0.0; task.obs_dim()],
+            ctrl: vec![0.0; task.model().nu()],
+            data,
+            task,
+            step: 0,
+            goal_steps: 0,
+            done: true,
+        })
+    }
+
+    /// The task.
+    pub fn task(&self) -> &T {
+        &self.task
+    }
+
+    /// The simulation data (state after the last step).
+    pub fn data(&self) -> &Data {
+        &self.data
+    }
+
+    /// Control steps taken in this episode.
+    pub fn steps_taken(&self) -> usize {
+        self.step
+    }
+
+    /// Goal steps so far in this episode.
+    pub fn goal_steps(&self) -> usize {
+        self.goal_steps
+    }
+
+    /// Whether the episode has ended (or was never started).
+    pub fn is_done(&self) -> bool {
+        self.done
+    }
+
+    /// The full state (allocates).
+    pub fn state(&self) -> EnvState {
+        EnvState {
+            physics: self.data.state(),
+            params: self.task.params(),
+            step: self.step,
+            goal_steps: self.goal_steps,
+            done: self.done,
+        }
+    }
+
+    /// Restores a state from [`TaskEnv::state`] (of this or another environment over the same
+    /// task and model). The observation is recomputed from the restored state's kinematics.
+    /// Errors: [`EnvError::StateMismatch`] for another model's state or wrong parameters,
+    /// [`SimError::NonFinite`] for NaN entries; nothing is changed then.
+    pub fn set_state(&mut self, state: &EnvState) -> Result<(), EnvError> {
+        state
+            .physics
+            .check_sizes(&self.task.model().sizes())
+            .map_err(|e| EnvError::StateMismatch(e.to_string()))?;
+        state.physics.check_finite()?;
+        let old = self.task.params();
+        self.task
+            .set_params(&state.params)
+            .map_err(|e| EnvError::StateMismatch(e.to_string()))?;
+        if let Err(e) = self
+            .data
+            .restore_state_and_forward(self.task.model(), &state.physics)
+        {
+            self.task.set_params(&old)?;
+            return Err(e.into());
+        }
+        self.step = state.step;
+        self.goal_steps = state.goal_steps;
+        self.done = state.done;
+        self.task.observe(&self.data, &mut self.obs);
+        Ok(())
+    }
+}
+
+impl<T: EnvTask> Env for TaskEnv<T> {
+    fn obs_dim(&self) -> usize {
+        self.task.obs_dim()
+    }
+
+    fn action_dim(&self) -> usize {
+        self.task.action_dim()
+    }
+
+    fn reset(&mut self, seed: u64) -> Result<&[f64], EnvError> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        self.task.reset(&mut rng, &mut self.data)?;
+        self.step = 0;
+        self.goal_steps = 0;
+        self.done = false;
+        self.task.observe(&self.data, &mut self.obs);
+        Ok(&self.obs)
+    }
+
+    fn step(&mut self, action: &[f64]) -> Result<Transition<'_>, EnvError> {
+        if self.done {
+            return Err(EnvError::NeedsReset);
+        }
+        let expected = self.task.action_dim();
+        if action.len() != expected {
+            return Err(EnvError::ActionDimension {
+                expected,
+                got: action.len(),
+            });
+        }
+        if let Some(index) = action.iter().position(|a| !a.is_finite()) {
+            return Err(EnvError::NonFiniteAction {
+                index,
+                value: action[index],
+            });
+        }
+        self.task.action_to_ctrl(action, &mut self.ctrl);
+        let result = self
+            .data
+            .control_step(self.task.model(), &self.ctrl, self.task.frame_skip());
+        if let Err(e) = result {
+            self.done = true;
+            return Err(e.into());
+        }
+        self.step += 1;
+        let eval = self.task.evaluate(&self.data);
+        self.goal_steps += usize::from(eval.goal);
+        self.task.observe(&self.data, &mut self.obs);
+        let truncated = !eval.terminated && self.step >= self.task.horizon();
+        self.done = eval.terminated || truncated;
+        Ok(Transition {
+            obs: &self.obs,
+            reward: eval.reward,
+            terminated: eval.terminated,
+            truncated,
+            info: StepInfo {
+                success: eval.goal,
+                goal_steps: self.goal_steps,
+                episode_success: self.goal_steps >= self.task.success_goal_steps(),
+                step: self.step,
+            },
+        })
+    }
+
+    fn observation(&self) -> &[f64] {
+        &self.obs
+    }
+}
