@@ -93,6 +93,34 @@ enum Command_ {
         #[arg(long, default_value = "../shared/peers")]
         peers: PathBuf,
     },
+    /// The ADROIT environments: a random policy on the VecEnv (one environment per thread,
+    /// whole episodes per worker, resets included) against raw mj_step on the same model and
+    /// threads, counting 5 physics steps per environment step, interleaved over rounds (best
+    /// round each): `env_vs_raw_<task>` and `env_vs_raw` (the lowest of the four; target ≥ 0.9).
+    /// With ../shared/peers set up it runs gymnasium-robotics (gym_adroit.py, a single process:
+    /// its fastest configuration on 2 cores) in the same run and prints
+    /// `env_vs_gymnasium_<task>` and `env_vs_gymnasium` (the lowest; targets ≥ 1.2 on MuJoCo
+    /// 2.2.2, ≥ 2 on 4.0.1), our env steps/s over the threads against its env steps/s.
+    Env {
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Episodes per thread per round.
+        #[arg(long, default_value_t = 3)]
+        episodes: usize,
+        /// Interleaved rounds.
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
+        /// Environment steps the gymnasium peer times.
+        #[arg(long, default_value_t = 3000)]
+        gym_steps: usize,
+        /// Python interpreter of the peers' environment (default as for `sim`).
+        #[arg(long)]
+        python: Option<PathBuf>,
+        /// Directory of the peer scripts.
+        #[arg(long, default_value = "../shared/peers")]
+        peers: PathBuf,
+    },
     /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
     /// two engine builds in one run).
     #[command(hide = true)]
@@ -387,6 +415,21 @@ fn main() -> Result<()> {
             peers,
         } => bench_ilqg(*knots, *iterations, *threads, python.as_ref(), peers),
         Command_::Qp { problems } => bench_qp(*problems),
+        Command_::Env {
+            threads,
+            episodes,
+            rounds,
+            gym_steps,
+            python,
+            peers,
+        } => bench_env(
+            *threads,
+            *episodes,
+            *rounds,
+            *gym_steps,
+            python.as_ref(),
+            peers,
+        ),
         Command_::Nn {
             samples,
             epochs,
@@ -626,5 +669,66 @@ fn bench_nn(
         best_infer = best_infer.min(us);
     }
     println!("infer_vs_torch: {:.1}", best_infer / infer);
+    Ok(())
+}
+
+fn bench_env(
+    threads: Option<usize>,
+    episodes: usize,
+    rounds: usize,
+    gym_steps: usize,
+    python: Option<&PathBuf>,
+    peers: &std::path::Path,
+) -> Result<()> {
+    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
+    let threads = threads.unwrap_or_else(rayon::current_num_threads);
+    let pool = pool(threads)?;
+    let python = peer_python(python);
+    println!("engine: MuJoCo {}", if ENGINE4 { "4.0.1" } else { "2.2.2" });
+    println!("threads: {threads}");
+    let (mut worst_raw, mut worst_gym): (f64, Option<f64>) = (f64::INFINITY, None);
+    let mut gym_note = None;
+    for kind in AdroitKind::ALL {
+        // Gymnasium's horizons (200 steps everywhere, no termination), like the peer.
+        let settings = AdroitSettings {
+            horizon: HorizonMode::Gymnasium,
+            ..Default::default()
+        };
+        let task = Adroit::load(kind, settings)?;
+        let (mut raw, mut env) = (0.0f64, 0.0f64);
+        for round in 0..rounds.max(1) {
+            let seed = round as u64;
+            pool.install(|| -> Result<()> {
+                raw = raw.max(apprentice::perf::env::raw_rate(&task, episodes, seed)?);
+                env = env.max(apprentice::perf::env::env_rate(&task, episodes, seed)?);
+                Ok(())
+            })?;
+        }
+        let name = kind.name();
+        let env_steps = env / 5.0;
+        println!("env_steps_per_s_{name}: {env_steps:.0}");
+        println!("raw_steps_per_s_{name}: {:.0}", raw / 5.0);
+        let ratio = env / raw;
+        println!("env_vs_raw_{name}: {ratio:.3}");
+        worst_raw = worst_raw.min(ratio);
+        let env_id = format!("AdroitHand{}{}-v1", name[..1].to_uppercase(), &name[1..]);
+        let steps = gym_steps.to_string();
+        match run_peer(&python, &peers.join("gym_adroit.py"), &[&env_id, &steps]) {
+            Ok(Some(gym)) => {
+                let ratio = env_steps / gym;
+                println!("gym_steps_per_s_{name}: {gym:.0}");
+                println!("env_vs_gymnasium_{name}: {ratio:.3}");
+                worst_gym = Some(worst_gym.map_or(ratio, |w: f64| w.min(ratio)));
+            }
+            Ok(None) => gym_note = Some("skipped (../shared/peers is not set up)".to_string()),
+            Err(e) => gym_note = Some(format!("skipped ({e:#})")),
+        }
+    }
+    println!("env_vs_raw: {worst_raw:.3}");
+    match (worst_gym, gym_note) {
+        (Some(w), None) => println!("env_vs_gymnasium: {w:.3}"),
+        (_, Some(note)) => println!("env_vs_gymnasium: {note}"),
+        (None, None) => println!("env_vs_gymnasium: skipped"),
+    }
     Ok(())
 }

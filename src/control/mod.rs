@@ -18,4 +18,5 @@ pub mod mpc;
 pub mod norm;
 pub mod problem;
 pub mod qp;
+pub mod sampling;
 pub mod tvlg;

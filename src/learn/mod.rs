@@ -2,6 +2,7 @@
 //! (linear-Gaussian controllers, MPC) and learners (neural policies), episodes on planning
 //! tasks, behaviour cloning and DAgger.
 
+pub mod adroit_expert;
 pub mod bc;
 pub mod dagger;
 pub mod episode;

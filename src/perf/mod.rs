@@ -4,6 +4,7 @@
 //! Figures are ratios measured in one run, A/B interleaved in rounds, because these shared
 //! machines drift by 10-30 % between minutes.
 
+pub mod env;
 pub mod ilqg;
 pub mod nn;
 

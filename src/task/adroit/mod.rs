@@ -16,11 +16,13 @@
 //! Resets edit model fields (body or site positions, a body orientation), so each environment
 //! owns its model copy.
 
+pub mod cost;
 pub mod door;
 pub mod hammer;
 pub mod pen;
 pub mod relocate;
 pub mod rotations;
+pub mod synergy;
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -245,6 +247,12 @@ impl Adroit {
             model,
             spec,
         })
+    }
+
+    /// The model, mutably (for planning copies: a coarser timestep). Reset parameters are
+    /// written by [`EnvTask::reset`] / [`EnvTask::set_params`].
+    pub fn model_mut(&mut self) -> &mut Model {
+        &mut self.model
     }
 
     /// Which task.

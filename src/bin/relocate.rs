@@ -1,0 +1,8 @@
+//! `relocate`: the ADROIT relocate task — `mpc` (the sampling-MPC expert over N reset seeds), `demos`
+//! (expert demonstrations to .npz), `eval` (a neural checkpoint). `--help` lists the flags.
+#[path = "common/adroit.rs"]
+mod adroit;
+
+fn main() -> anyhow::Result<()> {
+    adroit::main(apprentice::task::adroit::AdroitKind::Relocate)
+}
