@@ -173,8 +173,8 @@ fn synergy_spaces_map_parameters_to_bounded_controls_and_back() {
         let z: Vec<f64> = (0..space.dim).map(|k| ((k as f64) * 0.37).sin()).collect();
         let mut ctrl = vec![0.0; nu];
         space.to_ctrl(&z, &mut ctrl);
-        for j in 0..nu {
-            assert!(ctrl[j] >= space.ctrl_lo[j] - 1e-12 && ctrl[j] <= space.ctrl_hi[j] + 1e-12);
+        for ((c, lo), hi) in ctrl.iter().zip(&space.ctrl_lo).zip(&space.ctrl_hi) {
+            assert!(*c >= lo - 1e-12 && *c <= hi + 1e-12);
         }
         let mut back = vec![0.0; space.dim];
         space.fit(&ctrl, &mut back);

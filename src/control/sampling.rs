@@ -126,9 +126,9 @@ impl ControlSpace {
     pub fn fit(&self, ctrl: &[f64], z: &mut [f64]) {
         for (k, zk) in z.iter_mut().enumerate() {
             let (mut num, mut den) = (0.0, 0.0);
-            for j in 0..self.nu() {
+            for (j, (c, offset)) in ctrl.iter().zip(&self.offset).enumerate() {
                 let b = self.basis[j * self.dim + k];
-                num += b * (ctrl[j] - self.offset[j]);
+                num += b * (c - offset);
                 den += b * b;
             }
             *zk = if den > 0.0 { num / den } else { 0.0 }.clamp(self.lo[k], self.hi[k]);
@@ -154,7 +154,12 @@ impl ControlSpace {
                 self.ctrl_hi.len()
             ));
         }
-        if self.lo.iter().zip(&self.hi).any(|(l, h)| !(l <= h)) {
+        if self
+            .lo
+            .iter()
+            .zip(&self.hi)
+            .any(|(l, h)| l.is_nan() || h.is_nan() || l > h)
+        {
             return Err("control space: a lower bound above its upper bound".into());
         }
         Ok(())

@@ -86,7 +86,7 @@ impl AdroitResidual {
         let w = &self.weights;
         let distance = Norm::L2 { alpha: 0.01 };
         vec![
-            Term::new("reach", 3, distance.clone(), w.reach),
+            Term::new("reach", 3, distance, w.reach),
             Term::new("grasp", GRASP_ACTUATORS.len(), Norm::Quadratic, w.grasp),
             Term::new("goal", 3, distance, w.goal),
             Term::new("lift", 1, Norm::L2 { alpha: 0.01 }, w.lift),
