@@ -444,6 +444,29 @@ fn vec_env_results_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
+fn a_recorded_initial_state_restores_the_episode_start() {
+    let t = task(AdroitKind::Relocate);
+    let mut vec_env = VecEnv::new(&t, 1).unwrap();
+    let runs = vec_env.run_episodes(
+        3,
+        1,
+        true,
+        |_| FnPolicy::new(|seed, step, _obs: &[f64], a: &mut [f64]| noise_action(seed, step, a)),
+        &|_| {},
+    );
+    let record = runs[0].record.as_ref().unwrap();
+    let flat = runs[0].initial_state.to_flat();
+    let restored =
+        EnvState::from_flat(t.model(), AdroitKind::Relocate.params_len(), &flat).unwrap();
+    let mut e = env(AdroitKind::Relocate, AdroitSettings::default());
+    e.reset(12345).unwrap(); // another episode first
+    e.set_state(&restored).unwrap();
+    assert_eq!(e.task().params(), runs[0].initial_state.params);
+    assert_eq!(e.observation(), &record.observations[..39]);
+    assert!(EnvState::from_flat(t.model(), 6, &flat[1..]).is_err());
+}
+
+#[test]
 fn paper_pen_ends_when_dropped_gymnasium_pen_does_not() {
     for (horizon, ends) in [(HorizonMode::Paper, true), (HorizonMode::Gymnasium, false)] {
         let mut e = env(

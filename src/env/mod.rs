@@ -114,6 +114,34 @@ impl EnvState {
         flat.extend_from_slice(&self.params);
         flat
     }
+
+    /// The inverse of [`EnvState::to_flat`] for `model` and a task whose reset parameters have
+    /// `params_len` entries (a dataset's `initial_states` row), at step 0 of an episode.
+    /// Errors: [`EnvError::StateMismatch`] if the length does not fit.
+    pub fn from_flat(
+        model: &crate::sim::Model,
+        params_len: usize,
+        flat: &[f64],
+    ) -> Result<EnvState, EnvError> {
+        let physics_len = State::flat_len(&model.sizes());
+        if flat.len() != physics_len + params_len {
+            return Err(EnvError::StateMismatch(format!(
+                "a flat state of {} values; this model and task take {} + {}",
+                flat.len(),
+                physics_len,
+                params_len
+            )));
+        }
+        let physics = State::from_flat(model, &flat[..physics_len])
+            .map_err(|e| EnvError::StateMismatch(e.to_string()))?;
+        Ok(EnvState {
+            physics,
+            params: flat[physics_len..].to_vec(),
+            step: 0,
+            goal_steps: 0,
+            done: false,
+        })
+    }
 }
 
 /// An environment over a task: the task (with its own model copy), a `Data`, and the episode's
