@@ -50,19 +50,28 @@ fn settings() -> SamplingSettings {
     }
 }
 
+/// The slider problem: one control step per physics step, the same terms running and final.
+fn slider_problem<'a>(
+    model: &'a Model,
+    terms: &'a Terms,
+    space: &'a ControlSpace,
+) -> SamplingProblem<'a, ToOne, ToOne> {
+    SamplingProblem {
+        model,
+        substeps: 1,
+        running: terms,
+        running_residual: &ToOne,
+        terminal: terms,
+        terminal_residual: &ToOne,
+        space,
+    }
+}
+
 /// Runs `steps` receding-horizon steps; returns the final position and the largest |ctrl|.
 fn run(model: &Model, steps: usize, limit: f64) -> (f64, f64, Vec<f64>) {
     let space = ControlSpace::identity(&[-limit], &[limit]);
     let terms = terms();
-    let problem = SamplingProblem {
-        model,
-        substeps: 1,
-        running: &terms,
-        running_residual: &ToOne,
-        terminal: &terms,
-        terminal_residual: &ToOne,
-        space: &space,
-    };
+    let problem = slider_problem(model, &terms, &space);
     let mut sampler = PredictiveSampler::new(model, settings(), &space, &[0.0]).unwrap();
     let mut data = Data::new(model).unwrap();
     let mut ctrl = [0.0];
@@ -140,15 +149,7 @@ fn bad_settings_and_states_are_errors() {
     assert!(PredictiveSampler::new(&model, settings(), &inverted, &[0.0]).is_err());
     // A NaN state.
     let terms = terms();
-    let problem = SamplingProblem {
-        model: &model,
-        substeps: 1,
-        running: &terms,
-        running_residual: &ToOne,
-        terminal: &terms,
-        terminal_residual: &ToOne,
-        space: &space,
-    };
+    let problem = slider_problem(&model, &terms, &space);
     let mut sampler = PredictiveSampler::new(&model, settings(), &space, &[0.0]).unwrap();
     let mut state = Data::new(&model).unwrap().state();
     state.qvel[0] = f64::NAN;

@@ -56,6 +56,16 @@ impl Default for ExpertSettings {
     }
 }
 
+impl ExpertSettings {
+    /// The defaults with the cost weights tuned for `kind` ([`CostWeights::for_task`]).
+    pub fn for_task(kind: crate::task::adroit::AdroitKind) -> ExpertSettings {
+        ExpertSettings {
+            weights: CostWeights::for_task(kind),
+            ..ExpertSettings::default()
+        }
+    }
+}
+
 /// The sampling-MPC expert of an ADROIT task, an [`EnvPolicy`] (one per worker).
 #[derive(Debug)]
 pub struct SamplingExpert {

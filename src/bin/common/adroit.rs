@@ -112,8 +112,8 @@ pub struct Cli {
 pub struct Config {
     /// Horizon mode and reward.
     pub task: AdroitSettings,
-    /// The expert's planner and cost weights.
-    pub expert: ExpertSettings,
+    /// The expert's planner and cost weights (default: the task's, `ExpertSettings::for_task`).
+    pub expert: Option<ExpertSettings>,
 }
 
 #[derive(Serialize)]
@@ -186,6 +186,9 @@ pub fn main(kind: AdroitKind) -> Result<()> {
         }
         None => Adroit::load(kind, config.task)?,
     };
+    let expert = *config
+        .expert
+        .get_or_insert_with(|| ExpertSettings::for_task(kind));
     let run = RunDir::create(common.out.as_deref(), kind.name(), command)?;
     run.write_toml("config.toml", &config)?;
     let threads = rayon::current_num_threads();
@@ -197,7 +200,7 @@ pub fn main(kind: AdroitKind) -> Result<()> {
     let started = Instant::now();
     let (summaries, policy_name) = match &cli.command {
         Command::Mpc { .. } | Command::Demos { .. } => {
-            let probe = SamplingExpert::new(&task, config.expert)?;
+            let probe = SamplingExpert::new(&task, expert)?;
             println!("planner: {}", probe.describe());
             bar.set_message(format!("{} expert", kind.name()));
             let record = matches!(cli.command, Command::Demos { .. });
@@ -205,7 +208,7 @@ pub fn main(kind: AdroitKind) -> Result<()> {
                 common.seed,
                 common.episodes,
                 record,
-                |_| SamplingExpert::new(&task, config.expert).expect("checked above"),
+                |_| SamplingExpert::new(&task, expert).expect("checked above"),
                 &|done| bar.set_position(done as u64),
             );
             (summaries, probe.describe())

@@ -56,6 +56,20 @@ impl Default for CostWeights {
     }
 }
 
+impl CostWeights {
+    /// The defaults tuned for `kind`: the door's handle is thinner than the ball, so the palm
+    /// stops farther from it and the grasp term acts within 5 cm (3 cm elsewhere).
+    pub fn for_task(kind: AdroitKind) -> CostWeights {
+        match kind {
+            AdroitKind::Door => CostWeights {
+                grasp_radius: 0.05,
+                ..CostWeights::default()
+            },
+            _ => CostWeights::default(),
+        }
+    }
+}
+
 /// The running residual of an ADROIT planning cost. Components: reach (3), grasp
 /// (14 flexion actions), goal (3), lift (1), effort (nu).
 #[derive(Debug, Clone)]

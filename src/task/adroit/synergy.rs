@@ -32,39 +32,14 @@ fn arm(kind: AdroitKind) -> &'static [&'static str] {
 
 /// Every actuator its own parameter, in normalized actions.
 pub fn full_space(task: &Adroit) -> ControlSpace {
-    let map = task.action_map();
-    let nu = map.mid.len();
-    let mut basis = vec![0.0; nu * nu];
-    for j in 0..nu {
-        basis[j * nu + j] = map.half_range[j];
-    }
-    ControlSpace {
-        dim: nu,
-        offset: map.mid.clone(),
-        basis,
-        lo: vec![-1.0; nu],
-        hi: vec![1.0; nu],
-        ctrl_lo: map
-            .mid
-            .iter()
-            .zip(&map.half_range)
-            .map(|(m, h)| m - h)
-            .collect(),
-        ctrl_hi: map
-            .mid
-            .iter()
-            .zip(&map.half_range)
-            .map(|(m, h)| m + h)
-            .collect(),
-    }
+    let groups = (0..task.action_map().mid.len()).map(|j| vec![j]).collect();
+    grouped_space(task, groups)
 }
 
 /// The synergy space of `task` (see the module docs). Errors: a model without one of the
 /// named actuators.
 pub fn synergy_space(task: &Adroit) -> Result<ControlSpace, SimError> {
     let model = task.model();
-    let map = task.action_map();
-    let nu = map.mid.len();
     let mut groups: Vec<Vec<usize>> = Vec::new();
     for name in arm(task.kind()) {
         groups.push(vec![model.actuator_id(name)?]);
@@ -77,6 +52,14 @@ pub fn synergy_space(task: &Adroit) -> Result<ControlSpace, SimError> {
                 .collect::<Result<_, _>>()?,
         );
     }
+    Ok(grouped_space(task, groups))
+}
+
+/// One normalized-action parameter per group of actuators (a parameter z moves every
+/// actuator of its group to `mid + z·half_range`); actuators in no group stay at `mid`.
+fn grouped_space(task: &Adroit, groups: Vec<Vec<usize>>) -> ControlSpace {
+    let map = task.action_map();
+    let nu = map.mid.len();
     let dim = groups.len();
     let mut basis = vec![0.0; nu * dim];
     for (k, group) in groups.iter().enumerate() {
@@ -84,7 +67,7 @@ pub fn synergy_space(task: &Adroit) -> Result<ControlSpace, SimError> {
             basis[j * dim + k] = map.half_range[j];
         }
     }
-    Ok(ControlSpace {
+    ControlSpace {
         dim,
         offset: map.mid.clone(),
         basis,
@@ -102,5 +85,5 @@ pub fn synergy_space(task: &Adroit) -> Result<ControlSpace, SimError> {
             .zip(&map.half_range)
             .map(|(m, h)| m + h)
             .collect(),
-    })
+    }
 }
