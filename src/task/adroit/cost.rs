@@ -40,6 +40,8 @@ pub struct CostWeights {
     pub lift: f64,
     /// Normalized actions away from the action at reset (effort). Default 0.001.
     pub effort: f64,
+    /// Pen only: scale of the pen's speed in the lift slot (s). Default 0 (off).
+    pub pen_damping: f64,
 }
 
 impl Default for CostWeights {
@@ -52,6 +54,7 @@ impl Default for CostWeights {
             goal: 2.0,
             lift: 1.0,
             effort: 0.001,
+            pen_damping: 0.0,
         }
     }
 }
@@ -154,7 +157,18 @@ impl AdroitResidual {
                 let target = p.target_axis(data);
                 // The "object" is where the pen should stay; reach is replaced below.
                 let eps_ball = row3(sites, p.eps_ball);
-                (eps_ball, super::sub(axis, target), 0.0)
+                // The "lift" slot damps the pen's motion (m/s and rad/s, scaled by
+                // `pen_damping`): a flung pen is a dropped pen.
+                let speed = super::norm(&data.qvel()[24..30]);
+                // Alignment only counts with the pen in place (as the reward's bonuses do):
+                // otherwise flinging the pen around is the fastest way to turn it.
+                let in_place = super::distance(p.position(data), eps_ball) < 0.075;
+                let align = if in_place {
+                    super::sub(axis, target)
+                } else {
+                    [2.0, 0.0, 0.0]
+                };
+                (eps_ball, align, self.weights.pen_damping * speed)
             }
         }
     }
