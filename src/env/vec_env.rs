@@ -258,6 +258,7 @@ fn run_one<T: EnvTask, P: EnvPolicy<T>>(
     action: &mut [f64],
 ) -> EpisodeSummary {
     let episode_seed = episode_seed(seed, episode);
+    let reset = env.reset(episode_seed).map(|_| ());
     let mut summary = EpisodeSummary {
         episode,
         seed: episode_seed,
@@ -268,13 +269,11 @@ fn run_one<T: EnvTask, P: EnvPolicy<T>>(
         terminated: false,
         initial_state: env.state(),
         record: record.then(EpisodeRecord::default),
-        error: None,
+        error: reset.as_ref().err().map(ToString::to_string),
     };
-    if let Err(e) = env.reset(episode_seed) {
-        summary.error = Some(e.to_string());
+    if reset.is_err() {
         return summary;
     }
-    summary.initial_state = env.state();
     policy.begin(episode, episode_seed, env);
     while !env.is_done() {
         if let Err(e) = policy.act(env, action) {

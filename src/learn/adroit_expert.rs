@@ -12,7 +12,7 @@ use crate::control::sampling::{
     ControlSpace, PredictiveSampler, SamplingError, SamplingProblem, SamplingSettings,
 };
 use crate::env::{EnvPolicy, TaskEnv};
-use crate::sim::{SimError, State, hash_noise};
+use crate::sim::{State, hash_noise};
 use crate::task::adroit::cost::{AdroitResidual, CostWeights};
 use crate::task::adroit::{Adroit, FRAME_SKIP, synergy};
 use crate::task::env_task::EnvTask;
@@ -98,7 +98,7 @@ impl SamplingExpert {
             )));
         }
         let mut plan_task = task.clone();
-        plan_task_model(&mut plan_task, settings.plan_timestep)?;
+        plan_task.model_mut().set_timestep(settings.plan_timestep)?;
         let residual = AdroitResidual::new(task, settings.weights)?;
         let terms = residual.terms();
         let dim = crate::control::cost::Residual::dim(&residual);
@@ -157,11 +157,6 @@ impl SamplingExpert {
             s.noise
         )
     }
-}
-
-/// Sets the planning model's timestep.
-fn plan_task_model(task: &mut Adroit, timestep: f64) -> Result<(), SimError> {
-    task.model_mut().set_timestep(timestep)
 }
 
 impl EnvPolicy<Adroit> for SamplingExpert {

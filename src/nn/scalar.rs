@@ -16,7 +16,19 @@ pub trait Real:
     fn is_nan_value(self) -> bool;
     /// The dot product of two slices of equal length (eight independent accumulators, so it
     /// vectorizes).
-    fn dot(a: &[Self], b: &[Self]) -> Self;
+    fn dot(a: &[Self], b: &[Self]) -> Self {
+        let mut acc = [Self::default(); 8];
+        for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+            for k in 0..8 {
+                acc[k] += x[k] * y[k];
+            }
+        }
+        let tail = a.len() / 8 * 8;
+        for (k, (x, y)) in a[tail..].iter().zip(&b[tail..]).enumerate() {
+            acc[k] += *x * *y;
+        }
+        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
+    }
     /// `tanh` of every element, in place: for `f32` the fast approximation [`fast_tanh`]
     /// (absolute error below 1e-6), for `f64` the exact libm function.
     fn tanh_in_place(values: &mut [Self]);
@@ -37,19 +49,6 @@ impl Real for f32 {
             *v = fast_tanh(*v);
         }
     }
-    fn dot(a: &[Self], b: &[Self]) -> Self {
-        let mut acc = [0.0 as Self; 8];
-        for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
-            for k in 0..8 {
-                acc[k] += x[k] * y[k];
-            }
-        }
-        let tail = a.len() / 8 * 8;
-        for (k, (x, y)) in a[tail..].iter().zip(&b[tail..]).enumerate() {
-            acc[k] += x * y;
-        }
-        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
-    }
 }
 
 impl Real for f64 {
@@ -66,19 +65,6 @@ impl Real for f64 {
         for v in values.iter_mut() {
             *v = v.tanh();
         }
-    }
-    fn dot(a: &[Self], b: &[Self]) -> Self {
-        let mut acc = [0.0 as Self; 8];
-        for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
-            for k in 0..8 {
-                acc[k] += x[k] * y[k];
-            }
-        }
-        let tail = a.len() / 8 * 8;
-        for (k, (x, y)) in a[tail..].iter().zip(&b[tail..]).enumerate() {
-            acc[k] += x * y;
-        }
-        ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]))
     }
 }
 

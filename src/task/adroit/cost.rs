@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{ActionMap, Adroit, AdroitKind, row3};
+use super::{ActionMap, Adroit, AdroitKind, Spec, row3};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimError};
@@ -77,10 +77,23 @@ impl CostWeights {
 /// (14 flexion actions), goal (3), lift (1), effort (nu).
 #[derive(Debug, Clone)]
 pub struct AdroitResidual {
-    task: Adroit,
+    spec: Spec,
+    palm: usize,
     weights: CostWeights,
     grasp_actuators: Vec<usize>,
     action_map: ActionMap,
+}
+
+/// What a task's planning cost measures at a state.
+struct TaskErrors {
+    /// The reach residual (m): palm to object (pen: pen to where it should stay).
+    reach: [f64; 3],
+    /// Whether the grasp term acts.
+    grasp: bool,
+    /// The goal residual.
+    goal: [f64; 3],
+    /// The lift residual.
+    lift: f64,
 }
 
 impl AdroitResidual {
@@ -91,7 +104,8 @@ impl AdroitResidual {
             .map(|name| task.model().actuator_id(name))
             .collect::<Result<_, _>>()?;
         Ok(AdroitResidual {
-            task: task.clone(),
+            spec: task.spec().clone(),
+            palm: task.palm_site(),
             weights,
             grasp_actuators,
             action_map: task.action_map().clone(),
@@ -106,7 +120,7 @@ impl AdroitResidual {
             Term::new("reach", 3, distance, w.reach),
             Term::new("grasp", GRASP_ACTUATORS.len(), Norm::Quadratic, w.grasp),
             Term::new("goal", 3, distance, w.goal),
-            Term::new("lift", 1, Norm::L2 { alpha: 0.01 }, w.lift),
+            Term::new("lift", 1, distance, w.lift),
             Term::new(
                 "effort",
                 self.action_map.mid.len(),
@@ -116,59 +130,71 @@ impl AdroitResidual {
         ]
     }
 
-    /// (object the palm reaches for, goal error vector, lift deficit) of `data`.
-    fn task_errors(&self, data: &Data) -> ([f64; 3], [f64; 3], f64) {
+    /// The task-specific residuals of `data`.
+    fn task_errors(&self, data: &Data) -> TaskErrors {
         let sites = data.site_xpos();
-        match self.task.kind() {
-            AdroitKind::Relocate => {
-                let r = self.task.relocate().expect("relocate");
+        let palm = row3(sites, self.palm);
+        // Reach for `object`; the grasp term acts once the palm is within the radius.
+        let reaching = |object: [f64; 3]| {
+            let reach = super::sub(palm, object);
+            (reach, super::norm(&reach) < self.weights.grasp_radius)
+        };
+        match &self.spec {
+            Spec::Relocate(r) => {
                 let (ball, target) = (r.ball(data), r.target_pos(data));
-                let lift = (0.08 - ball[2]).max(0.0);
-                (ball, super::sub(ball, target), lift)
+                let (reach, grasp) = reaching(ball);
+                TaskErrors {
+                    reach,
+                    grasp,
+                    goal: super::sub(ball, target),
+                    lift: (0.08 - ball[2]).max(0.0),
+                }
             }
-            AdroitKind::Door => {
-                let d = self.task.door().expect("door");
-                let handle = d.handle_pos(data);
+            Spec::Door(d) => {
+                let (reach, grasp) = reaching(d.handle_pos(data));
                 let latch = data.qpos()[d.latch_qpos];
                 let hinge = d.hinge(data);
-                // Turn the latch, then swing the door to 1.57 rad.
-                (
-                    [handle[0], handle[1], handle[2]],
-                    [1.57 - hinge, (1.0 - latch).max(0.0), 0.0],
-                    0.0,
-                )
+                // Past 1 rad the door is pushed open from inside: let go of the handle.
+                let hold = if hinge > 1.0 { 0.1 } else { 1.0 };
+                TaskErrors {
+                    reach: reach.map(|v| hold * v),
+                    grasp,
+                    // Turn the latch, then swing the door to 1.57 rad.
+                    goal: [1.57 - hinge, (1.0 - latch).max(0.0), 0.0],
+                    lift: 0.0,
+                }
             }
-            AdroitKind::Hammer => {
-                let h = self.task.hammer().expect("hammer");
+            Spec::Hammer(h) => {
                 let hammer = row3(data.xpos(), h.object);
-                let head = row3(sites, h.tool);
-                let nail = row3(sites, h.nail);
-                let d = super::sub(head, nail);
-                let lift = (0.1 - hammer[2]).max(0.0);
-                (
-                    hammer,
-                    [d[0], d[1], d[2] + 10.0 * h.nail_to_goal(data)],
-                    lift,
-                )
+                let (reach, grasp) = reaching(hammer);
+                let d = super::sub(row3(sites, h.tool), row3(sites, h.nail));
+                TaskErrors {
+                    reach,
+                    grasp,
+                    goal: [d[0], d[1], d[2] + 10.0 * h.nail_to_goal(data)],
+                    lift: (0.1 - hammer[2]).max(0.0),
+                }
             }
-            AdroitKind::Pen => {
-                let p = self.task.pen().expect("pen");
-                let axis = p.axis(data);
-                let target = p.target_axis(data);
-                // The "object" is where the pen should stay; reach is replaced below.
+            Spec::Pen(p) => {
+                // Keep the pen at eps_ball; no grasp term.
                 let eps_ball = row3(sites, p.eps_ball);
-                // The "lift" slot damps the pen's motion (m/s and rad/s, scaled by
-                // `pen_damping`): a flung pen is a dropped pen.
-                let speed = super::norm(&data.qvel()[24..30]);
+                let offset = super::sub(p.position(data), eps_ball);
                 // Alignment only counts with the pen in place (as the reward's bonuses do):
                 // otherwise flinging the pen around is the fastest way to turn it.
-                let in_place = super::distance(p.position(data), eps_ball) < 0.075;
-                let align = if in_place {
-                    super::sub(axis, target)
+                let goal = if super::norm(&offset) < 0.075 {
+                    super::sub(p.axis(data), p.target_axis(data))
                 } else {
                     [2.0, 0.0, 0.0]
                 };
-                (eps_ball, align, self.weights.pen_damping * speed)
+                // The lift slot damps the pen's motion (m/s and rad/s, scaled by
+                // `pen_damping`): a flung pen is a dropped pen.
+                let speed = super::norm(&data.qvel()[24..30]);
+                TaskErrors {
+                    reach: offset,
+                    grasp: false,
+                    goal,
+                    lift: self.weights.pen_damping * speed,
+                }
             }
         }
     }
@@ -184,21 +210,8 @@ impl Residual for AdroitResidual {
     }
 
     fn eval(&self, _model: &Model, data: &Data, out: &mut [f64]) {
-        let palm = row3(data.site_xpos(), self.task.palm_site());
-        let (object, goal, lift) = self.task_errors(data);
-        let reach = super::sub(palm, object);
-        let near = super::norm(&reach) < self.weights.grasp_radius;
-        let pen = self.task.kind() == AdroitKind::Pen;
-        if pen {
-            // Keep the pen at eps_ball.
-            let pos = self.task.pen().expect("pen").position(data);
-            out[..3].copy_from_slice(&super::sub(pos, object));
-        } else if self.task.kind() == AdroitKind::Door && goal[0] < 1.57 - 1.0 {
-            // Past 1 rad the door is pushed open from inside: let go of the handle.
-            out[..3].copy_from_slice(&reach.map(|v| 0.1 * v));
-        } else {
-            out[..3].copy_from_slice(&reach);
-        }
+        let errors = self.task_errors(data);
+        out[..3].copy_from_slice(&errors.reach);
         let ctrl = data.ctrl();
         let map = &self.action_map;
         for (o, &a) in out[3..3 + GRASP_ACTUATORS.len()]
@@ -206,15 +219,15 @@ impl Residual for AdroitResidual {
             .zip(&self.grasp_actuators)
         {
             let action = (ctrl[a] - map.mid[a]) / map.half_range[a];
-            *o = if near && !pen {
+            *o = if errors.grasp {
                 action - self.weights.grasp_closure
             } else {
                 0.0
             };
         }
         let g = 3 + GRASP_ACTUATORS.len();
-        out[g..g + 3].copy_from_slice(&goal);
-        out[g + 3] = lift;
+        out[g..g + 3].copy_from_slice(&errors.goal);
+        out[g + 3] = errors.lift;
         for ((o, c), (mid, half)) in out[g + 4..]
             .iter_mut()
             .zip(ctrl)

@@ -178,12 +178,16 @@ impl ActionMap {
     }
 }
 
-/// The per-task part: named ids and the task's formulas.
+/// The per-task part: named ids and the task's formulas (cheap to clone: no model).
 #[derive(Debug, Clone)]
-enum Spec {
+pub enum Spec {
+    /// The door's ids.
     Door(door::Door),
+    /// The hammer's ids.
     Hammer(hammer::Hammer),
+    /// The pen's ids and lengths.
     Pen(pen::Pen),
+    /// Relocate's ids.
     Relocate(relocate::Relocate),
 }
 
@@ -273,6 +277,11 @@ impl Adroit {
     /// Index of site `S_grasp`, the palm point every reward measures from.
     pub fn palm_site(&self) -> usize {
         self.palm
+    }
+
+    /// The task's ids and formulas.
+    pub fn spec(&self) -> &Spec {
+        &self.spec
     }
 
     /// The door task's ids and formulas, if this is the door.
