@@ -19,6 +19,14 @@ const GRASP_ACTUATORS: [&str; 14] = [
     "A_LFJ2", "A_LFJ1", "A_LFJ0", "A_THJ1", "A_THJ0",
 ];
 
+/// Hammer: the head counts as lined up behind the nail within this distance (m) of the nail's
+/// axis.
+const HAMMER_LINE_UP: f64 = 0.02;
+/// Hammer: how far behind the nail head (m, along the nail's axis) the head lines up.
+const HAMMER_BACK_OFF: f64 = 0.04;
+/// Hammer: the progress residual's constant while the head is not lined up.
+const HAMMER_NOT_LINED_UP: f64 = 0.2;
+
 /// Weights of the planning cost (dimensionless multipliers of distances in m and of
 /// normalized actions).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -40,6 +48,11 @@ pub struct CostWeights {
     pub lift: f64,
     /// Normalized actions away from the action at reset (effort). Default 0.001.
     pub effort: f64,
+    /// The orientation residual (hammer: the head's face toward the nail). Default 0.5.
+    pub orient: f64,
+    /// Hammer only: a constant added to the lift residual while the hammer lies on the table
+    /// (below z = 0.04 m). Default 0 (0.1 for the hammer task).
+    pub hammer_on_table: f64,
     /// Pen only: scale of the pen's speed in the lift slot (s). Default 0 (off).
     pub pen_damping: f64,
 }
@@ -54,6 +67,8 @@ impl Default for CostWeights {
             goal: 2.0,
             lift: 1.0,
             effort: 0.001,
+            orient: 0.5,
+            hammer_on_table: 0.0,
             pen_damping: 0.0,
         }
     }
@@ -61,11 +76,20 @@ impl Default for CostWeights {
 
 impl CostWeights {
     /// The defaults tuned for `kind`: the door's handle is thinner than the ball, so the palm
-    /// stops farther from it and the grasp term acts within 5 cm (3 cm elsewhere).
+    /// stops farther from it and the grasp term acts within 5 cm (3 cm elsewhere); the hammer
+    /// asks for a firmer grip (closure 0.6), lift weight 5 and `hammer_on_table` 0.1.
     pub fn for_task(kind: AdroitKind) -> CostWeights {
         match kind {
             AdroitKind::Door => CostWeights {
                 grasp_radius: 0.05,
+                ..CostWeights::default()
+            },
+            // The hammer's handle is heavier and thinner than the ball: a firmer grip, and a
+            // strong push to lift it before the head is aimed.
+            AdroitKind::Hammer => CostWeights {
+                grasp_closure: 0.6,
+                lift: 5.0,
+                hammer_on_table: 0.1,
                 ..CostWeights::default()
             },
             _ => CostWeights::default(),
@@ -74,7 +98,7 @@ impl CostWeights {
 }
 
 /// The running residual of an ADROIT planning cost. Components: reach (3), grasp
-/// (14 flexion actions), goal (3), lift (1), effort (nu).
+/// (14 flexion actions), goal (3), lift (1), progress (1), orient (1), effort (nu).
 #[derive(Debug, Clone)]
 pub struct AdroitResidual {
     spec: Spec,
@@ -94,6 +118,12 @@ struct TaskErrors {
     goal: [f64; 3],
     /// The lift residual.
     lift: f64,
+    /// The task's progress residual, weighted like the goal (hammer: the nail's distance to
+    /// its goal, plus a constant until the head is lined up behind the nail).
+    progress: f64,
+    /// An orientation residual in [0, 2], weighted by `orient` (hammer: 1 − face normal ·
+    /// drive direction).
+    orient: f64,
 }
 
 impl AdroitResidual {
@@ -121,6 +151,8 @@ impl AdroitResidual {
             Term::new("grasp", GRASP_ACTUATORS.len(), Norm::Quadratic, w.grasp),
             Term::new("goal", 3, distance, w.goal),
             Term::new("lift", 1, distance, w.lift),
+            Term::new("progress", 1, distance, w.goal),
+            Term::new("orient", 1, distance, w.orient),
             Term::new(
                 "effort",
                 self.action_map.mid.len(),
@@ -148,6 +180,8 @@ impl AdroitResidual {
                     grasp,
                     goal: super::sub(ball, target),
                     lift: (0.08 - ball[2]).max(0.0),
+                    progress: 0.0,
+                    orient: 0.0,
                 }
             }
             Spec::Door(d) => {
@@ -162,17 +196,43 @@ impl AdroitResidual {
                     // Turn the latch, then swing the door to 1.57 rad.
                     goal: [1.57 - hinge, (1.0 - latch).max(0.0), 0.0],
                     lift: 0.0,
+                    progress: 0.0,
+                    orient: 0.0,
                 }
             }
             Spec::Hammer(h) => {
                 let hammer = row3(data.xpos(), h.object);
                 let (reach, grasp) = reaching(hammer);
-                let d = super::sub(row3(sites, h.tool), row3(sites, h.nail));
+                let head = row3(sites, h.tool);
+                let nail = row3(sites, h.nail);
+                let drive = h.drive_direction(data);
+                // The head relative to the nail head: along the drive direction (negative on
+                // the side it must strike from) and across it.
+                let rel = super::sub(head, nail);
+                let along = dot(rel, drive);
+                let across = super::distance(rel, drive.map(|d| along * d));
+                let (goal, progress) = if across < HAMMER_LINE_UP && along < 0.01 {
+                    // Lined up: push the head through toward the nail's goal on the board.
+                    (super::sub(head, row3(sites, h.goal)), 0.0)
+                } else {
+                    // Line up: the head a few cm behind the nail head on its axis. The constant
+                    // makes lining up pay even where it moves the head away from that point.
+                    let aim = std::array::from_fn(|i| nail[i] - HAMMER_BACK_OFF * drive[i]);
+                    (super::sub(head, aim), HAMMER_NOT_LINED_UP)
+                };
+                // A hammer still on the table costs a constant on top of its height error.
+                let on_table = if hammer[2] < 0.04 {
+                    self.weights.hammer_on_table
+                } else {
+                    0.0
+                };
                 TaskErrors {
                     reach,
                     grasp,
-                    goal: [d[0], d[1], d[2] + 10.0 * h.nail_to_goal(data)],
-                    lift: (0.1 - hammer[2]).max(0.0),
+                    goal,
+                    lift: (0.1 - hammer[2]).max(0.0) + on_table,
+                    progress: 10.0 * h.nail_to_goal(data) + progress,
+                    orient: 1.0 - dot(h.face_normal(data), drive),
                 }
             }
             Spec::Pen(p) => {
@@ -194,6 +254,8 @@ impl AdroitResidual {
                     grasp: false,
                     goal,
                     lift: self.weights.pen_damping * speed,
+                    progress: 0.0,
+                    orient: 0.0,
                 }
             }
         }
@@ -202,7 +264,7 @@ impl AdroitResidual {
 
 impl Residual for AdroitResidual {
     fn dim(&self) -> usize {
-        3 + GRASP_ACTUATORS.len() + 3 + 1 + self.action_map.mid.len()
+        3 + GRASP_ACTUATORS.len() + 3 + 3 + self.action_map.mid.len()
     }
 
     fn needs_sensors(&self) -> bool {
@@ -228,7 +290,9 @@ impl Residual for AdroitResidual {
         let g = 3 + GRASP_ACTUATORS.len();
         out[g..g + 3].copy_from_slice(&errors.goal);
         out[g + 3] = errors.lift;
-        for ((o, c), (mid, half)) in out[g + 4..]
+        out[g + 4] = errors.progress;
+        out[g + 5] = errors.orient;
+        for ((o, c), (mid, half)) in out[g + 6..]
             .iter_mut()
             .zip(ctrl)
             .zip(map.mid.iter().zip(&map.half_range))
@@ -236,4 +300,8 @@ impl Residual for AdroitResidual {
             *o = (c - mid) / half;
         }
     }
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }

@@ -53,6 +53,20 @@ impl Hammer {
         )
     }
 
+    /// The direction (unit, world) in which the nail is driven: from its head toward the board,
+    /// the nail's −z axis (`nail_goal`'s frame is the board's).
+    pub fn drive_direction(&self, data: &Data) -> [f64; 3] {
+        let m = &data.site_xmat()[9 * self.goal..9 * self.goal + 9];
+        [-m[2], -m[5], -m[8]]
+    }
+
+    /// The outward normal (unit, world) of the hammer head's striking face, the face the `tool`
+    /// site sits on (the hammer's local −z).
+    pub fn face_normal(&self, data: &Data) -> [f64; 3] {
+        let m = &data.site_xmat()[9 * self.tool..9 * self.tool + 9];
+        [-m[2], -m[5], -m[8]]
+    }
+
     pub(super) fn observe(&self, _model: &Model, data: &Data, palm: [f64; 3], obs: &mut [f64]) {
         let qpos = data.qpos();
         let qvel = data.qvel();
