@@ -534,3 +534,77 @@ fn bad_input_is_a_clear_error() {
     );
     assert!(err.to_string().contains("relocate"));
 }
+
+/// The hammer's planning cost: the drive direction and the face normal at the reset state
+/// (worked out from the board's and the hammer's quaternions in the XML), and the progress
+/// residual's bonus for lining the head up behind the nail.
+#[test]
+fn hammer_planning_cost_pays_for_lining_the_head_up_behind_the_nail() {
+    use apprentice::control::cost::Residual;
+    use apprentice::task::adroit::cost::{AdroitResidual, CostWeights};
+    let mut e = env(AdroitKind::Hammer, AdroitSettings::default());
+    e.reset(3).unwrap();
+    let h = e.task().hammer().unwrap().clone();
+    // Board quat (0.583833, 0.583368, −0.399421, −0.399104): the nail's +z axis is
+    // (−0.93204, −0.36236, 0.00029), so it is driven along (0.93204, 0.36236, −0.00029).
+    let drive = h.drive_direction(e.data());
+    for (got, want) in drive.iter().zip([0.932039, 0.362358, -0.000290]) {
+        assert!((got - want).abs() < 1e-5, "{drive:?}");
+    }
+    // Hammer quat (0.707388, 0.706825, 0, 0) ≈ 90° about x: local −z is world +y.
+    let face = h.face_normal(e.data());
+    assert!(
+        (face[1] - 1.0).abs() < 1e-5 && face[0].abs() < 1e-5,
+        "{face:?}"
+    );
+
+    let residual =
+        AdroitResidual::new(e.task(), CostWeights::for_task(AdroitKind::Hammer)).unwrap();
+    let mut out = vec![0.0; residual.dim()];
+    let progress = 3 + 14 + 3 + 1;
+    residual.eval(e.task().model(), e.data(), &mut out);
+    // Not lined up: 10·g (g = 0.091) plus the 0.2 constant; the hammer on the table adds the
+    // 0.1 constant to its height error (0.1 − z).
+    assert!(
+        (out[progress] - (0.91 + 0.2)).abs() < 1e-9,
+        "{}",
+        out[progress]
+    );
+    let z = e.data().body_xpos(h.object).unwrap()[2];
+    assert!((out[progress - 1] - (0.1 - z + 0.1)).abs() < 1e-9);
+
+    // Translate the hammer (its three slides) so that the head sits 2 cm behind the nail head
+    // on the nail's axis: the per-slide displacement of the head is measured, then inverted.
+    let head0 = e.data().site_pos(h.tool).unwrap();
+    let nail = e.data().site_pos(h.nail).unwrap();
+    let mut columns = [[0.0; 3]; 3];
+    for (j, column) in columns.iter_mut().enumerate() {
+        edited(&mut e, |s| s.physics.qpos[27 + j] += 1.0);
+        let head = e.data().site_pos(h.tool).unwrap();
+        *column = std::array::from_fn(|i| head[i] - head0[i]);
+        edited(&mut e, |s| s.physics.qpos[27 + j] -= 1.0);
+    }
+    let aim: [f64; 3] = std::array::from_fn(|i| nail[i] - 0.02 * drive[i] - head0[i]);
+    // The columns are orthonormal (pure translations along rotated axes): invert by transpose.
+    let slides: [f64; 3] =
+        std::array::from_fn(|j| (0..3).map(|i| columns[j][i] * aim[i]).sum::<f64>());
+    edited(&mut e, |s| {
+        for (j, v) in slides.iter().enumerate() {
+            s.physics.qpos[27 + j] += v;
+        }
+    });
+    let head = e.data().site_pos(h.tool).unwrap();
+    for i in 0..3 {
+        assert!(
+            (head[i] - (nail[i] - 0.02 * drive[i])).abs() < 1e-9,
+            "{head:?}"
+        );
+    }
+    residual.eval(e.task().model(), e.data(), &mut out);
+    // Lined up: the constant is gone and the goal residual is head → the nail's goal site,
+    // 0.02 + 0.091 along the axis.
+    assert!((out[progress] - 0.91).abs() < 1e-9, "{}", out[progress]);
+    let goal = &out[17..20];
+    let goal_norm = goal.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!((goal_norm - 0.111).abs() < 1e-6, "{goal_norm}");
+}

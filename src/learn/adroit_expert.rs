@@ -14,7 +14,7 @@ use crate::control::sampling::{
 use crate::env::{EnvPolicy, TaskEnv};
 use crate::sim::{State, hash_noise};
 use crate::task::adroit::cost::{AdroitResidual, CostWeights};
-use crate::task::adroit::{Adroit, FRAME_SKIP, synergy};
+use crate::task::adroit::{Adroit, AdroitKind, FRAME_SKIP, synergy};
 use crate::task::env_task::EnvTask;
 
 /// Settings of [`SamplingExpert`].
@@ -57,11 +57,33 @@ impl Default for ExpertSettings {
 }
 
 impl ExpertSettings {
-    /// The defaults with the cost weights tuned for `kind` ([`CostWeights::for_task`]).
-    pub fn for_task(kind: crate::task::adroit::AdroitKind) -> ExpertSettings {
+    /// The defaults with the cost weights tuned for `kind` ([`CostWeights::for_task`]) and the
+    /// sampling noise tuned per task (measured over 12–24 reset seeds each; the figures are in
+    /// the README): door noise 0.4, hammer 0.6 (each doubled or more the successes of 0.15 on
+    /// the seeds 0.15 failed), pen 32 candidates with noise 0.8 (16 at 0.15 solved 3 of 12,
+    /// this 12 of 12); relocate keeps the defaults.
+    pub fn for_task(kind: AdroitKind) -> ExpertSettings {
+        let defaults = ExpertSettings::default();
+        let sampling = match kind {
+            AdroitKind::Door => SamplingSettings {
+                noise: 0.4,
+                ..defaults.sampling
+            },
+            AdroitKind::Hammer => SamplingSettings {
+                noise: 0.6,
+                ..defaults.sampling
+            },
+            AdroitKind::Pen => SamplingSettings {
+                samples: 32,
+                noise: 0.8,
+                ..defaults.sampling
+            },
+            AdroitKind::Relocate => defaults.sampling,
+        };
         ExpertSettings {
+            sampling,
             weights: CostWeights::for_task(kind),
-            ..ExpertSettings::default()
+            ..defaults
         }
     }
 }
