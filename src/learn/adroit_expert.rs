@@ -2,8 +2,9 @@
 //! task's planning cost ([`crate::task::adroit::cost`]), replanning at every control step from
 //! the environment's true state. It plans on its own copy of the task model (the episode's
 //! reset parameters copied in at the start of every episode), optionally coarser in time than
-//! the true simulation (default: one 10 ms step per control step instead of five 2 ms steps,
-//! 5× cheaper; the true simulation still decides what happens).
+//! the true simulation (default: two 5 ms steps per control step instead of five 2 ms steps,
+//! 2.5× cheaper; the true simulation still decides what happens). [`ExpertSettings::for_task`]
+//! holds each task's tuned noise and cost weights.
 
 use serde::{Deserialize, Serialize};
 
