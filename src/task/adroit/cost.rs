@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{ActionMap, Adroit, AdroitKind, Spec, row3};
 use crate::control::cost::{Residual, Term};
+use crate::control::linalg::dot;
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimError};
 use crate::task::env_task::EnvTask;
@@ -209,7 +210,7 @@ impl AdroitResidual {
                 // The head relative to the nail head: along the drive direction (negative on
                 // the side it must strike from) and across it.
                 let rel = super::sub(head, nail);
-                let along = dot(rel, drive);
+                let along = dot(&rel, &drive);
                 let across = super::distance(rel, drive.map(|d| along * d));
                 let (goal, progress) = if across < HAMMER_LINE_UP && along < 0.01 {
                     // Lined up: push the head through toward the nail's goal on the board.
@@ -232,7 +233,7 @@ impl AdroitResidual {
                     goal,
                     lift: (0.1 - hammer[2]).max(0.0) + on_table,
                     progress: 10.0 * h.nail_to_goal(data) + progress,
-                    orient: 1.0 - dot(h.face_normal(data), drive),
+                    orient: 1.0 - dot(&h.face_normal(data), &drive),
                 }
             }
             Spec::Pen(p) => {
@@ -300,8 +301,4 @@ impl Residual for AdroitResidual {
             *o = (c - mid) / half;
         }
     }
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
