@@ -171,6 +171,90 @@ fn nominal_next_state_equals_a_plain_step() {
     }
 }
 
+/// Forward differences of `substeps` plain steps from `state` (each run restored from the
+/// knot's own warm start, as `mjd_transitionFD` does): (A, B) row-major.
+fn plain_step_differences(
+    model: &Model,
+    state: &State,
+    substeps: usize,
+    eps: f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let (nv, nu) = (model.nv(), model.nu());
+    let nx = 2 * nv;
+    let mut data = Data::new(model).unwrap();
+    let mut run = |perturb: &dyn Fn(&mut Data)| {
+        data.restore_state(model, state).unwrap();
+        perturb(&mut data);
+        data.step_n(model, substeps).unwrap();
+        (data.qpos().to_vec(), data.qvel().to_vec())
+    };
+    let base = run(&|_| {});
+    let column = |next: (Vec<f64>, Vec<f64>)| {
+        let mut col = vec![0.0; nx];
+        model
+            .differentiate_pos(&mut col[..nv], 1.0, &base.0, &next.0)
+            .unwrap();
+        for i in 0..nv {
+            col[i] /= eps;
+            col[nv + i] = (next.1[i] - base.1[i]) / eps;
+        }
+        col
+    };
+    let mut a = vec![0.0; nx * nx];
+    let mut b = vec![0.0; nx * nu];
+    for j in 0..nx {
+        let next = run(&|d: &mut Data| {
+            if j < nv {
+                let mut dq = vec![0.0; nv];
+                dq[j] = eps;
+                model.integrate_pos(d.qpos_mut(), &dq, 1.0).unwrap();
+            } else {
+                d.qvel_mut()[j - nv] += eps;
+            }
+        });
+        for (row, v) in column(next).into_iter().enumerate() {
+            a[row * nx + j] = v;
+        }
+    }
+    for j in 0..nu {
+        let next = run(&|d: &mut Data| d.ctrl_mut()[j] += eps);
+        for (row, v) in column(next).into_iter().enumerate() {
+            b[row * nu + j] = v;
+        }
+    }
+    (a, b)
+}
+
+#[test]
+fn perturbed_runs_warm_started_from_the_unperturbed_solution_match_plain_steps() {
+    // The sweep starts every perturbed substep's constraint solver from the unperturbed run's
+    // solution of that substep (not from the knot's warm start, as a plain step would): the
+    // derivatives must be those of plain steps to within the solver's tolerance, also over
+    // several substeps and in contact.
+    let model = adroit_model("relocate");
+    let mut data = Data::new(&model).unwrap();
+    settle(&model, &mut data, 200, 0.01);
+    assert!(data.ncon() > 0, "the state should have contacts");
+    let state = data.state();
+    for substeps in [1, 5] {
+        let settings = FdSettings {
+            eps: 1e-6,
+            centered: false,
+            substeps,
+        };
+        let mut lin = Linearizer::new(&model, settings).unwrap();
+        let mut ours = Linearization::new(&model, 0);
+        lin.linearize(&model, &state, &state.ctrl, &NoResidual, &mut ours)
+            .unwrap();
+        let (a, b) = plain_step_differences(&model, &state, substeps, 1e-6);
+        let (ea, eb) = (rel_err(&ours.a, &a), rel_err(&ours.b, &b));
+        // Measured: ~1e-11 for both k.
+        assert!(ea < 1e-8 && eb < 1e-8, "k={substeps}: A {ea:e}, B {eb:e}");
+        // The control columns are not trivially zero.
+        assert!(b.iter().any(|v| v.abs() > 1e-3));
+    }
+}
+
 #[test]
 fn residual_jacobians_come_from_the_same_sweep() {
     let model = project_model("cartpole");

@@ -191,26 +191,14 @@ impl Backward {
             copy_vec(&mut self.qu, &self.lu);
             self.qu.gemv(1.0, &self.bt, &self.vx, 1.0);
             // Qxx = lxx + Aᵀ Vxx A, Quu = luu + Bᵀ Vxx B, Qux = lux + Bᵀ Vxx A
-            // The two largest products on two threads when the pool has them.
-            {
-                let (vxx, a, b) = (&self.vxx, &self.a, &self.b);
-                let (va, vb) = (&mut self.va, &mut self.vb);
-                rayon::join(|| va.gemm(1.0, vxx, a, 0.0), || vb.gemm(1.0, vxx, b, 0.0));
-            }
+            self.va.gemm(1.0, &self.vxx, &self.a, 0.0);
+            self.vb.gemm(1.0, &self.vxx, &self.b, 0.0);
             copy_mat_row_major(&mut self.qxx, &self.lxx);
             copy_mat_row_major(&mut self.quu, &self.luu);
             copy_mat_row_major(&mut self.qux, &self.lux);
-            {
-                let (at, bt, va, vb) = (&self.at, &self.bt, &self.va, &self.vb);
-                let (qxx, quu, qux) = (&mut self.qxx, &mut self.quu, &mut self.qux);
-                rayon::join(
-                    || qxx.gemm(1.0, at, va, 1.0),
-                    || {
-                        quu.gemm(1.0, bt, vb, 1.0);
-                        qux.gemm(1.0, bt, va, 1.0);
-                    },
-                );
-            }
+            self.qxx.gemm(1.0, &self.at, &self.va, 1.0);
+            self.quu.gemm(1.0, &self.bt, &self.vb, 1.0);
+            self.qux.gemm(1.0, &self.bt, &self.va, 1.0);
             // Regularized Quu, Qux.
             match kind {
                 Regularization::Control => {
@@ -268,15 +256,8 @@ impl Backward {
             self.vxx.copy_from(&self.qxx);
             self.gain.transpose_to(&mut self.gain_t);
             self.qux.transpose_to(&mut self.qux_t);
-            {
-                let (gain, gain_t, m, qux_t) =
-                    (&self.gain, &self.gain_t, &self.quu_gain, &self.qux_t);
-                let (vxx, vt) = (&mut self.vxx, &mut self.va);
-                rayon::join(
-                    || vxx.gemm(1.0, gain_t, m, 1.0),
-                    || vt.gemm(1.0, qux_t, gain, 0.0),
-                );
-            }
+            self.vxx.gemm(1.0, &self.gain_t, &self.quu_gain, 1.0);
+            self.va.gemm(1.0, &self.qux_t, &self.gain, 0.0);
             self.vxx += &self.va;
             for i in 0..nx {
                 for j in i + 1..nx {

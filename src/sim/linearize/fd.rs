@@ -3,7 +3,7 @@
 use mujoco_sys as ffi;
 
 use super::{FdSettings, Linearization, Residual};
-use crate::sim::data::Data;
+use crate::sim::data::{Data, WarmStarts};
 use crate::sim::error::{SimError, SimResult};
 use crate::sim::model::{Model, check_finite, check_len};
 use crate::sim::state::State;
@@ -45,7 +45,11 @@ impl Outcome {
 /// Cost of one knot with `k` substeps: `1 + nu + na + 2·nv` runs of k steps one-sided, twice
 /// that (less one) centered. With `k = 1` the control and activation columns skip the position
 /// and velocity stages and the velocity columns skip the position stage, as `mjd_transitionFD`
-/// does. Controls at a `ctrllimited` bound are perturbed inward (one-sided there).
+/// does. Unlike `mjd_transitionFD`, each perturbed run starts its constraint solver at every
+/// substep from the unperturbed run's solution there rather than from the knot's warm start:
+/// the same derivatives to within the solver's tolerance, ~30% less time on contact-rich models
+/// (`WarmStarts` in `sim::data`). Controls at a `ctrllimited` bound are perturbed inward (one-sided
+/// there).
 pub struct Linearizer {
     settings: FdSettings,
     data: Data,
@@ -56,6 +60,9 @@ pub struct Linearizer {
     minus: Outcome,
     column: Vec<f64>,
     ctrl_ranges: Vec<Option<(f64, f64)>>,
+    /// The unperturbed run's solver solution at each substep (substeps × nv): every perturbed
+    /// run starts its substeps' solvers there (see `WarmStarts`).
+    warmstarts: Vec<f64>,
 }
 
 impl Linearizer {
@@ -76,6 +83,7 @@ impl Linearizer {
             minus: Outcome::new(s.nq, s.nv, s.na, 0),
             column: vec![0.0; s.nx()],
             ctrl_ranges: model.ctrl_ranges(),
+            warmstarts: vec![0.0; settings.substeps * s.nv],
         })
     }
 
@@ -121,6 +129,10 @@ impl Linearizer {
             self.data.restore_state_unchecked(&self.nominal);
             self.data.forward(model)?;
             residual.eval(model, &self.data, r);
+            // Perturbed passes start their solvers from this solution (see `WarmStarts`).
+            self.nominal
+                .qacc_warmstart
+                .copy_from_slice(self.data.qacc());
             for col in 0..nx {
                 for (sign, slot) in [(1.0, 0), (-1.0, 1)] {
                     if slot == 1 && !centered {
@@ -346,8 +358,18 @@ impl Linearizer {
         let observe = (nr > 0).then_some(|model: &Model, data: &Data| {
             residual.eval(model, data, &mut outcome.residual)
         });
-        self.data
-            .step_observed(model, skip, skip_sensors, self.settings.substeps, observe)?;
+        let warm = match slot {
+            Slot::Base => WarmStarts::Record(&mut self.warmstarts),
+            Slot::Plus | Slot::Minus => WarmStarts::Use(&self.warmstarts),
+        };
+        self.data.step_observed_warm(
+            model,
+            skip,
+            skip_sensors,
+            self.settings.substeps,
+            observe,
+            warm,
+        )?;
         outcome.qpos.copy_from_slice(self.data.qpos());
         outcome.qvel.copy_from_slice(self.data.qvel());
         outcome.act.copy_from_slice(self.data.act());
