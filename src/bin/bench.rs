@@ -43,15 +43,20 @@ enum Command_ {
     /// stages, tangent-space state, quadratic posture tracking): the time split into finite
     /// differences, backward pass and line search; `ilqg_vs_ideal` (the iteration against the
     /// FD and line-search step-equivalents at the raw step rate over the threads; target 0.8);
-    /// `ilqg_vs_numpy` (against ilqr_numpy.py's whole iteration, run in the same benchmark);
-    /// and the same split at the ADROIT control period (5 substeps).
+    /// `ilqg_vs_numpy` (against ilqr_numpy.py's whole iteration, run in the same benchmark:
+    /// rounds of ours then the peer's, the best round of each; targets 1.3 on MuJoCo 2.2.2, 2 on
+    /// 4.0.1); and the same split at the ADROIT control period (5 substeps).
     Ilqg {
         /// Stages.
         #[arg(long, default_value_t = 50)]
         knots: usize,
-        /// Iterations timed (medians are printed).
+        /// Iterations timed per round (the median of a round is its time).
         #[arg(long, default_value_t = 5)]
         iterations: usize,
+        /// Interleaved rounds of ours and the peer's at one substep (the best of each is
+        /// compared).
+        #[arg(long, default_value_t = 3)]
+        rounds: usize,
         /// Worker threads (default: all cores).
         #[arg(long)]
         threads: Option<usize>,
@@ -410,10 +415,18 @@ fn main() -> Result<()> {
         Command_::Ilqg {
             knots,
             iterations,
+            rounds,
             threads,
             python,
             peers,
-        } => bench_ilqg(*knots, *iterations, *threads, python.as_ref(), peers),
+        } => bench_ilqg(
+            *knots,
+            *iterations,
+            *rounds,
+            *threads,
+            python.as_ref(),
+            peers,
+        ),
         Command_::Qp { problems } => bench_qp(*problems),
         Command_::Env {
             threads,
@@ -448,6 +461,7 @@ fn main() -> Result<()> {
 fn bench_ilqg(
     knots: usize,
     iterations: usize,
+    rounds: usize,
     threads: Option<usize>,
     python: Option<&PathBuf>,
     peers: &std::path::Path,
@@ -471,16 +485,46 @@ fn bench_ilqg(
         tolerance_gradient: 0.0,
         ..IlqgSettings::default()
     };
-    let mut ours_k1 = f64::NAN;
-    for substeps in [1usize, 5] {
-        let times = pool.install(|| -> Result<perf::ilqg::IterationTimes> {
+    let time = |substeps: usize| -> Result<perf::ilqg::IterationTimes> {
+        pool.install(|| {
             let mut problem = perf::ilqg::relocate_problem(&model, knots, substeps)?;
             Ok(perf::ilqg::time_iterations(
                 &mut problem,
                 settings,
                 iterations,
             )?)
-        })?;
+        })
+    };
+    let python = peer_python(python);
+    let script = peers.join("ilqr_numpy.py");
+    let knots_arg = knots.to_string();
+    // Rounds at one substep: ours, then the peer's (one process, its own median over 5
+    // repetitions); the best round of each is kept.
+    let mut best: Option<perf::ilqg::IterationTimes> = None;
+    let mut peer_best: Option<f64> = None;
+    let mut peer_error = None;
+    let mut ratios = Vec::new();
+    for _ in 0..rounds.max(1) {
+        let ours = time(1)?;
+        if best.is_none_or(|b| ours.total < b.total) {
+            best = Some(ours);
+        }
+        let peer = run_peer(
+            &python,
+            &script,
+            &["--what", "iteration", "--T", &knots_arg],
+        );
+        match peer {
+            Ok(Some(ms)) => {
+                ratios.push(ms / (1e3 * ours.total));
+                peer_best = Some(peer_best.map_or(ms, |b| b.min(ms)));
+            }
+            Ok(None) => {}
+            Err(e) => peer_error = Some(e),
+        }
+    }
+    let k5 = time(5)?;
+    for (substeps, times) in [(1usize, best.expect("at least one round")), (5, k5)] {
         let suffix = format!("T{knots}_k{substeps}");
         let fd_steps = knots * (1 + s.nu + s.na + 2 * s.nv) * substeps;
         let ls_steps = threads * knots * substeps;
@@ -495,26 +539,22 @@ fn bench_ilqg(
         println!("ilqg_ideal_ms_{suffix}: {:.2}", 1e3 * ideal);
         if substeps == 1 {
             println!("ilqg_vs_ideal: {:.3}", ideal / times.total);
-            ours_k1 = times.total;
         } else {
             println!("ilqg_vs_ideal_{suffix}: {:.3}", ideal / times.total);
         }
     }
-    let python = peer_python(python);
-    let script = peers.join("ilqr_numpy.py");
-    match run_peer(
-        &python,
-        &script,
-        &["--what", "iteration", "--T", &knots.to_string()],
-    ) {
-        Ok(Some(ms)) => {
+    match (peer_best, peer_error) {
+        (Some(ms), _) => {
+            let ours = best.expect("at least one round").total;
             println!("numpy_iteration_ms_T{knots}: {ms:.2}");
-            println!("ilqg_vs_numpy: {:.3}", ms / (1e3 * ours_k1));
+            let rounds: Vec<String> = ratios.iter().map(|r| format!("{r:.3}")).collect();
+            println!("ilqg_vs_numpy_rounds: {}", rounds.join(" "));
+            println!("ilqg_vs_numpy: {:.3}", ms / (1e3 * ours));
         }
-        Ok(None) => println!(
+        (None, None) => println!(
             "ilqg_vs_numpy: skipped (run `bash ../shared/peers/setup.sh` to set up the peers)"
         ),
-        Err(e) => println!("ilqg_vs_numpy: skipped ({e:#})"),
+        (None, Some(e)) => println!("ilqg_vs_numpy: skipped ({e:#})"),
     }
     Ok(())
 }
