@@ -19,6 +19,7 @@ fn both(model: &Model, data: &mut Data, centered: bool) -> (Linearization, Trans
         eps: 1e-6,
         centered,
         substeps: 1,
+        ..FdSettings::default()
     };
     let mut lin = Linearizer::new(model, settings).unwrap();
     let mut ours = Linearization::new(model, 0);
@@ -89,6 +90,7 @@ fn fd_is_exact_on_a_linear_system() {
             eps: 1e-6,
             centered,
             substeps: 1,
+            ..FdSettings::default()
         };
         let mut lin = Linearizer::new(&model, settings).unwrap();
         let mut out = Linearization::new(&model, 0);
@@ -241,6 +243,7 @@ fn perturbed_runs_warm_started_from_the_unperturbed_solution_match_plain_steps()
             eps: 1e-6,
             centered: false,
             substeps,
+            ..FdSettings::default()
         };
         let mut lin = Linearizer::new(&model, settings).unwrap();
         let mut ours = Linearization::new(&model, 0);
@@ -252,6 +255,133 @@ fn perturbed_runs_warm_started_from_the_unperturbed_solution_match_plain_steps()
         assert!(ea < 1e-8 && eb < 1e-8, "k={substeps}: A {ea:e}, B {eb:e}");
         // The control columns are not trivially zero.
         assert!(b.iter().any(|v| v.abs() > 1e-3));
+    }
+}
+
+/// Unperturbed runs of a one-sided sweep: the run itself, and on MuJoCo 2.2.2 the reference
+/// run warm-started like the perturbed ones.
+fn reference_runs() -> usize {
+    if apprentice::sim::mujoco_version().starts_with("2.") {
+        2
+    } else {
+        1
+    }
+}
+
+/// Two boxes on a floor (two kinematic trees, nv = 12), `gap` metres apart along x.
+fn two_boxes(gap: f64) -> Model {
+    let x2 = 0.2 + gap;
+    Model::from_xml_str(&format!(
+        r#"<mujoco model="two_boxes">
+  <option timestep="0.005" integrator="Euler"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="2 2 0.1"/>
+    <body name="a" pos="0 0 0.099"><freejoint/><geom type="box" size="0.1 0.1 0.1" mass="1"/></body>
+    <body name="b" pos="{x2} 0.01 0.099"><freejoint/><geom type="box" size="0.1 0.1 0.1" mass="2"/></body>
+  </worldbody>
+</mujoco>"#
+    ))
+    .unwrap()
+}
+
+/// (A, B, Rx, Ru) and the runs made, with and without grouping independent trees.
+fn grouped_and_plain<R: apprentice::sim::linearize::Residual>(
+    model: &Model,
+    state: &State,
+    residual: &R,
+    centered: bool,
+) -> [(Linearization, usize); 2] {
+    [true, false].map(|separate_trees| {
+        let settings = FdSettings {
+            centered,
+            separate_trees,
+            ..FdSettings::default()
+        };
+        let mut lin = Linearizer::new(model, settings).unwrap();
+        let mut out = Linearization::new(model, residual.dim());
+        lin.linearize(model, state, &state.ctrl, residual, &mut out)
+            .unwrap();
+        (out, lin.last_runs())
+    })
+}
+
+#[test]
+fn independent_trees_share_runs_and_give_the_same_derivatives() {
+    // ADROIT relocate with the hand above the ball: hand (30 dofs) and ball (6) are separate
+    // trees that nothing couples, so 30 position and 30 velocity runs cover all 36 columns.
+    let model = adroit_model("relocate");
+    let mut data = Data::new(&model).unwrap();
+    settle(&model, &mut data, 20, 0.05);
+    let state = data.state();
+    let grasp = model.site_id("S_grasp").unwrap();
+    let ball = model.body_id("Object").unwrap();
+    // Kinematic: palm-to-ball offset (both trees), a fingertip height, two velocities.
+    let residual = FnResidual::kinematic(6, move |_m: &Model, d: &Data, r: &mut [f64]| {
+        let p = d.site_pos(grasp).unwrap();
+        for i in 0..3 {
+            r[i] = p[i] - d.xpos()[3 * ball + i];
+        }
+        r[3] = p[2] * p[0];
+        r[4] = d.qvel()[3];
+        r[5] = d.qvel()[32] * d.qpos()[31];
+    });
+    for centered in [false, true] {
+        let [(grouped, grouped_runs), (plain, plain_runs)] =
+            grouped_and_plain(&model, &state, &residual, centered);
+        // The unperturbed run, and (MuJoCo 2.2.2) again as the reference of one-sided
+        // differences.
+        let (per_column, unperturbed) = if centered {
+            (2, 1)
+        } else {
+            (1, reference_runs())
+        };
+        assert_eq!(plain_runs, unperturbed + per_column * (30 + 2 * 36));
+        assert_eq!(grouped_runs, unperturbed + per_column * (30 + 2 * 30));
+        for (name, x, y) in [
+            ("A", &grouped.a, &plain.a),
+            ("B", &grouped.b, &plain.b),
+            ("Rx", &grouped.rx, &plain.rx),
+            ("Ru", &grouped.ru, &plain.ru),
+        ] {
+            let e = rel_err(x, y);
+            assert!(e < 1e-6, "centered={centered}: {name} differs by {e:e}");
+        }
+        // Between the trees the grouped A is exactly 0 (the plain one is round-off).
+        let nx = 72;
+        for row in 0..nx {
+            for col in 0..nx {
+                let (r, c) = (row % 36, col % 36);
+                if (r < 30) != (c < 30) {
+                    assert_eq!(grouped.a[row * nx + col], 0.0);
+                    assert!(plain.a[row * nx + col].abs() < 1e-6);
+                }
+            }
+        }
+        // Not trivially zero: the ball's own block and the palm-to-ball residual.
+        assert!(grouped.a_at(36 + 32, 36 + 32).abs() > 0.5);
+        assert!(grouped.rx[30].abs() > 0.5, "d(palm - ball)/d(ball x)");
+    }
+}
+
+#[test]
+fn trees_in_contact_do_not_share_runs() {
+    // Apart, the two boxes are two islands; touching, their contact couples them and every
+    // column gets its own run. Both agree with plain differences.
+    let unperturbed = reference_runs();
+    for (gap, runs) in [(0.3, unperturbed + 2 * 6), (-0.002, unperturbed + 2 * 12)] {
+        let model = two_boxes(gap);
+        let mut data = Data::new(&model).unwrap();
+        settle(&model, &mut data, 2, 0.0);
+        // Each box on the floor (4 corner contacts each, more when they touch).
+        let floor_only = data.ncon() == 8;
+        assert_eq!(floor_only, gap > 0.0, "gap {gap}: {} contacts", data.ncon());
+        let state = data.state();
+        let [(grouped, grouped_runs), (plain, plain_runs)] =
+            grouped_and_plain(&model, &state, &NoResidual, false);
+        assert_eq!(plain_runs, unperturbed + 24);
+        assert_eq!(grouped_runs, runs, "gap {gap}");
+        let e = rel_err(&grouped.a, &plain.a);
+        assert!(e < 1e-6, "gap {gap}: A differs by {e:e}");
     }
 }
 

@@ -49,7 +49,7 @@ pub fn relocate_problem(
     let make = |scale: f64, with_ctrl: bool| -> BenchResidual {
         let (goal, u_goal, weights) = (goal.clone(), u_goal.clone(), weights.clone());
         let dim = 2 * hand + if with_ctrl { nu } else { 0 };
-        FnResidual::without_sensors(
+        FnResidual::kinematic(
             dim,
             Box::new(move |_: &Model, d: &Data, r: &mut [f64]| {
                 let (q, v) = (d.qpos(), d.qvel());

@@ -207,6 +207,7 @@ pub fn trajectory_linearizer(model: &Model, substeps: usize) -> SimResult<Trajec
             eps: 1e-6,
             centered: false,
             substeps,
+            ..FdSettings::default()
         },
         rayon::current_num_threads(),
     )

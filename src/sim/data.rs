@@ -119,38 +119,17 @@ data_arrays! {
     actuator_force, actuator_force_mut, actuator_force, |s| s.nu;
 }
 
-/// Where the constraint solver of each substep of a finite-difference run starts
-/// ([`Data::step_observed_warm`]).
-///
-/// MuJoCo warm-starts its solver from `qacc_warmstart`, the previous step's accelerations. A
-/// perturbed run of a finite-difference sweep is O(eps) away from the unperturbed one, so
-/// starting each of its substeps from the unperturbed run's solution of that substep saves
-/// most of the solver's iterations (ADROIT relocate on MuJoCo 2.2.2: Newton from 2.2 iterations
-/// to 1, 4.5 solver iterations to 3 with the no-slip pass) and gives the same accelerations to
-/// within the solver's tolerance.
-pub(crate) enum WarmStarts<'a> {
-    /// The Data's own warm starts, as a plain step.
-    Keep,
-    /// The Data's own warm starts; the solution of substep `i` is written to row `i`
-    /// (`substeps × nv`).
-    Record(&'a mut [f64]),
-    /// Substep `i` starts from row `i` (`substeps × nv`).
-    Use(&'a [f64]),
+/// Calls around each substep of [`Data::step_observed_with`]: the finite-difference sweep sets
+/// warm starts and reads constraint rows there. `()` does nothing (a plain step).
+pub(crate) trait SubstepHooks {
+    /// Before substep `substep` (0-based).
+    fn before(&mut self, _substep: usize, _data: &mut Data) {}
+    /// After substep `substep`: `data` holds its integrated state and the stage results of its
+    /// last forward pass (contacts, constraint rows, the solver's `qacc` as the warm start).
+    fn after(&mut self, _substep: usize, _model: &Model, _data: &Data) {}
 }
 
-impl WarmStarts<'_> {
-    fn before(&self, warmstart: &mut [f64], substep: usize, nv: usize) {
-        if let WarmStarts::Use(rows) = self {
-            warmstart.copy_from_slice(&rows[substep * nv..(substep + 1) * nv]);
-        }
-    }
-
-    fn after(&mut self, warmstart: &[f64], substep: usize, nv: usize) {
-        if let WarmStarts::Record(rows) = self {
-            rows[substep * nv..(substep + 1) * nv].copy_from_slice(warmstart);
-        }
-    }
-}
+impl SubstepHooks for () {}
 
 impl Data {
     /// Makes a `Data` for `model` (`mj_makeData`), in the model's default state.
@@ -206,6 +185,10 @@ impl Data {
     }
 
     pub(crate) fn raw_mut(&mut self) -> *mut ffi::mjData {
+        self.ptr.as_ptr()
+    }
+
+    pub(crate) fn raw(&self) -> *const ffi::mjData {
         self.ptr.as_ptr()
     }
 
@@ -419,8 +402,8 @@ impl Data {
         self.step_observed(model, ffi::mjSTAGE_NONE, false, substeps, Some(observe))
     }
 
-    /// The step used by [`Data::control_step_observed`]: [`Data::step_observed_warm`] keeping
-    /// the Data's own warm starts.
+    /// The step used by [`Data::control_step_observed`]: [`Data::step_observed_with`] without
+    /// hooks.
     pub(crate) fn step_observed<F: FnOnce(&Model, &Data)>(
         &mut self,
         model: &Model,
@@ -429,34 +412,25 @@ impl Data {
         substeps: usize,
         observe: Option<F>,
     ) -> SimResult<()> {
-        self.step_observed_warm(
-            model,
-            skip_stage,
-            skip_sensors,
-            substeps,
-            observe,
-            WarmStarts::Keep,
-        )
+        self.step_observed_with(model, skip_stage, skip_sensors, substeps, observe, &mut ())
     }
 
     /// `substeps` steps, the first split at the end of its forward dynamics (skipping stages
     /// below `skip_stage`, which is only valid when the Data's stage results are those of the
-    /// current state) with `observe` called there. Integrators whose step cannot be split get
-    /// an extra forward pass for `observe` instead (the warm start is put back, so the
-    /// trajectory is unchanged). `warm` says where each substep's constraint solver starts
-    /// (see [`WarmStarts`]). The caller has checked model, controls and `substeps`, and the
-    /// length of a `warm` buffer (`substeps · nv`).
-    pub(crate) fn step_observed_warm<F: FnOnce(&Model, &Data)>(
+    /// current state) with `observe` called there, and `hooks` called around every substep.
+    /// Integrators whose step cannot be split get an extra forward pass for `observe` instead
+    /// (the warm start is put back, so the trajectory is unchanged). The caller has checked
+    /// model, controls and `substeps`.
+    pub(crate) fn step_observed_with<F: FnOnce(&Model, &Data)>(
         &mut self,
         model: &Model,
         skip_stage: u32,
         skip_sensors: bool,
         substeps: usize,
         observe: Option<F>,
-        mut warm: WarmStarts<'_>,
+        hooks: &mut dyn SubstepHooks,
     ) -> SimResult<()> {
-        let nv = self.sizes.nv;
-        warm.before(self.qacc_warmstart_mut(), 0, nv);
+        hooks.before(0, self);
         if model.step_split_supported() {
             self.step_begin(model, skip_stage, skip_sensors)?;
             if let Some(observe) = observe {
@@ -477,19 +451,22 @@ impl Data {
             }
             self.step_n_unchecked(model, 1)?;
         }
-        warm.after(self.qacc_warmstart(), 0, nv);
-        if let WarmStarts::Keep = warm {
-            if substeps > 1 {
-                self.step_n_unchecked(model, (substeps - 1) as i32)?;
-            }
-            return Ok(());
-        }
+        hooks.after(0, model, self);
         for substep in 1..substeps {
-            warm.before(self.qacc_warmstart_mut(), substep, nv);
+            hooks.before(substep, self);
             self.step_n_unchecked(model, 1)?;
-            warm.after(self.qacc_warmstart(), substep, nv);
+            hooks.after(substep, model, self);
         }
         Ok(())
+    }
+
+    /// The kinematics alone (`mj_kinematics`, `mj_comPos`) for the current qpos, for
+    /// [`Residual::kinematic`](crate::sim::linearize::Residual::kinematic) residuals. The
+    /// caller has checked the model.
+    pub(crate) fn kinematics_unchecked(&mut self, model: &Model) -> SimResult<()> {
+        // SAFETY: as in step_begin().
+        let code = unsafe { ffi::apx_kinematics(model.raw(), self.raw_mut()) };
+        self.after_call(code, "mj_kinematics")
     }
 
     /// First half of a step (`mj_step1`): position and velocity stages, before the controls

@@ -10,6 +10,14 @@ use super::error::{SimError, SimResult};
 
 static INIT: OnceLock<SimResult<()>> = OnceLock::new();
 
+/// Whether the constraint solver always takes a step from its warm start, however close that
+/// is to the solution: MuJoCo 2.2.2's Newton line search always tries one Newton step, so a
+/// perturbed run of a finite-difference sweep may start from the unperturbed run's solution.
+/// MuJoCo 4.0.1 returns such a warm start unchanged (0 iterations when the gradient there is
+/// below its tolerance), which would zero the constraint part of the derivatives: its sweep
+/// starts every run from the knot's warm start, as `mjd_transitionFD` does.
+pub(crate) const SOLVER_STEPS_FROM_WARM_START: bool = ffi::mjVERSION_HEADER < 4_000_000;
+
 /// Installs the shim's `mju_user_error` / `mju_user_warning` handlers (once per process) and
 /// checks that the MuJoCo library loaded at run time matches the header the bindings were
 /// generated from. Every constructor of this layer calls it first.

@@ -232,3 +232,83 @@ int apx_transition_fd(const mjModel* m, mjData* d, mjtNum eps, mjtByte centered,
                       mjtNum* B, mjtNum* C, mjtNum* D) {
   APX_TRAPPED(mjd_transitionFD(m, d, eps, centered, A, B, C, D));
 }
+
+int apx_kinematics(const mjModel* m, mjData* d) {
+  APX_TRAPPED({
+    mj_kinematics(m, d);
+    mj_comPos(m, d);
+  });
+}
+
+void apx_dof_roots(const mjModel* m, int* out) {
+  for (int j = 0; j < m->nv; j++) {
+    out[j] = m->body_rootid[m->dof_bodyid[j]];
+  }
+}
+
+int apx_trees_separable(const mjModel* m) {
+#if APX_MUJOCO4
+  return m->nflex == 0 && m->nplugin == 0;
+#else
+  (void)m;
+  return 1;
+#endif
+}
+
+static int apx_find(int* parent, int t) {
+  while (parent[t] != t) {
+    parent[t] = parent[parent[t]];
+    t = parent[t];
+  }
+  return t;
+}
+
+// Joins the trees of the non-zero entries of one row: dense (cols == NULL, n entries) or
+// sparse (column indices cols[0..n]).
+static void apx_join_row(const mjtNum* values, const int* cols, int n, const int* tree,
+                         int* parent) {
+  int first = -1;
+  for (int i = 0; i < n; i++) {
+    if (values[i] == 0) continue;
+    int root = apx_find(parent, tree[cols ? cols[i] : i]);
+    if (first < 0) {
+      first = root;
+    } else if (root != first) {
+      parent[root] = first;
+    }
+  }
+}
+
+void apx_join_coupled_trees(const mjModel* m, const mjData* d, const int* tree, int* parent) {
+  int nv = m->nv;
+  // Constraint rows.
+  if (mj_isSparse(m)) {
+    for (int r = 0; r < d->nefc; r++) {
+      int adr = d->efc_J_rowadr[r];
+      apx_join_row(d->efc_J + adr, d->efc_J_colind + adr, d->efc_J_rownnz[r], tree, parent);
+    }
+  } else {
+    for (int r = 0; r < d->nefc; r++) {
+      apx_join_row(d->efc_J + (size_t)r * nv, NULL, nv, tree, parent);
+    }
+  }
+#if APX_MUJOCO4
+  // Actuator moments and tendon Jacobians are sparse in MuJoCo 4.
+  for (int r = 0; r < m->nout; r++) {
+    int adr = d->moment_rowadr[r];
+    apx_join_row(d->actuator_moment + adr, d->moment_colind + adr, d->moment_rownnz[r], tree,
+                 parent);
+  }
+  for (int r = 0; r < m->ntendon; r++) {
+    int adr = m->ten_J_rowadr[r];
+    apx_join_row(d->ten_J + adr, m->ten_J_colind + adr, m->ten_J_rownnz[r], tree, parent);
+  }
+#else
+  for (int r = 0; r < m->nu; r++) {
+    apx_join_row(d->actuator_moment + (size_t)r * nv, NULL, nv, tree, parent);
+  }
+  for (int r = 0; r < m->ntendon; r++) {
+    apx_join_row(d->ten_J + (size_t)r * nv, NULL, nv, tree, parent);
+  }
+#endif
+}

@@ -67,4 +67,22 @@ int apx_step_finish(const mjModel* m, mjData* d);
 int apx_transition_fd(const mjModel* m, mjData* d, mjtNum eps, mjtByte centered, mjtNum* A,
                       mjtNum* B, mjtNum* C, mjtNum* D);
 
+// Kinematics only: mj_kinematics then mj_comPos (body, geom and site poses, subtree centres of
+// mass), for residuals that read nothing else.
+int apx_kinematics(const mjModel* m, mjData* d);
+
+// For each dof j, the id of the root body of its kinematic tree (the ancestor that is a child
+// of the world): out[j] = body_rootid[dof_bodyid[j]].
+void apx_dof_roots(const mjModel* m, int* out);
+
+// 0 if the model has parts that couple kinematic trees outside constraint rows, actuators and
+// tendons (MuJoCo 4: flexes, plugins); 1 otherwise.
+int apx_trees_separable(const mjModel* m);
+
+// Joins, in the union-find forest `parent` over kinematic trees (parent[t] == t for a root;
+// tree[j] the tree of dof j), every pair of trees that d's current stage results couple: a
+// constraint row (efc_J), an actuator moment or a tendon Jacobian row with non-zeros in both.
+// Reads only; d must hold the results of a position stage.
+void apx_join_coupled_trees(const mjModel* m, const mjData* d, const int* tree, int* parent);
+
 #endif  // APPRENTICE_MUJOCO_SHIM_H_

@@ -78,6 +78,9 @@ pub struct IlqgSettings {
     pub fd_eps: f64,
     /// Centered finite differences. Default false.
     pub fd_centered: bool,
+    /// Let kinematic trees that nothing couples at a knot share finite-difference runs
+    /// ([`FdSettings::separate_trees`]). Default true.
+    pub fd_separate_trees: bool,
 }
 
 impl Default for IlqgSettings {
@@ -95,6 +98,7 @@ impl Default for IlqgSettings {
             regularization: Regularization::Control,
             fd_eps: 1e-6,
             fd_centered: false,
+            fd_separate_trees: true,
         }
     }
 }
@@ -188,6 +192,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             eps: settings.fd_eps,
             centered: settings.fd_centered,
             substeps: problem.substeps,
+            separate_trees: settings.fd_separate_trees,
         };
         let workers = rayon::current_num_threads().max(1);
         let linearizer = TrajectoryLinearizer::new(model, fd, workers)?;

@@ -2,8 +2,10 @@
 
 use mujoco_sys as ffi;
 
+use super::coloring::TreeColoring;
 use super::{FdSettings, Linearization, Residual};
-use crate::sim::data::{Data, WarmStarts};
+use crate::sim::data::{Data, SubstepHooks};
+use crate::sim::engine;
 use crate::sim::error::{SimError, SimResult};
 use crate::sim::model::{Model, check_finite, check_len};
 use crate::sim::state::State;
@@ -17,6 +19,10 @@ enum Perturb {
     Qvel(usize),
     /// Tangent direction `j` of the configuration.
     Qpos(usize),
+    /// The velocities of every member of run `c` of the tree grouping.
+    QvelGroup(usize),
+    /// The tangent directions of every member of run `c` of the tree grouping.
+    QposGroup(usize),
 }
 
 /// The next state (and residual) of one run.
@@ -42,14 +48,20 @@ impl Outcome {
 /// A finite-difference workspace for one thread: its own [`Data`] and every buffer the sweep
 /// needs, allocated once; [`Linearizer::linearize`] allocates nothing.
 ///
-/// Cost of one knot with `k` substeps: `1 + nu + na + 2·nv` runs of k steps one-sided, twice
-/// that (less one) centered. With `k = 1` the control and activation columns skip the position
-/// and velocity stages and the velocity columns skip the position stage, as `mjd_transitionFD`
-/// does. Unlike `mjd_transitionFD`, each perturbed run starts its constraint solver at every
-/// substep from the unperturbed run's solution there rather than from the knot's warm start:
-/// the same derivatives to within the solver's tolerance, ~30% less time on contact-rich models
-/// (`WarmStarts` in `sim::data`). Controls at a `ctrllimited` bound are perturbed inward (one-sided
-/// there).
+/// Cost of one knot with `k` substeps: `1 + nu + na + 2·nv` runs of k steps one-sided (one
+/// more on MuJoCo 2.2.2, below), `1 + 2·(nu + na + 2·nv)` centered. With `k = 1` the control
+/// and activation columns skip the position and velocity stages and the velocity columns skip
+/// the position stage, as `mjd_transitionFD` does. On MuJoCo 2.2.2, unlike
+/// `mjd_transitionFD`, each perturbed run starts its constraint solver at every substep from
+/// the unperturbed run's solution there rather than from the knot's warm start (and one-sided
+/// differences are taken against the unperturbed run repeated that way): the same derivatives
+/// to within the solver's tolerance from fewer solver iterations, ~15% less time on ADROIT
+/// relocate. MuJoCo 4.0.1's solver does not move from such a start, so there every run starts
+/// from the knot's warm start.
+/// With [`FdSettings::separate_trees`], kinematic trees that nothing couples at the knot share
+/// runs (one dof of each per run; see `coloring.rs`): the ADROIT hand apart from the ball needs
+/// 30 position and 30 velocity runs instead of 36 each. Controls at a `ctrllimited` bound are
+/// perturbed inward (one-sided there).
 pub struct Linearizer {
     settings: FdSettings,
     data: Data,
@@ -61,8 +73,18 @@ pub struct Linearizer {
     column: Vec<f64>,
     ctrl_ranges: Vec<Option<(f64, f64)>>,
     /// The unperturbed run's solver solution at each substep (substeps × nv): every perturbed
-    /// run starts its substeps' solvers there (see `WarmStarts`).
+    /// run starts its substeps' solvers there.
     warmstarts: Vec<f64>,
+    /// The islands of independent kinematic trees at the current knot.
+    coloring: TreeColoring,
+    /// Residual scratch for the kinematics-only evaluations of grouped columns (nr each).
+    kin_plus: Vec<f64>,
+    kin_minus: Vec<f64>,
+    /// Runs of the dynamics in the last linearization.
+    runs: usize,
+    /// Whether perturbed runs start from the unperturbed run's solutions (MuJoCo 2.2.2; see
+    /// `engine::SOLVER_STEPS_FROM_WARM_START`) rather than from the knot's warm start.
+    warm_from_solution: bool,
 }
 
 impl Linearizer {
@@ -84,6 +106,11 @@ impl Linearizer {
             column: vec![0.0; s.nx()],
             ctrl_ranges: model.ctrl_ranges(),
             warmstarts: vec![0.0; settings.substeps * s.nv],
+            coloring: TreeColoring::new(model),
+            kin_plus: Vec::new(),
+            kin_minus: Vec::new(),
+            runs: 0,
+            warm_from_solution: engine::SOLVER_STEPS_FROM_WARM_START,
         })
     }
 
@@ -92,10 +119,23 @@ impl Linearizer {
         &self.settings
     }
 
+    /// How many runs of the control step (of `substeps` steps each) the last
+    /// [`Linearizer::linearize`] made, the unperturbed ones included: `1 + nu + na + 2·nv`
+    /// one-sided without grouping (one more on MuJoCo 2.2.2: the reference run), fewer when
+    /// independent trees share runs.
+    pub fn last_runs(&self) -> usize {
+        self.runs
+    }
+
     fn resize_residual(&mut self, nr: usize) {
         for o in [&mut self.base, &mut self.plus, &mut self.minus] {
             if o.residual.len() != nr {
                 o.residual.resize(nr, 0.0);
+            }
+        }
+        for v in [&mut self.kin_plus, &mut self.kin_minus] {
+            if v.len() != nr {
+                v.resize(nr, 0.0);
             }
         }
     }
@@ -129,10 +169,12 @@ impl Linearizer {
             self.data.restore_state_unchecked(&self.nominal);
             self.data.forward(model)?;
             residual.eval(model, &self.data, r);
-            // Perturbed passes start their solvers from this solution (see `WarmStarts`).
-            self.nominal
-                .qacc_warmstart
-                .copy_from_slice(self.data.qacc());
+            if self.warm_from_solution {
+                // Perturbed passes start their solvers from this solution.
+                self.nominal
+                    .qacc_warmstart
+                    .copy_from_slice(self.data.qacc());
+            }
             for col in 0..nx {
                 for (sign, slot) in [(1.0, 0), (-1.0, 1)] {
                     if slot == 1 && !centered {
@@ -233,19 +275,49 @@ impl Linearizer {
             ffi::mjSTAGE_NONE
         };
 
-        // Nominal run (full stages; later runs rely on its stage results).
+        self.runs = 0;
+        let nr = residual.dim();
+        let group = self.settings.separate_trees
+            && na == 0
+            && self.coloring.possible()
+            && (nr == 0 || residual.kinematic());
+        if group {
+            self.coloring.begin();
+        }
+        // Nominal run (full stages; later runs rely on its stage results). It also joins the
+        // trees its constraint rows couple, at every substep.
         self.run(
             model,
             Perturb::None,
             0.0,
             ffi::mjSTAGE_NONE,
             residual,
-            Slot::Base,
+            if group {
+                Slot::BaseGrouping
+            } else {
+                Slot::Base
+            },
         )?;
+        let grouped = group && self.coloring.finish();
         out.next_qpos.copy_from_slice(&self.base.qpos);
         out.next_qvel.copy_from_slice(&self.base.qvel);
         out.next_act.copy_from_slice(&self.base.act);
         out.residual.copy_from_slice(&self.base.residual);
+        if self.warm_from_solution && !centered {
+            // The reference of one-sided differences: the unperturbed run again, started like
+            // every perturbed run from the solutions just recorded, so that what the solver
+            // leaves unconverged is common to both sides of every difference (against the
+            // first run it would be divided by eps: 2.5e-4 relative error in A for a box
+            // resting on the floor on MuJoCo 4.0.1).
+            self.run(
+                model,
+                Perturb::None,
+                0.0,
+                skip_vel,
+                residual,
+                Slot::Reference,
+            )?;
+        }
 
         // Controls: B and Ru.
         for j in 0..nu {
@@ -266,6 +338,9 @@ impl Linearizer {
             scatter_column(&mut out.b, nu, j, &self.column);
             scatter_column(&mut out.ru, nu, j, &self.plus.residual);
         }
+        if grouped {
+            return self.grouped_state_columns(model, residual, skip_pos, out);
+        }
         // Activations, velocities, positions: A and Rx.
         let columns = (0..na)
             .map(|j| (Perturb::Act(j), 2 * nv + j, skip_vel))
@@ -275,6 +350,111 @@ impl Linearizer {
             self.column_fd(model, perturb, eps, centered, false, skip, residual)?;
             scatter_column(&mut out.a, nx, col, &self.column);
             scatter_column(&mut out.rx, nx, col, &self.plus.residual);
+        }
+        Ok(())
+    }
+
+    /// The velocity and position columns of A and Rx when the knot has several islands of
+    /// trees (`self.coloring`, with na = 0 and a kinematic or no residual): one run per color,
+    /// each row read into the column of its island's member; entries between islands are 0.
+    /// The residual's difference of a run mixes its members' columns: every member but the
+    /// first gets its own kinematics-only difference, and the first the remainder.
+    fn grouped_state_columns<R: Residual + ?Sized>(
+        &mut self,
+        model: &Model,
+        residual: &R,
+        skip_pos: u32,
+        out: &mut Linearization,
+    ) -> SimResult<()> {
+        let nv = model.nv();
+        let nx = 2 * nv;
+        let nr = residual.dim();
+        let (eps, centered) = (self.settings.eps, self.settings.centered);
+        for row in 0..nx {
+            out.a[row * nx..(row + 1) * nx].fill(0.0);
+        }
+        for (velocity, offset, skip) in [(true, nv, skip_pos), (false, 0, ffi::mjSTAGE_NONE)] {
+            for color in 0..self.coloring.colors() {
+                let perturb = if velocity {
+                    Perturb::QvelGroup(color)
+                } else {
+                    Perturb::QposGroup(color)
+                };
+                self.column_fd(model, perturb, eps, centered, false, skip, residual)?;
+                for row in 0..nx {
+                    if let Some(dof) = self.coloring.column_of(row % nv, color) {
+                        out.a[row * nx + offset + dof] = self.column[row];
+                    }
+                }
+                if nr == 0 {
+                    continue;
+                }
+                let mut carrier = None;
+                for i in 0..self.coloring.islands() {
+                    let Some(dof) = self.coloring.member(i, color) else {
+                        continue;
+                    };
+                    if carrier.is_none() {
+                        carrier = Some(dof);
+                        continue;
+                    }
+                    self.kinematic_difference(model, velocity, dof, residual)?;
+                    for r in 0..nr {
+                        out.rx[r * nx + offset + dof] = self.kin_plus[r];
+                        self.plus.residual[r] -= self.kin_plus[r];
+                    }
+                }
+                if let Some(dof) = carrier {
+                    for r in 0..nr {
+                        out.rx[r * nx + offset + dof] = self.plus.residual[r];
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The difference quotient of a [`Residual::kinematic`] residual for one velocity or
+    /// tangent-position direction `dof` alone, from kinematics-only passes (one-sided against
+    /// the nominal residual, or centered), into `self.kin_plus`. Leaves the Data's kinematics
+    /// at the perturbed configuration for position directions (a later run recomputes them:
+    /// position runs skip no stage); velocity directions keep the nominal configuration, whose
+    /// kinematics are recomputed bit for bit.
+    fn kinematic_difference<R: Residual + ?Sized>(
+        &mut self,
+        model: &Model,
+        velocity: bool,
+        dof: usize,
+        residual: &R,
+    ) -> SimResult<()> {
+        let (eps, centered) = (self.settings.eps, self.settings.centered);
+        for (sign, plus) in [(1.0, true), (-1.0, false)] {
+            if !plus && !centered {
+                break;
+            }
+            self.data.restore_state_unchecked(&self.nominal);
+            if velocity {
+                self.data.qvel_mut()[dof] += sign * eps;
+            } else {
+                self.dq.fill(0.0);
+                self.dq[dof] = sign * eps;
+                model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
+            }
+            self.data.kinematics_unchecked(model)?;
+            let out = if plus {
+                &mut self.kin_plus
+            } else {
+                &mut self.kin_minus
+            };
+            residual.eval(model, &self.data, out);
+        }
+        let (reference, span) = if centered {
+            (&self.kin_minus, 2.0 * eps)
+        } else {
+            (&self.base.residual, eps)
+        };
+        for (p, r) in self.kin_plus.iter_mut().zip(reference) {
+            *p = (*p - r) / span;
         }
         Ok(())
     }
@@ -337,6 +517,7 @@ impl Linearizer {
         slot: Slot,
     ) -> SimResult<()> {
         self.data.restore_state_unchecked(&self.nominal);
+        self.runs += 1;
         match perturb {
             Perturb::None => {}
             Perturb::Ctrl(j) => self.data.ctrl_mut()[j] += h,
@@ -347,29 +528,69 @@ impl Linearizer {
                 self.dq[j] = h;
                 model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
             }
+            Perturb::QvelGroup(c) => {
+                for dof in self.coloring.members(c) {
+                    self.data.qvel_mut()[dof] += h;
+                }
+            }
+            Perturb::QposGroup(c) => {
+                self.dq.fill(0.0);
+                for dof in self.coloring.members(c) {
+                    self.dq[dof] = h;
+                }
+                model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
+            }
         }
         let nr = residual.dim();
         let skip_sensors = !(nr > 0 && residual.needs_sensors());
         let outcome = match slot {
-            Slot::Base => &mut self.base,
+            Slot::Base | Slot::BaseGrouping | Slot::Reference => &mut self.base,
             Slot::Plus => &mut self.plus,
             Slot::Minus => &mut self.minus,
         };
         let observe = (nr > 0).then_some(|model: &Model, data: &Data| {
             residual.eval(model, data, &mut outcome.residual)
         });
-        let warm = match slot {
-            Slot::Base => WarmStarts::Record(&mut self.warmstarts),
-            Slot::Plus | Slot::Minus => WarmStarts::Use(&self.warmstarts),
-        };
-        self.data.step_observed_warm(
-            model,
-            skip,
-            skip_sensors,
-            self.settings.substeps,
-            observe,
-            warm,
-        )?;
+        let substeps = self.settings.substeps;
+        match slot {
+            Slot::Base | Slot::BaseGrouping => {
+                let mut hooks = Nominal {
+                    warmstarts: &mut self.warmstarts,
+                    coloring: (slot == Slot::BaseGrouping).then_some(&mut self.coloring),
+                };
+                self.data.step_observed_with(
+                    model,
+                    skip,
+                    skip_sensors,
+                    substeps,
+                    observe,
+                    &mut hooks,
+                )?;
+            }
+            Slot::Reference | Slot::Plus | Slot::Minus if self.warm_from_solution => {
+                let mut hooks = Perturbed {
+                    warmstarts: &self.warmstarts,
+                };
+                self.data.step_observed_with(
+                    model,
+                    skip,
+                    skip_sensors,
+                    substeps,
+                    observe,
+                    &mut hooks,
+                )?;
+            }
+            Slot::Reference | Slot::Plus | Slot::Minus => {
+                self.data.step_observed_with(
+                    model,
+                    skip,
+                    skip_sensors,
+                    substeps,
+                    observe,
+                    &mut (),
+                )?;
+            }
+        }
         outcome.qpos.copy_from_slice(self.data.qpos());
         outcome.qvel.copy_from_slice(self.data.qvel());
         outcome.act.copy_from_slice(self.data.act());
@@ -377,11 +598,48 @@ impl Linearizer {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Slot {
     Base,
+    /// The unperturbed run, also joining the trees its constraint rows couple.
+    BaseGrouping,
+    /// The unperturbed run again, warm-started like the perturbed ones (into `base`).
+    Reference,
     Plus,
     Minus,
+}
+
+/// The unperturbed run: records each substep's solver solution (the warm start it leaves)
+/// and, when grouping, joins the trees that substep's constraint rows couple.
+struct Nominal<'a> {
+    warmstarts: &'a mut [f64],
+    coloring: Option<&'a mut TreeColoring>,
+}
+
+impl SubstepHooks for Nominal<'_> {
+    fn after(&mut self, substep: usize, model: &Model, data: &Data) {
+        let nv = data.sizes().nv;
+        self.warmstarts[substep * nv..(substep + 1) * nv].copy_from_slice(data.qacc_warmstart());
+        if let Some(coloring) = self.coloring.as_deref_mut() {
+            coloring.join(model, data);
+        }
+    }
+}
+
+/// A perturbed run: every substep's solver starts from the unperturbed run's solution of that
+/// substep. A perturbed run is O(eps) away from the unperturbed one, so this saves most of
+/// the solver's iterations (relocate on MuJoCo 2.2.2: Newton from 2.2 iterations to 1) and
+/// gives the same accelerations to within the solver's tolerance.
+struct Perturbed<'a> {
+    warmstarts: &'a [f64],
+}
+
+impl SubstepHooks for Perturbed<'_> {
+    fn before(&mut self, substep: usize, data: &mut Data) {
+        let nv = data.sizes().nv;
+        data.qacc_warmstart_mut()
+            .copy_from_slice(&self.warmstarts[substep * nv..(substep + 1) * nv]);
+    }
 }
 
 /// Writes `column` into column `col` of a row-major matrix with `ncols` columns.

@@ -11,6 +11,7 @@
 //!
 //! Matrices are row-major `Vec<f64>`s: `a[row * nx + col]`.
 
+mod coloring;
 mod fd;
 mod trajectory;
 mod transition_fd;
@@ -34,6 +35,13 @@ pub struct FdSettings {
     /// Substeps of `opt.timestep` per control step (the frame skip), with the control held.
     /// Default 1.
     pub substeps: usize,
+    /// Perturb one dof of every group of kinematic trees that nothing couples at the knot in
+    /// the same run (no constraint row, actuator or tendon spans two groups: the object lying
+    /// apart from the hand, say), which gives one column per group from one run: the same
+    /// derivatives from fewer runs. Used when the model has no activations (na = 0) and the
+    /// residual is [`Residual::kinematic`] (or there is none); otherwise, or with one group,
+    /// every column has its own run. Entries between groups are exactly 0. Default `true`.
+    pub separate_trees: bool,
 }
 
 impl Default for FdSettings {
@@ -42,6 +50,7 @@ impl Default for FdSettings {
             eps: 1e-6,
             centered: false,
             substeps: 1,
+            separate_trees: true,
         }
     }
 }
@@ -76,6 +85,17 @@ pub trait Residual: Sync {
         true
     }
 
+    /// Whether [`Residual::eval`] reads only the state (qpos, qvel, act, ctrl, time, mocap) and
+    /// what the kinematics compute (`mj_kinematics` and `mj_comPos`: body, geom and site
+    /// poses, subtree centres of mass), nothing of the velocity or acceleration stages
+    /// (sensors, contacts, `qacc`, forces, `cvel`). The sweep may then evaluate it after a
+    /// kinematics-only pass, which lets it group the columns of independent kinematic trees
+    /// ([`FdSettings::separate_trees`]). Default `false` (declaring `true` for a residual that
+    /// reads more gives wrong Jacobians).
+    fn kinematic(&self) -> bool {
+        false
+    }
+
     /// Writes `r` into `out` (length [`Residual::dim`]). Called with `data` after the forward
     /// dynamics at the knot's (perturbed) state, before integration: kinematics, contacts,
     /// sensors, `qacc` and `actuator_force` are current, and `data.ctrl()` holds the control.
@@ -93,6 +113,9 @@ impl Residual for NoResidual {
     fn needs_sensors(&self) -> bool {
         false
     }
+    fn kinematic(&self) -> bool {
+        true
+    }
     fn eval(&self, _: &Model, _: &Data, _: &mut [f64]) {}
 }
 
@@ -101,6 +124,7 @@ pub struct FnResidual<F> {
     dim: usize,
     f: F,
     sensors: bool,
+    kinematic: bool,
 }
 
 impl<F: Fn(&Model, &Data, &mut [f64]) + Sync> FnResidual<F> {
@@ -110,6 +134,7 @@ impl<F: Fn(&Model, &Data, &mut [f64]) + Sync> FnResidual<F> {
             dim,
             f,
             sensors: true,
+            kinematic: false,
         }
     }
 
@@ -120,6 +145,18 @@ impl<F: Fn(&Model, &Data, &mut [f64]) + Sync> FnResidual<F> {
             dim,
             f,
             sensors: false,
+            kinematic: false,
+        }
+    }
+
+    /// Wraps `f`, which reads only the state and the kinematics ([`Residual::kinematic`]):
+    /// the sweep skips sensors and may group independent kinematic trees.
+    pub fn kinematic(dim: usize, f: F) -> Self {
+        FnResidual {
+            dim,
+            f,
+            sensors: false,
+            kinematic: true,
         }
     }
 }
@@ -130,6 +167,9 @@ impl<F: Fn(&Model, &Data, &mut [f64]) + Sync> Residual for FnResidual<F> {
     }
     fn needs_sensors(&self) -> bool {
         self.sensors
+    }
+    fn kinematic(&self) -> bool {
+        self.kinematic
     }
     fn eval(&self, model: &Model, data: &Data, out: &mut [f64]) {
         (self.f)(model, data, out)
