@@ -527,3 +527,35 @@ fn trajectory_dimension_errors() {
         .unwrap_err();
     assert!(matches!(err, apprentice::sim::SimError::ModelMismatch(_)));
 }
+
+#[test]
+fn kinematic_residual_jacobian_needs_only_the_kinematics() {
+    // The terminal-cost Jacobian of a kinematic residual from kinematics-only passes equals
+    // the one from full forward passes (same closure, declared not kinematic).
+    let model = adroit_model("relocate");
+    let mut data = Data::new(&model).unwrap();
+    settle(&model, &mut data, 20, 0.05);
+    let state = data.state();
+    let grasp = model.site_id("S_grasp").unwrap();
+    let f = move |_m: &Model, d: &Data, r: &mut [f64]| {
+        let p = d.site_pos(grasp).unwrap();
+        r[..3].copy_from_slice(&p);
+        r[3] = d.qvel()[2] * p[1];
+    };
+    let mut lin = Linearizer::new(&model, FdSettings::default()).unwrap();
+    let nx = 72;
+    let mut jacobians = Vec::new();
+    for residual in [FnResidual::kinematic(4, f), FnResidual::new(4, f)] {
+        let (mut rx, mut r) = (vec![0.0; 4 * nx], vec![0.0; 4]);
+        lin.residual_jacobian(&model, &state, &residual, &mut rx, &mut r)
+            .unwrap();
+        jacobians.push((rx, r));
+    }
+    assert_eq!(jacobians[0], jacobians[1]);
+    // The palm moves with the arm's x slide (dof 0; its axis points along −x).
+    assert!(
+        (jacobians[0].0[0] + 1.0).abs() < 1e-3,
+        "{}",
+        jacobians[0].0[0]
+    );
+}

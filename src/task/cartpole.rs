@@ -39,6 +39,11 @@ impl Residual for CartpoleResidual {
     fn needs_sensors(&self) -> bool {
         false
     }
+
+    /// Reads the state, controls and site/body poses only.
+    fn kinematic(&self) -> bool {
+        true
+    }
     fn eval(&self, _: &Model, d: &Data, r: &mut [f64]) {
         let th = d.qpos()[1];
         r[0] = d.qpos()[0];

@@ -158,6 +158,11 @@ impl Residual for PegResidual {
     fn needs_sensors(&self) -> bool {
         false
     }
+
+    /// Reads the state, controls and site/body poses only.
+    fn kinematic(&self) -> bool {
+        true
+    }
     fn eval(&self, _: &Model, d: &Data, r: &mut [f64]) {
         let sites = d.site_xpos();
         for (k, site) in [self.bottom, self.top].into_iter().enumerate() {

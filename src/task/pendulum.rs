@@ -38,6 +38,11 @@ impl Residual for UprightResidual {
     fn needs_sensors(&self) -> bool {
         false
     }
+
+    /// Reads the state, controls and site/body poses only.
+    fn kinematic(&self) -> bool {
+        true
+    }
     fn eval(&self, _: &Model, d: &Data, r: &mut [f64]) {
         let th = d.qpos()[0];
         r[0] = 1.0 + th.cos();

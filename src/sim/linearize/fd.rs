@@ -143,7 +143,7 @@ impl Linearizer {
     /// The Jacobian of `residual` alone at `state` (no dynamics: for terminal costs), by finite
     /// differences in tangent space with this workspace's eps and mode: `rx` (nr × nx,
     /// row-major) and the value `r` (nr). The residual is read after a forward pass at each
-    /// perturbed state. Errors: as [`Linearizer::linearize`], and [`SimError::Dimension`] for
+    /// perturbed state (a kinematics-only pass for a [`Residual::kinematic`] one). Errors: as [`Linearizer::linearize`], and [`SimError::Dimension`] for
     /// buffers of the wrong length.
     pub fn residual_jacobian<R: Residual + ?Sized>(
         &mut self,
@@ -165,11 +165,17 @@ impl Linearizer {
         self.nominal.copy_from(state);
         let eps = self.settings.eps;
         let centered = self.settings.centered;
+        // A kinematic residual needs only the kinematics at each perturbed state.
+        let kinematic = residual.kinematic();
         let result = (|| -> SimResult<()> {
             self.data.restore_state_unchecked(&self.nominal);
-            self.data.forward(model)?;
+            if kinematic {
+                self.data.kinematics_unchecked(model)?;
+            } else {
+                self.data.forward(model)?;
+            }
             residual.eval(model, &self.data, r);
-            if self.warm_from_solution {
+            if self.warm_from_solution && !kinematic {
                 // Perturbed passes start their solvers from this solution.
                 self.nominal
                     .qacc_warmstart
@@ -191,7 +197,11 @@ impl Linearizer {
                     } else {
                         self.data.act_mut()[col - 2 * nv] += h;
                     }
-                    self.data.forward(model)?;
+                    if kinematic {
+                        self.data.kinematics_unchecked(model)?;
+                    } else {
+                        self.data.forward(model)?;
+                    }
                     let out = if slot == 0 {
                         &mut self.plus.residual
                     } else {

@@ -272,6 +272,11 @@ impl Residual for AdroitResidual {
         false
     }
 
+    /// Reads the state, controls and site/body poses only.
+    fn kinematic(&self) -> bool {
+        true
+    }
+
     fn eval(&self, _model: &Model, data: &Data, out: &mut [f64]) {
         let errors = self.task_errors(data);
         out[..3].copy_from_slice(&errors.reach);
