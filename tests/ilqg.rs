@@ -341,3 +341,48 @@ fn cartpole_swings_up() {
     assert!(last.qvel[1].abs() < 0.1 && last.qvel[0].abs() < 0.1);
     assert!(result.ctrls.iter().all(|u| (-1.0..=1.0).contains(u)));
 }
+
+#[test]
+fn backward_pass_alongside_the_finite_differences_gives_the_sequential_numbers() {
+    // The first backward pass of each iteration runs while the knots are being linearized,
+    // on whichever thread is free; the sweep itself stays sequential, so one thread and two
+    // give the same iterations bit for bit (ADROIT relocate, the benchmark's problem, short).
+    let model = common::adroit_model("relocate");
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut problem = apprentice::perf::ilqg::relocate_problem(&model, 12, 1).unwrap();
+            let settings = IlqgSettings {
+                max_iterations: 3,
+                line_search: LineSearch::Parallel { steps: 2 },
+                tolerance_cost: 0.0,
+                tolerance_gradient: 0.0,
+                ..IlqgSettings::default()
+            };
+            let mut solver = Ilqg::new(&mut problem, settings).unwrap();
+            for _ in 0..3 {
+                solver.iterate().unwrap();
+            }
+            let costs: Vec<f64> = solver.stats().iter().map(|s| s.cost).collect();
+            (
+                costs,
+                solver.gains().to_vec(),
+                solver.feedforward().to_vec(),
+                solver.nominal().ctrls.clone(),
+            )
+        })
+    };
+    let one = run(1);
+    let two = run(2);
+    assert_eq!(one, two);
+    assert_eq!(one.0.len(), 3);
+    assert!(
+        one.0[2] < one.0[0],
+        "the iterations make progress: {:?}",
+        one.0
+    );
+    assert!(one.1.iter().any(|k| k.abs() > 1e-6), "non-trivial gains");
+}

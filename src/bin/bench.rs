@@ -41,7 +41,9 @@ enum Command_ {
     Sim(SimArgs),
     /// One iLQG iteration on ../shared/peers/ilqr_numpy.py's problem (ADROIT relocate, T = 50
     /// stages, tangent-space state, quadratic posture tracking): the time split into finite
-    /// differences, backward pass and line search; `ilqg_vs_ideal` (the iteration against the
+    /// differences (with the first backward pass, which runs alongside them: its thread time
+    /// there is printed as `..._backward_overlapped_ms`), backward pass after them and line
+    /// search; `ilqg_vs_ideal` (the iteration against the
     /// FD and line-search step-equivalents at the raw step rate over the threads; target 0.8);
     /// `ilqg_vs_numpy` (against ilqr_numpy.py's whole iteration, run in the same benchmark:
     /// rounds of ours then the peer's, the best round of each; targets 1.3 on MuJoCo 2.2.2, 2 on
@@ -531,6 +533,10 @@ fn bench_ilqg(
         let ideal = (fd_steps + ls_steps) as f64 * step_time / threads as f64;
         println!("ilqg_fd_ms_{suffix}: {:.2}", 1e3 * times.fd);
         println!("ilqg_backward_ms_{suffix}: {:.2}", 1e3 * times.backward);
+        println!(
+            "ilqg_backward_overlapped_ms_{suffix}: {:.2}",
+            1e3 * times.backward_overlapped
+        );
         println!(
             "ilqg_line_search_ms_{suffix}: {:.2}",
             1e3 * times.line_search

@@ -84,8 +84,10 @@ pub fn relocate_problem(
 pub struct IterationTimes {
     /// Finite differences.
     pub fd: f64,
-    /// Backward pass(es).
+    /// Backward pass(es) after the finite differences.
     pub backward: f64,
+    /// Thread time of the backward pass while the finite differences ran (inside `fd`).
+    pub backward_overlapped: f64,
     /// Line search.
     pub line_search: f64,
     /// Whole iteration.
@@ -102,6 +104,7 @@ pub fn time_iterations(
     solver.iterate()?;
     let mut fd = Vec::new();
     let mut bw = Vec::new();
+    let mut overlapped = Vec::new();
     let mut ls = Vec::new();
     let mut total = Vec::new();
     for _ in 0..iterations {
@@ -111,6 +114,7 @@ pub fn time_iterations(
         if let Some(s) = solver.stats().last() {
             fd.push(s.time_fd);
             bw.push(s.time_backward);
+            overlapped.push(s.time_backward_overlapped);
             ls.push(s.time_line_search);
         }
         if stop.is_some() {
@@ -124,6 +128,7 @@ pub fn time_iterations(
     Ok(IterationTimes {
         fd: median(&mut fd),
         backward: median(&mut bw),
+        backward_overlapped: median(&mut overlapped),
         line_search: median(&mut ls),
         total: median(&mut total),
     })

@@ -1,5 +1,7 @@
 //! The backward pass: a Riccati sweep from the terminal knot, with the box QP at every knot.
 
+use std::sync::Mutex;
+
 use nalgebra::{DMatrix, DVector};
 
 use crate::control::boxqp::BoxQp;
@@ -70,6 +72,18 @@ pub(crate) struct Backward {
     pub active: usize,
 }
 
+/// What a sweep reads besides the knots: the nominal controls (T × nu), the control bounds,
+/// the regularization and the general constraints.
+#[derive(Clone, Copy)]
+pub(crate) struct SweepInputs<'a> {
+    pub ctrls: &'a [f64],
+    pub lower: &'a [f64],
+    pub upper: &'a [f64],
+    pub mu: f64,
+    pub kind: Regularization,
+    pub constraints: Option<&'a CtrlConstraints>,
+}
+
 /// Per-knot outputs of the backward pass (row-major).
 pub(crate) struct Gains<'a> {
     /// T × nu × nx.
@@ -126,9 +140,8 @@ impl Backward {
         }
     }
 
-    /// Runs the sweep. `terminal_r`/`terminal_rx` are the terminal residual and its Jacobian;
-    /// `lin[t]` the knot linearizations (with running residuals); `ctrls` the nominal controls;
-    /// `lower`/`upper` the control bounds. Warm-starts each knot's QP with the previous `k`.
+    /// Runs the whole sweep: [`Backward::begin`], then [`Backward::step`] from the last knot
+    /// to the first. Returns the cost of the nominal trajectory (terminal plus running).
     #[allow(clippy::too_many_arguments)]
     pub fn run(
         &mut self,
@@ -136,20 +149,24 @@ impl Backward {
         terminal: &mut Terms,
         terminal_r: &[f64],
         terminal_rx: &[f64],
-        lin: &[Linearization],
-        ctrls: &[f64],
-        lower: &[f64],
-        upper: &[f64],
-        mu: f64,
-        kind: Regularization,
-        constraints: Option<&CtrlConstraints>,
+        lin: &[Mutex<Linearization>],
+        inputs: &SweepInputs<'_>,
         out: &mut Gains<'_>,
     ) -> Result<f64, BackwardFailure> {
-        let (nx, nu) = (self.nx, self.nu);
-        let horizon = lin.len();
+        let mut total = self.begin(terminal, terminal_r, terminal_rx);
+        for t in (0..lin.len()).rev() {
+            let l = lin[t].lock().unwrap_or_else(|e| e.into_inner());
+            total += self.step(t, running, &l, inputs, out)?;
+        }
+        Ok(total)
+    }
+
+    /// Starts a sweep at the terminal knot: V = l_T from the terminal residual `terminal_r`
+    /// and its Jacobian `terminal_rx`. Returns the terminal cost.
+    pub fn begin(&mut self, terminal: &mut Terms, terminal_r: &[f64], terminal_rx: &[f64]) -> f64 {
+        let nx = self.nx;
         self.dv = [0.0; 2];
         self.active = 0;
-        // Terminal value: V = l_T.
         let terminal_cost = terminal.quadratize(
             terminal_r,
             terminal_rx,
@@ -164,119 +181,137 @@ impl Backward {
         );
         copy_vec(&mut self.vx, &self.lx);
         copy_mat_row_major(&mut self.vxx, &self.lxx);
-        let mut total = terminal_cost;
-        for t in (0..horizon).rev() {
-            let l = &lin[t];
-            total += running.quadratize(
-                &l.residual,
-                &l.rx,
-                &l.ru,
-                nx,
-                nu,
-                &mut self.lx,
-                &mut self.lu,
-                &mut self.lxx,
-                &mut self.luu,
-                &mut self.lux,
-            );
-            // nalgebra is column-major: the row-major A and B are Aᵀ and Bᵀ as they lie.
-            // (Products are all plain `gemm`s, which use matrixmultiply's blocked kernels;
-            // nalgebra's `gemm_tr` is a loop of matrix-vector products.)
-            self.at.as_mut_slice().copy_from_slice(&l.a);
-            self.bt.as_mut_slice().copy_from_slice(&l.b);
-            self.at.transpose_to(&mut self.a);
-            self.bt.transpose_to(&mut self.b);
-            // Qx = lx + Aᵀ Vx, Qu = lu + Bᵀ Vx
-            copy_vec(&mut self.qx, &self.lx);
-            self.qx.gemv(1.0, &self.at, &self.vx, 1.0);
-            copy_vec(&mut self.qu, &self.lu);
-            self.qu.gemv(1.0, &self.bt, &self.vx, 1.0);
-            // Qxx = lxx + Aᵀ Vxx A, Quu = luu + Bᵀ Vxx B, Qux = lux + Bᵀ Vxx A
-            self.va.gemm(1.0, &self.vxx, &self.a, 0.0);
-            self.vb.gemm(1.0, &self.vxx, &self.b, 0.0);
-            copy_mat_row_major(&mut self.qxx, &self.lxx);
-            copy_mat_row_major(&mut self.quu, &self.luu);
-            copy_mat_row_major(&mut self.qux, &self.lux);
-            self.qxx.gemm(1.0, &self.at, &self.va, 1.0);
-            self.quu.gemm(1.0, &self.bt, &self.vb, 1.0);
-            self.qux.gemm(1.0, &self.bt, &self.va, 1.0);
-            // Regularized Quu, Qux.
-            match kind {
-                Regularization::Control => {
-                    self.quu_reg.copy_from(&self.quu);
-                    for i in 0..nu {
-                        self.quu_reg[(i, i)] += mu;
-                    }
-                    self.qux_reg.copy_from(&self.qux);
+        terminal_cost
+    }
+
+    /// One knot of the sweep, after knot `t + 1` (or [`Backward::begin`] for the last): the
+    /// box QP for k (warm-started with the previous `k` in `out`), K, and the value update;
+    /// writes knot t of `out`. Returns the running cost at knot t. Errors: the knot whose QP
+    /// failed (Quu not positive definite at this μ).
+    pub fn step(
+        &mut self,
+        t: usize,
+        running: &mut Terms,
+        l: &Linearization,
+        inputs: &SweepInputs<'_>,
+        out: &mut Gains<'_>,
+    ) -> Result<f64, BackwardFailure> {
+        let (nx, nu) = (self.nx, self.nu);
+        let SweepInputs {
+            ctrls,
+            lower,
+            upper,
+            mu,
+            kind,
+            constraints,
+        } = *inputs;
+        let total = running.quadratize(
+            &l.residual,
+            &l.rx,
+            &l.ru,
+            nx,
+            nu,
+            &mut self.lx,
+            &mut self.lu,
+            &mut self.lxx,
+            &mut self.luu,
+            &mut self.lux,
+        );
+        // nalgebra is column-major: the row-major A and B are Aᵀ and Bᵀ as they lie.
+        // (Products are all plain `gemm`s, which use matrixmultiply's blocked kernels;
+        // nalgebra's `gemm_tr` is a loop of matrix-vector products.)
+        self.at.as_mut_slice().copy_from_slice(&l.a);
+        self.bt.as_mut_slice().copy_from_slice(&l.b);
+        self.at.transpose_to(&mut self.a);
+        self.bt.transpose_to(&mut self.b);
+        // Qx = lx + Aᵀ Vx, Qu = lu + Bᵀ Vx
+        copy_vec(&mut self.qx, &self.lx);
+        self.qx.gemv(1.0, &self.at, &self.vx, 1.0);
+        copy_vec(&mut self.qu, &self.lu);
+        self.qu.gemv(1.0, &self.bt, &self.vx, 1.0);
+        // Qxx = lxx + Aᵀ Vxx A, Quu = luu + Bᵀ Vxx B, Qux = lux + Bᵀ Vxx A
+        self.va.gemm(1.0, &self.vxx, &self.a, 0.0);
+        self.vb.gemm(1.0, &self.vxx, &self.b, 0.0);
+        copy_mat_row_major(&mut self.qxx, &self.lxx);
+        copy_mat_row_major(&mut self.quu, &self.luu);
+        copy_mat_row_major(&mut self.qux, &self.lux);
+        self.qxx.gemm(1.0, &self.at, &self.va, 1.0);
+        self.quu.gemm(1.0, &self.bt, &self.vb, 1.0);
+        self.qux.gemm(1.0, &self.bt, &self.va, 1.0);
+        // Regularized Quu, Qux.
+        match kind {
+            Regularization::Control => {
+                self.quu_reg.copy_from(&self.quu);
+                for i in 0..nu {
+                    self.quu_reg[(i, i)] += mu;
                 }
-                Regularization::Value => {
-                    self.vxx_reg.copy_from(&self.vxx);
-                    for i in 0..nx {
-                        self.vxx_reg[(i, i)] += mu;
-                    }
-                    self.vb.gemm(1.0, &self.vxx_reg, &self.b, 0.0);
-                    self.va.gemm(1.0, &self.vxx_reg, &self.a, 0.0);
-                    copy_mat_row_major(&mut self.quu_reg, &self.luu);
-                    self.quu_reg.gemm(1.0, &self.bt, &self.vb, 1.0);
-                    copy_mat_row_major(&mut self.qux_reg, &self.lux);
-                    self.qux_reg.gemm(1.0, &self.bt, &self.va, 1.0);
+                self.qux_reg.copy_from(&self.qux);
+            }
+            Regularization::Value => {
+                self.vxx_reg.copy_from(&self.vxx);
+                for i in 0..nx {
+                    self.vxx_reg[(i, i)] += mu;
                 }
+                self.vb.gemm(1.0, &self.vxx_reg, &self.b, 0.0);
+                self.va.gemm(1.0, &self.vxx_reg, &self.a, 0.0);
+                copy_mat_row_major(&mut self.quu_reg, &self.luu);
+                self.quu_reg.gemm(1.0, &self.bt, &self.vb, 1.0);
+                copy_mat_row_major(&mut self.qux_reg, &self.lux);
+                self.qux_reg.gemm(1.0, &self.bt, &self.va, 1.0);
             }
-            // Box QP for k: min ½ δuᵀ Quu_reg δu + Quᵀ δu, lower − ū ≤ δu ≤ upper − ū.
-            for i in 0..nu {
-                for j in 0..nu {
-                    // symmetrize against rounding
-                    self.h[i * nu + j] = 0.5 * (self.quu_reg[(i, j)] + self.quu_reg[(j, i)]);
-                }
-                let u = ctrls[t * nu + i];
-                self.lo[i] = lower[i] - u;
-                self.hi[i] = upper[i] - u;
-                self.x[i] = out.feedforward[t * nu + i];
-            }
-            match constraints {
-                None => self.box_step(nx, nu, t)?,
-                Some(cons) => {
-                    self.constrained_step(nx, nu, t, cons, &ctrls[t * nu..(t + 1) * nu])?
-                }
-            }
-            for i in 0..nu {
-                self.k[i] = self.x[i];
-            }
-            // Value update with the unregularized Q's:
-            // Vx = Qx + Kᵀ(Quu k + Qu) + Quxᵀ k; Vxx = Qxx + KᵀQuuK + KᵀQux + QuxᵀK.
-            self.tmp_u.copy_from(&self.qu);
-            self.tmp_u.gemv(1.0, &self.quu, &self.k, 1.0);
-            self.dv[0] += self.k.dot(&self.qu);
-            self.dv[1] += 0.5 * (self.k.dot(&self.tmp_u) - self.k.dot(&self.qu));
-            self.vx.copy_from(&self.qx);
-            self.vx.gemv_tr(1.0, &self.gain, &self.tmp_u, 1.0);
-            self.vx.gemv_tr(1.0, &self.qux, &self.k, 1.0);
-            // Vxx = Qxx + Kᵀ (Quu K + Qux) + Quxᵀ K
-            self.quu_gain.copy_from(&self.qux);
-            self.quu_gain.gemm(1.0, &self.quu, &self.gain, 1.0);
-            self.vxx.copy_from(&self.qxx);
-            self.gain.transpose_to(&mut self.gain_t);
-            self.qux.transpose_to(&mut self.qux_t);
-            self.vxx.gemm(1.0, &self.gain_t, &self.quu_gain, 1.0);
-            self.va.gemm(1.0, &self.qux_t, &self.gain, 0.0);
-            self.vxx += &self.va;
-            for i in 0..nx {
-                for j in i + 1..nx {
-                    let m = 0.5 * (self.vxx[(i, j)] + self.vxx[(j, i)]);
-                    self.vxx[(i, j)] = m;
-                    self.vxx[(j, i)] = m;
-                }
-            }
-            // Store K, k, Quu_reg (row-major).
-            let gains = &mut out.gains[t * nu * nx..(t + 1) * nu * nx];
-            for i in 0..nu {
-                for c in 0..nx {
-                    gains[i * nx + c] = self.gain[(i, c)];
-                }
-                out.feedforward[t * nu + i] = self.k[i];
-            }
-            out.quu[t * nu * nu..(t + 1) * nu * nu].copy_from_slice(&self.h);
         }
+        // Box QP for k: min ½ δuᵀ Quu_reg δu + Quᵀ δu, lower − ū ≤ δu ≤ upper − ū.
+        for i in 0..nu {
+            for j in 0..nu {
+                // symmetrize against rounding
+                self.h[i * nu + j] = 0.5 * (self.quu_reg[(i, j)] + self.quu_reg[(j, i)]);
+            }
+            let u = ctrls[t * nu + i];
+            self.lo[i] = lower[i] - u;
+            self.hi[i] = upper[i] - u;
+            self.x[i] = out.feedforward[t * nu + i];
+        }
+        match constraints {
+            None => self.box_step(nx, nu, t)?,
+            Some(cons) => self.constrained_step(nx, nu, t, cons, &ctrls[t * nu..(t + 1) * nu])?,
+        }
+        for i in 0..nu {
+            self.k[i] = self.x[i];
+        }
+        // Value update with the unregularized Q's:
+        // Vx = Qx + Kᵀ(Quu k + Qu) + Quxᵀ k; Vxx = Qxx + KᵀQuuK + KᵀQux + QuxᵀK.
+        self.tmp_u.copy_from(&self.qu);
+        self.tmp_u.gemv(1.0, &self.quu, &self.k, 1.0);
+        self.dv[0] += self.k.dot(&self.qu);
+        self.dv[1] += 0.5 * (self.k.dot(&self.tmp_u) - self.k.dot(&self.qu));
+        self.vx.copy_from(&self.qx);
+        self.vx.gemv_tr(1.0, &self.gain, &self.tmp_u, 1.0);
+        self.vx.gemv_tr(1.0, &self.qux, &self.k, 1.0);
+        // Vxx = Qxx + Kᵀ (Quu K + Qux) + Quxᵀ K
+        self.quu_gain.copy_from(&self.qux);
+        self.quu_gain.gemm(1.0, &self.quu, &self.gain, 1.0);
+        self.vxx.copy_from(&self.qxx);
+        self.gain.transpose_to(&mut self.gain_t);
+        self.qux.transpose_to(&mut self.qux_t);
+        self.vxx.gemm(1.0, &self.gain_t, &self.quu_gain, 1.0);
+        self.va.gemm(1.0, &self.qux_t, &self.gain, 0.0);
+        self.vxx += &self.va;
+        for i in 0..nx {
+            for j in i + 1..nx {
+                let m = 0.5 * (self.vxx[(i, j)] + self.vxx[(j, i)]);
+                self.vxx[(i, j)] = m;
+                self.vxx[(j, i)] = m;
+            }
+        }
+        // Store K, k, Quu_reg (row-major).
+        let gains = &mut out.gains[t * nu * nx..(t + 1) * nu * nx];
+        for i in 0..nu {
+            for c in 0..nx {
+                gains[i * nx + c] = self.gain[(i, c)];
+            }
+            out.feedforward[t * nu + i] = self.k[i];
+        }
+        out.quu[t * nu * nu..(t + 1) * nu * nu].copy_from_slice(&self.h);
         Ok(total)
     }
 }

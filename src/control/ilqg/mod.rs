@@ -12,6 +12,8 @@
 mod backward;
 mod rollout;
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rayon::prelude::*;
@@ -19,7 +21,7 @@ use rayon::prelude::*;
 pub use backward::Regularization;
 pub use rollout::Trajectory;
 
-use backward::{Backward, Gains};
+use backward::{Backward, BackwardFailure, Gains, SweepInputs};
 use rollout::{Policy, Rollout};
 
 use super::cost::Residual;
@@ -136,10 +138,15 @@ pub struct IterationStats {
     pub active_constraints: usize,
     /// The gradient measure (see [`IlqgSettings::tolerance_gradient`]).
     pub gradient: f64,
-    /// Seconds in finite differences.
+    /// Seconds in finite differences, with the first backward pass of the iteration, which
+    /// runs alongside them (each knot enters it as soon as it and the later ones are done).
     pub time_fd: f64,
-    /// Seconds in backward passes.
+    /// Seconds in backward passes after the finite differences: the knots of the first pass
+    /// that no worker reached during them, and every pass repeated at a larger μ.
     pub time_backward: f64,
+    /// Thread-seconds of the first backward pass spent while the finite differences ran
+    /// (inside `time_fd`'s wall time).
+    pub time_backward_overlapped: f64,
     /// Seconds in the line search.
     pub time_line_search: f64,
 }
@@ -165,7 +172,13 @@ pub struct Ilqg<'p, 'm, R: Residual, RT: Residual> {
     upper: Vec<f64>,
     linearizer: TrajectoryLinearizer,
     terminal_linearizer: Linearizer,
-    lin: Vec<Linearization>,
+    /// One linearization per knot, each behind its own lock: the backward pass reads knot t
+    /// while the finite differences of earlier knots are still being written.
+    lin: Vec<Mutex<Linearization>>,
+    /// Which knots the current finite differences have finished.
+    ready: Vec<AtomicBool>,
+    /// `IterationStats::time_backward_overlapped` of the current iteration.
+    time_backward_overlapped: f64,
     terminal_r: Vec<f64>,
     terminal_rx: Vec<f64>,
     nominal: Trajectory,
@@ -212,7 +225,11 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             upper,
             linearizer,
             terminal_linearizer,
-            lin: vec![Linearization::new(model, nr); horizon],
+            lin: (0..horizon)
+                .map(|_| Mutex::new(Linearization::new(model, nr)))
+                .collect(),
+            ready: (0..horizon).map(|_| AtomicBool::new(false)).collect(),
+            time_backward_overlapped: 0.0,
             terminal_r: vec![0.0; nrt],
             terminal_rx: vec![0.0; nrt * nx],
             nominal: Trajectory::new(&problem.initial_state, horizon, nu),
@@ -373,32 +390,103 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
         Ok(())
     }
 
-    /// Linearizes the nominal trajectory (all knots plus the terminal residual).
-    fn linearize(&mut self) -> SimResult<()> {
-        let p = &*self.problem;
+    /// Linearizes the nominal trajectory (the terminal residual, then the knots from the last
+    /// to the first) and runs the first backward pass at the current μ alongside: knot t
+    /// enters the sweep as soon as it and every later knot are linearized, on whichever worker
+    /// is free (the sweep is sequential and its numbers are those of [`Backward::run`]).
+    /// Returns that pass's outcome and its thread-seconds during the finite differences.
+    /// Errors: a finite-difference error.
+    fn linearize_and_backward(&mut self) -> SimResult<(Result<f64, BackwardFailure>, f64)> {
+        let p = &mut *self.problem;
         let horizon = p.horizon;
-        self.linearizer.linearize(
-            p.model,
-            &self.nominal.states[..horizon],
-            &self.nominal.ctrls,
-            &p.running_residual,
-            &mut self.lin,
-        )?;
         self.terminal_linearizer.residual_jacobian(
             p.model,
             &self.nominal.states[horizon],
             &p.terminal_residual,
             &mut self.terminal_rx,
             &mut self.terminal_r,
-        )
+        )?;
+        for r in &self.ready {
+            r.store(false, Ordering::Relaxed);
+        }
+        let total = self
+            .backward
+            .begin(&mut p.terminal, &self.terminal_r, &self.terminal_rx);
+        let inputs = SweepInputs {
+            ctrls: &self.nominal.ctrls,
+            lower: &self.lower,
+            upper: &self.upper,
+            mu: self.mu,
+            kind: self.settings.regularization,
+            constraints: p.ctrl_constraints.as_ref(),
+        };
+        let job = Mutex::new(SweepJob {
+            backward: &mut self.backward,
+            running: &mut p.running,
+            out: Gains {
+                gains: &mut self.gains,
+                feedforward: &mut self.feedforward,
+                quu: &mut self.quu,
+            },
+            remaining: horizon,
+            total,
+            failure: None,
+            seconds: 0.0,
+        });
+        let (lin, ready) = (&self.lin, &self.ready);
+        // Called by a worker that just finished a knot: advance the sweep as far as the
+        // finished knots allow, unless another worker is at it (then that one will).
+        let advance = || {
+            loop {
+                let Ok(mut sweep) = job.try_lock() else {
+                    return;
+                };
+                sweep.advance(lin, ready, &inputs);
+                let waiting = sweep.waiting_on();
+                drop(sweep);
+                // A knot that finished while this worker held the sweep: take it too.
+                match waiting {
+                    Some(t) if ready[t].load(Ordering::Acquire) => continue,
+                    _ => return,
+                }
+            }
+        };
+        self.linearizer.linearize_from_the_end(
+            p.model,
+            &self.nominal.states[..horizon],
+            &self.nominal.ctrls,
+            &p.running_residual,
+            lin,
+            |t| {
+                ready[t].store(true, Ordering::Release);
+                advance();
+            },
+        )?;
+        let mut sweep = job.into_inner().unwrap_or_else(|e| e.into_inner());
+        let overlapped = sweep.seconds;
+        // The knots no worker got to (all are finished now).
+        sweep.advance(lin, ready, &inputs);
+        let outcome = match sweep.failure {
+            Some(failure) => Err(failure),
+            None => Ok(sweep.total),
+        };
+        Ok((outcome, overlapped))
     }
 
-    fn backward_pass(&mut self) -> Result<f64, backward::BackwardFailure> {
+    fn backward_pass(&mut self) -> Result<f64, BackwardFailure> {
         let p = &mut *self.problem;
         let mut out = Gains {
             gains: &mut self.gains,
             feedforward: &mut self.feedforward,
             quu: &mut self.quu,
+        };
+        let inputs = SweepInputs {
+            ctrls: &self.nominal.ctrls,
+            lower: &self.lower,
+            upper: &self.upper,
+            mu: self.mu,
+            kind: self.settings.regularization,
+            constraints: p.ctrl_constraints.as_ref(),
         };
         self.backward.run(
             &mut p.running,
@@ -406,12 +494,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             &self.terminal_r,
             &self.terminal_rx,
             &self.lin,
-            &self.nominal.ctrls,
-            &self.lower,
-            &self.upper,
-            self.mu,
-            self.settings.regularization,
-            p.ctrl_constraints.as_ref(),
+            &inputs,
             &mut out,
         )
     }
@@ -507,15 +590,22 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
     pub fn iterate(&mut self) -> SimResult<Option<IlqgStatus>> {
         let iteration = self.stats.len() + 1;
         let start = Instant::now();
-        self.linearize()?;
+        let (first, overlapped) = self.linearize_and_backward()?;
+        self.time_backward_overlapped = overlapped;
+        let mut first = Some(first);
         let time_fd = start.elapsed().as_secs_f64();
         let mut time_backward = 0.0;
         let mut time_line_search = 0.0;
         loop {
-            // Backward pass, raising μ until it succeeds.
+            // Backward pass, raising μ until it succeeds (the first one ran with the finite
+            // differences).
             let t0 = Instant::now();
             let ok = loop {
-                match self.backward_pass() {
+                let outcome = match first.take() {
+                    Some(outcome) => outcome,
+                    None => self.backward_pass(),
+                };
+                match outcome {
                     Ok(_) => break true,
                     Err(_) => {
                         self.increase_mu();
@@ -629,6 +719,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             active_constraints: self.backward.active,
             gradient,
             time_fd,
+            time_backward_overlapped: self.time_backward_overlapped,
             time_backward,
             time_line_search,
         });
@@ -673,5 +764,51 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
 impl From<backward::BackwardFailure> for SimError {
     fn from(f: backward::BackwardFailure) -> Self {
         SimError::InvalidArgument(format!("backward pass failed at knot {}", f.knot))
+    }
+}
+
+/// The first backward pass of an iteration while the finite differences run: the sweep's
+/// state, advanced knot by knot by whichever worker holds it.
+struct SweepJob<'a> {
+    backward: &'a mut Backward,
+    running: &'a mut super::cost::Terms,
+    out: Gains<'a>,
+    /// Knots not yet swept: the next is `remaining − 1`.
+    remaining: usize,
+    total: f64,
+    failure: Option<BackwardFailure>,
+    /// Seconds spent in `advance`.
+    seconds: f64,
+}
+
+impl SweepJob<'_> {
+    /// Sweeps every knot whose linearization (and every later one) is finished.
+    fn advance(
+        &mut self,
+        lin: &[Mutex<Linearization>],
+        ready: &[AtomicBool],
+        inputs: &SweepInputs<'_>,
+    ) {
+        let start = Instant::now();
+        while let Some(t) = self.waiting_on() {
+            if !ready[t].load(Ordering::Acquire) {
+                break;
+            }
+            let l = lin[t].lock().unwrap_or_else(|e| e.into_inner());
+            match self
+                .backward
+                .step(t, self.running, &l, inputs, &mut self.out)
+            {
+                Ok(cost) => self.total += cost,
+                Err(failure) => self.failure = Some(failure),
+            }
+            self.remaining -= 1;
+        }
+        self.seconds += start.elapsed().as_secs_f64();
+    }
+
+    /// The knot the sweep needs next, if it is not done or failed.
+    fn waiting_on(&self) -> Option<usize> {
+        (self.failure.is_none() && self.remaining > 0).then(|| self.remaining - 1)
     }
 }

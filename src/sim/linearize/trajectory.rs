@@ -1,5 +1,8 @@
 //! Linearization of a whole trajectory in parallel over knots.
 
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
 use super::{FdSettings, Linearization, Linearizer, Residual};
@@ -85,6 +88,67 @@ impl TrajectoryLinearizer {
                 }
             });
         // The earliest failing chunk's error (chunks are in knot order).
+        for r in &self.results {
+            if let Err(e) = r {
+                return Err(e.clone());
+            }
+        }
+        Ok(())
+    }
+
+    /// Like [`TrajectoryLinearizer::linearize`], but knots are handed out one at a time from
+    /// the last to the first (whichever worker is free takes the next), each output sits
+    /// behind its own mutex, and `finished(t)` is called on the worker's thread as soon as
+    /// knot t is written (its lock released): a consumer that needs the knots from the end,
+    /// like a backward pass, can run while earlier knots are still being computed. The
+    /// outputs are the same numbers as `linearize`'s, whatever the threads.
+    ///
+    /// Errors: as [`TrajectoryLinearizer::linearize`] (the error of the latest knot that
+    /// failed; workers stop taking knots after an error, so `finished` is not called for
+    /// every knot then).
+    pub fn linearize_from_the_end<R: Residual + ?Sized, F: Fn(usize) + Sync>(
+        &mut self,
+        model: &Model,
+        states: &[State],
+        ctrls: &[f64],
+        residual: &R,
+        out: &[Mutex<Linearization>],
+        finished: F,
+    ) -> SimResult<()> {
+        let knots = states.len();
+        let nu = model.nu();
+        check_len("linearization outputs", knots, out.len())?;
+        check_len("ctrls (T·nu)", knots * nu, ctrls.len())?;
+        let taken = AtomicUsize::new(0);
+        let failed = AtomicBool::new(false);
+        self.results.iter_mut().for_each(|r| *r = Ok(()));
+        self.workers
+            .par_iter_mut()
+            .zip(self.results.par_iter_mut())
+            .for_each(|(worker, result)| {
+                while !failed.load(Ordering::Relaxed) {
+                    let i = taken.fetch_add(1, Ordering::Relaxed);
+                    if i >= knots {
+                        break;
+                    }
+                    let t = knots - 1 - i;
+                    let ctrl = &ctrls[t * nu..(t + 1) * nu];
+                    let outcome = {
+                        // Each knot is locked by the one worker that takes it, then by the
+                        // consumer after `finished(t)`: never contended.
+                        let mut slot = out[t].lock().unwrap_or_else(|e| e.into_inner());
+                        worker.linearize(model, &states[t], ctrl, residual, &mut slot)
+                    };
+                    match outcome {
+                        Ok(()) => finished(t),
+                        Err(e) => {
+                            *result = Err(e);
+                            failed.store(true, Ordering::Relaxed);
+                            return;
+                        }
+                    }
+                }
+            });
         for r in &self.results {
             if let Err(e) = r {
                 return Err(e.clone());
