@@ -9,7 +9,7 @@
 //! gains need: the free set (the components not at an active bound) and the Cholesky factor of
 //! `H` restricted to it. It converges in a few factorizations when warm-started.
 
-use super::linalg::{cholesky_in_place, cholesky_solve, cholesky_solve_many, dot};
+use super::linalg::{cholesky_in_place, cholesky_solve, dot};
 
 /// Settings of [`BoxQp`]; the defaults are those of Tassa's reference implementation.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -142,12 +142,6 @@ impl BoxQp {
     /// Solves `H_FF y = b` in place with the free-block factor (`b` has `n_free` entries).
     pub fn solve_free(&self, b: &mut [f64]) {
         cholesky_solve(self.free_factor(), self.n_free, b);
-    }
-
-    /// Solves `H_FF Y = B` in place for `cols` right-hand sides (`b` is `n_free × cols`,
-    /// row-major).
-    pub fn solve_free_many(&self, b: &mut [f64], cols: usize) {
-        cholesky_solve_many(self.free_factor(), self.n_free, b, cols);
     }
 
     fn value(h: &[f64], g: &[f64], x: &[f64], n: usize) -> f64 {

@@ -52,45 +52,6 @@ pub fn cholesky_solve(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
-/// Solves `L Lᵀ X = B` in place for `cols` right-hand sides at once: `b` is `n × cols`
-/// row-major (each row one equation across all right-hand sides) and becomes `X`. Same factor
-/// as [`cholesky_solve`]; the inner loops run along contiguous rows.
-pub fn cholesky_solve_many(l: &[f64], n: usize, b: &mut [f64], cols: usize) {
-    // L Y = B, row by row.
-    for i in 0..n {
-        let (done, rest) = b.split_at_mut(i * cols);
-        let row = &mut rest[..cols];
-        for k in 0..i {
-            let f = l[i * n + k];
-            if f != 0.0 {
-                axpy(-f, &done[k * cols..(k + 1) * cols], row);
-            }
-        }
-        let inv = 1.0 / l[i * n + i];
-        row.iter_mut().for_each(|v| *v *= inv);
-    }
-    // Lᵀ X = Y, from the last row up.
-    for i in (0..n).rev() {
-        let (head, tail) = b.split_at_mut((i + 1) * cols);
-        let row = &mut head[i * cols..];
-        for k in i + 1..n {
-            let f = l[k * n + i];
-            if f != 0.0 {
-                axpy(-f, &tail[(k - i - 1) * cols..(k - i) * cols], row);
-            }
-        }
-        let inv = 1.0 / l[i * n + i];
-        row.iter_mut().for_each(|v| *v *= inv);
-    }
-}
-
-/// `y += a x`.
-fn axpy(a: f64, x: &[f64], y: &mut [f64]) {
-    for (y, x) in y.iter_mut().zip(x) {
-        *y += a * x;
-    }
-}
-
 /// `y = A x` for a row-major `rows × cols` matrix.
 pub fn mat_vec(a: &[f64], rows: usize, cols: usize, x: &[f64], y: &mut [f64]) {
     for r in 0..rows {
@@ -128,33 +89,6 @@ mod tests {
         cholesky_solve(&l, n, &mut b);
         for (x, y) in b.iter().zip(&x_true) {
             assert!((x - y).abs() < 1e-12);
-        }
-    }
-
-    #[test]
-    fn cholesky_solve_many_equals_one_column_at_a_time() {
-        let n = 4;
-        let m = [
-            1.0, 2.0, 0.5, -1.0, 0.3, 2.0, 0.1, 0.0, 1.5, -0.7, 0.2, 0.9, 0.4, 0.0, -1.1, 2.2,
-        ];
-        let mut a = vec![0.0; n * n];
-        for i in 0..n {
-            for j in 0..n {
-                a[i * n + j] = (0..n).map(|k| m[i * n + k] * m[j * n + k]).sum::<f64>()
-                    + if i == j { 0.5 } else { 0.0 };
-            }
-        }
-        assert!(cholesky_in_place(&mut a, n));
-        let cols = 3;
-        let b: Vec<f64> = (0..n * cols).map(|i| (i as f64 * 0.37).sin()).collect();
-        let mut many = b.clone();
-        cholesky_solve_many(&a, n, &mut many, cols);
-        for c in 0..cols {
-            let mut one: Vec<f64> = (0..n).map(|i| b[i * cols + c]).collect();
-            cholesky_solve(&a, n, &mut one);
-            for i in 0..n {
-                assert!((one[i] - many[i * cols + c]).abs() < 1e-12);
-            }
         }
     }
 

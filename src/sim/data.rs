@@ -399,20 +399,14 @@ impl Data {
         if substeps == 0 || substeps > i32::MAX as usize {
             return Err(SimError::InvalidArgument(format!("substeps = {substeps}")));
         }
-        self.step_observed(model, ffi::mjSTAGE_NONE, false, substeps, Some(observe))
-    }
-
-    /// The step used by [`Data::control_step_observed`]: [`Data::step_observed_with`] without
-    /// hooks.
-    pub(crate) fn step_observed<F: FnOnce(&Model, &Data)>(
-        &mut self,
-        model: &Model,
-        skip_stage: u32,
-        skip_sensors: bool,
-        substeps: usize,
-        observe: Option<F>,
-    ) -> SimResult<()> {
-        self.step_observed_with(model, skip_stage, skip_sensors, substeps, observe, &mut ())
+        self.step_observed_with(
+            model,
+            ffi::mjSTAGE_NONE,
+            false,
+            substeps,
+            Some(observe),
+            &mut (),
+        )
     }
 
     /// `substeps` steps, the first split at the end of its forward dynamics (skipping stages

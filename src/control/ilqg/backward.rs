@@ -61,8 +61,7 @@ pub(crate) struct Backward {
     lo: Vec<f64>,
     hi: Vec<f64>,
     x: Vec<f64>,
-    /// The free rows of Qux (n_free × nx, row-major), solved in place for K.
-    rhs_block: Vec<f64>,
+    rhs: Vec<f64>,
     pub qp: BoxQp,
     general: ClarabelQp,
     d_shift: Vec<f64>,
@@ -131,7 +130,7 @@ impl Backward {
             lo: vec![0.0; nu],
             hi: vec![0.0; nu],
             x: vec![0.0; nu],
-            rhs_block: vec![0.0; nu * nx],
+            rhs: vec![0.0; nu],
             qp: BoxQp::new(nu),
             general: ClarabelQp::default(),
             d_shift: Vec::new(),
@@ -326,18 +325,14 @@ impl Backward {
         }
         self.active += nu - outcome.n_free;
         self.gain.fill(0.0);
-        // K_F = −H_FF⁻¹ Qux_F for all nx columns at once (free rows gathered row-major).
         let free = self.qp.free_indices().len();
-        let block = &mut self.rhs_block[..free * nx];
-        for (a, &i) in self.qp.free_indices().iter().enumerate() {
-            for c in 0..nx {
-                block[a * nx + c] = self.qux_reg[(i, c)];
+        for c in 0..nx {
+            for (a, &i) in self.qp.free_indices().iter().enumerate() {
+                self.rhs[a] = self.qux_reg[(i, c)];
             }
-        }
-        self.qp.solve_free_many(block, nx);
-        for (a, &i) in self.qp.free_indices().iter().enumerate() {
-            for c in 0..nx {
-                self.gain[(i, c)] = -block[a * nx + c];
+            self.qp.solve_free(&mut self.rhs[..free]);
+            for (a, &i) in self.qp.free_indices().iter().enumerate() {
+                self.gain[(i, c)] = -self.rhs[a];
             }
         }
         Ok(())

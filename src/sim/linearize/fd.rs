@@ -7,7 +7,7 @@ use super::{FdSettings, Linearization, Residual};
 use crate::sim::data::{Data, SubstepHooks};
 use crate::sim::engine;
 use crate::sim::error::{SimError, SimResult};
-use crate::sim::model::{Model, check_finite, check_len};
+use crate::sim::model::{Integrator, Model, check_finite, check_len};
 use crate::sim::state::State;
 
 /// Which coordinate a finite-difference run perturbs.
@@ -51,12 +51,12 @@ impl Outcome {
 /// Cost of one knot with `k` substeps: `1 + nu + na + 2·nv` runs of k steps one-sided (one
 /// more on MuJoCo 2.2.2, below), `1 + 2·(nu + na + 2·nv)` centered. With `k = 1` the control
 /// and activation columns skip the position and velocity stages and the velocity columns skip
-/// the position stage, as `mjd_transitionFD` does. On MuJoCo 2.2.2, unlike
-/// `mjd_transitionFD`, each perturbed run starts its constraint solver at every substep from
-/// the unperturbed run's solution there rather than from the knot's warm start (and one-sided
-/// differences are taken against the unperturbed run repeated that way): the same derivatives
-/// to within the solver's tolerance from fewer solver iterations, ~15% less time on ADROIT
-/// relocate. MuJoCo 4.0.1's solver does not move from such a start, so there every run starts
+/// the position stage, as `mjd_transitionFD` does. On MuJoCo 2.2.2 with the Euler or implicit
+/// integrator, unlike `mjd_transitionFD`, each perturbed run starts its constraint solver at
+/// every substep from the unperturbed run's solution there rather than from the knot's warm
+/// start (and one-sided differences are taken against the unperturbed run repeated that way):
+/// the same derivatives to within the solver's tolerance from fewer solver iterations, ~15%
+/// less time on ADROIT relocate. MuJoCo 4.0.1's solver does not move from such a start, so there every run starts
 /// from the knot's warm start.
 /// With [`FdSettings::separate_trees`], kinematic trees that nothing couples at the knot share
 /// runs (one dof of each per run; see `coloring.rs`): the ADROIT hand apart from the ball needs
@@ -82,8 +82,8 @@ pub struct Linearizer {
     kin_minus: Vec<f64>,
     /// Runs of the dynamics in the last linearization.
     runs: usize,
-    /// Whether perturbed runs start from the unperturbed run's solutions (MuJoCo 2.2.2; see
-    /// `engine::SOLVER_STEPS_FROM_WARM_START`) rather than from the knot's warm start.
+    /// Whether perturbed runs of the current sweep start from the unperturbed run's
+    /// solutions rather than from the knot's warm start (see `solution_warm_starts`).
     warm_from_solution: bool,
 }
 
@@ -110,7 +110,7 @@ impl Linearizer {
             kin_plus: Vec::new(),
             kin_minus: Vec::new(),
             runs: 0,
-            warm_from_solution: engine::SOLVER_STEPS_FROM_WARM_START,
+            warm_from_solution: false,
         })
     }
 
@@ -167,6 +167,7 @@ impl Linearizer {
         let centered = self.settings.centered;
         // A kinematic residual needs only the kinematics at each perturbed state.
         let kinematic = residual.kinematic();
+        self.warm_from_solution = solution_warm_starts(model);
         let result = (|| -> SimResult<()> {
             self.data.restore_state_unchecked(&self.nominal);
             if kinematic {
@@ -252,6 +253,7 @@ impl Linearizer {
         self.resize_residual(nr);
         self.nominal.copy_from(state);
         self.nominal.ctrl.copy_from_slice(ctrl);
+        self.warm_from_solution = solution_warm_starts(model);
         let result = self.sweep(model, residual, out);
         if let Err(SimError::Engine { .. }) = &result {
             // The jump out of the engine left the Data's stack mark behind: reset it so the
@@ -561,51 +563,45 @@ impl Linearizer {
         let observe = (nr > 0).then_some(|model: &Model, data: &Data| {
             residual.eval(model, data, &mut outcome.residual)
         });
-        let substeps = self.settings.substeps;
-        match slot {
+        let mut nominal_hooks;
+        let mut perturbed_hooks;
+        let hooks: &mut dyn SubstepHooks = match slot {
             Slot::Base | Slot::BaseGrouping => {
-                let mut hooks = Nominal {
+                nominal_hooks = Nominal {
                     warmstarts: &mut self.warmstarts,
                     coloring: (slot == Slot::BaseGrouping).then_some(&mut self.coloring),
                 };
-                self.data.step_observed_with(
-                    model,
-                    skip,
-                    skip_sensors,
-                    substeps,
-                    observe,
-                    &mut hooks,
-                )?;
+                &mut nominal_hooks
             }
             Slot::Reference | Slot::Plus | Slot::Minus if self.warm_from_solution => {
-                let mut hooks = Perturbed {
+                perturbed_hooks = Perturbed {
                     warmstarts: &self.warmstarts,
                 };
-                self.data.step_observed_with(
-                    model,
-                    skip,
-                    skip_sensors,
-                    substeps,
-                    observe,
-                    &mut hooks,
-                )?;
+                &mut perturbed_hooks
             }
-            Slot::Reference | Slot::Plus | Slot::Minus => {
-                self.data.step_observed_with(
-                    model,
-                    skip,
-                    skip_sensors,
-                    substeps,
-                    observe,
-                    &mut (),
-                )?;
-            }
-        }
+            Slot::Reference | Slot::Plus | Slot::Minus => &mut (),
+        };
+        self.data.step_observed_with(
+            model,
+            skip,
+            skip_sensors,
+            self.settings.substeps,
+            observe,
+            hooks,
+        )?;
         outcome.qpos.copy_from_slice(self.data.qpos());
         outcome.qvel.copy_from_slice(self.data.qvel());
         outcome.act.copy_from_slice(self.data.act());
         Ok(())
     }
+}
+
+/// Whether a sweep on `model` starts perturbed runs from the unperturbed run's solutions:
+/// MuJoCo 2.2.2 (`engine::SOLVER_STEPS_FROM_WARM_START`) with an integrator that solves once
+/// per step. RK4 solves at its intermediate stages too: started from the recorded solutions,
+/// peg3d's plans lost insertions, so it keeps the knot's warm start.
+fn solution_warm_starts(model: &Model) -> bool {
+    engine::SOLVER_STEPS_FROM_WARM_START && model.integrator() != Integrator::Rk4
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
