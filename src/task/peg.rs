@@ -174,8 +174,8 @@ impl Residual for PegResidual {
         for (j, w) in self.effort.iter().enumerate() {
             r[6 + j] = w.sqrt() * d.ctrl()[j];
         }
-        let nv = self.velocities;
-        r[6..6 + nv].copy_from_slice(&d.qvel()[..nv]);
+        let (ne, nv) = (self.effort.len(), self.velocities);
+        r[6 + ne..6 + ne + nv].copy_from_slice(&d.qvel()[..nv]);
     }
 }
 
