@@ -319,8 +319,7 @@ impl Linearizer {
             // The reference of one-sided differences: the unperturbed run again, started like
             // every perturbed run from the solutions just recorded, so that what the solver
             // leaves unconverged is common to both sides of every difference (against the
-            // first run it would be divided by eps: 2.5e-4 relative error in A for a box
-            // resting on the floor on MuJoCo 4.0.1).
+            // first run, started elsewhere, that residue would be divided by eps).
             self.run(
                 model,
                 Perturb::None,
