@@ -412,14 +412,13 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
         let total = self
             .backward
             .begin(&mut p.terminal, &self.terminal_r, &self.terminal_rx);
-        let inputs = SweepInputs {
-            ctrls: &self.nominal.ctrls,
-            lower: &self.lower,
-            upper: &self.upper,
-            mu: self.mu,
-            kind: self.settings.regularization,
-            constraints: p.ctrl_constraints.as_ref(),
-        };
+        let inputs = sweep_inputs(
+            &self.nominal.ctrls,
+            (&self.lower, &self.upper),
+            self.mu,
+            &self.settings,
+            p.ctrl_constraints.as_ref(),
+        );
         let job = Mutex::new(SweepJob {
             backward: &mut self.backward,
             running: &mut p.running,
@@ -480,14 +479,13 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
             feedforward: &mut self.feedforward,
             quu: &mut self.quu,
         };
-        let inputs = SweepInputs {
-            ctrls: &self.nominal.ctrls,
-            lower: &self.lower,
-            upper: &self.upper,
-            mu: self.mu,
-            kind: self.settings.regularization,
-            constraints: p.ctrl_constraints.as_ref(),
-        };
+        let inputs = sweep_inputs(
+            &self.nominal.ctrls,
+            (&self.lower, &self.upper),
+            self.mu,
+            &self.settings,
+            p.ctrl_constraints.as_ref(),
+        );
         self.backward.run(
             &mut p.running,
             &mut p.terminal,
@@ -764,6 +762,25 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
 impl From<backward::BackwardFailure> for SimError {
     fn from(f: backward::BackwardFailure) -> Self {
         SimError::InvalidArgument(format!("backward pass failed at knot {}", f.knot))
+    }
+}
+
+/// What a backward pass reads besides the knots, from the solver's parts (a function, not a
+/// method: the callers hold the problem's cost terms mutably at the same time).
+fn sweep_inputs<'a>(
+    ctrls: &'a [f64],
+    (lower, upper): (&'a [f64], &'a [f64]),
+    mu: f64,
+    settings: &IlqgSettings,
+    constraints: Option<&'a super::problem::CtrlConstraints>,
+) -> SweepInputs<'a> {
+    SweepInputs {
+        ctrls,
+        lower,
+        upper,
+        mu,
+        kind: settings.regularization,
+        constraints,
     }
 }
 

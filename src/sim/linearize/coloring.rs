@@ -154,10 +154,7 @@ impl TreeColoring {
     /// The dofs that run `color` perturbs together: the `color`-th dof of every island that
     /// has one, in island order.
     pub fn members(&self, color: usize) -> impl Iterator<Item = usize> + '_ {
-        (0..self.islands).filter_map(move |i| {
-            let at = self.island_start[i] + color;
-            (at < self.island_start[i + 1]).then(|| self.island_dofs[at])
-        })
+        (0..self.islands).filter_map(move |i| self.member(i, color))
     }
 
     /// Number of islands.
@@ -174,8 +171,6 @@ impl TreeColoring {
     /// The column that the row of `dof` reads from run `color`: the member of `dof`'s island
     /// in that run, if its island has one.
     pub fn column_of(&self, dof: usize, color: usize) -> Option<usize> {
-        let island = self.island_of_dof[dof];
-        let at = self.island_start[island] + color;
-        (at < self.island_start[island + 1]).then(|| self.island_dofs[at])
+        self.member(self.island_of_dof[dof], color)
     }
 }

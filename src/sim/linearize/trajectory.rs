@@ -88,12 +88,7 @@ impl TrajectoryLinearizer {
                 }
             });
         // The earliest failing chunk's error (chunks are in knot order).
-        for r in &self.results {
-            if let Err(e) = r {
-                return Err(e.clone());
-            }
-        }
-        Ok(())
+        self.first_error()
     }
 
     /// Like [`TrajectoryLinearizer::linearize`], but knots are handed out one at a time from
@@ -103,9 +98,9 @@ impl TrajectoryLinearizer {
     /// like a backward pass, can run while earlier knots are still being computed. The
     /// outputs are the same numbers as `linearize`'s, whatever the threads.
     ///
-    /// Errors: as [`TrajectoryLinearizer::linearize`] (the error of the latest knot that
-    /// failed; workers stop taking knots after an error, so `finished` is not called for
-    /// every knot then).
+    /// Errors: as [`TrajectoryLinearizer::linearize`] (the error of a knot that failed;
+    /// workers stop taking knots after an error, so `finished` is not called for every knot
+    /// then).
     pub fn linearize_from_the_end<R: Residual + ?Sized, F: Fn(usize) + Sync>(
         &mut self,
         model: &Model,
@@ -149,11 +144,14 @@ impl TrajectoryLinearizer {
                     }
                 }
             });
-        for r in &self.results {
-            if let Err(e) = r {
-                return Err(e.clone());
-            }
+        self.first_error()
+    }
+
+    /// The first error in worker order, if any.
+    fn first_error(&self) -> SimResult<()> {
+        match self.results.iter().find_map(|r| r.as_ref().err()) {
+            Some(e) => Err(e.clone()),
+            None => Ok(()),
         }
-        Ok(())
     }
 }
