@@ -20,5 +20,7 @@ pub mod learn;
 pub mod models;
 pub mod nn;
 pub mod perf;
+pub mod seeds;
+pub mod settings;
 pub mod sim;
 pub mod task;

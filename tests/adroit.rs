@@ -2,12 +2,12 @@
 //! the S_grasp anchors, rewards and goals at hand-built states, exact mid-episode restores,
 //! thread-count independence of the VecEnv, horizons and termination, and bad input.
 
-use apprentice::env::{Env, EnvError, EnvState, FnPolicy, TaskEnv, VecEnv};
+use apprentice::env::{Env, EnvError, EnvState, EpisodeOptions, FnPolicy, TaskEnv, VecEnv};
 use apprentice::sim::hash_noise;
 use apprentice::task::adroit::{
     Adroit, AdroitKind, AdroitSettings, HorizonMode, RewardKind, rotations,
 };
-use apprentice::task::env_task::{EnvTask, TaskError};
+use apprentice::task::{Task, TaskError};
 
 fn task(kind: AdroitKind) -> Adroit {
     Adroit::load(kind, AdroitSettings::default()).unwrap_or_else(|e| panic!("{kind:?}: {e}"))
@@ -399,17 +399,18 @@ fn vec_env_results_do_not_depend_on_the_thread_count() {
             .unwrap();
         pool.install(|| {
             let mut vec_env = VecEnv::new(&t, threads).unwrap();
-            vec_env.run_episodes(
-                5,
-                5,
-                true,
-                |_| {
-                    FnPolicy::new(|seed, step, _obs: &[f64], a: &mut [f64]| {
-                        noise_action(seed, step, a)
-                    })
-                },
-                &|_| {},
-            )
+            vec_env
+                .run_episodes(
+                    5,
+                    EpisodeOptions::new(5).recorded(),
+                    |_| {
+                        Ok(FnPolicy::new(|seed, step, _obs: &[f64], a: &mut [f64]| {
+                            noise_action(seed, step, a)
+                        }))
+                    },
+                    &|_| {},
+                )
+                .unwrap()
         })
     };
     let one = run(1);
@@ -447,13 +448,18 @@ fn vec_env_results_do_not_depend_on_the_thread_count() {
 fn a_recorded_initial_state_restores_the_episode_start() {
     let t = task(AdroitKind::Relocate);
     let mut vec_env = VecEnv::new(&t, 1).unwrap();
-    let runs = vec_env.run_episodes(
-        3,
-        1,
-        true,
-        |_| FnPolicy::new(|seed, step, _obs: &[f64], a: &mut [f64]| noise_action(seed, step, a)),
-        &|_| {},
-    );
+    let runs = vec_env
+        .run_episodes(
+            3,
+            EpisodeOptions::new(1).recorded(),
+            |_| {
+                Ok(FnPolicy::new(|seed, step, _obs: &[f64], a: &mut [f64]| {
+                    noise_action(seed, step, a)
+                }))
+            },
+            &|_| {},
+        )
+        .unwrap();
     let record = runs[0].record.as_ref().unwrap();
     let flat = runs[0].initial_state.to_flat();
     let restored =

@@ -58,7 +58,7 @@ fn reach_problem(model: &Model) -> Problem<'_, Res, Res> {
     .unwrap()
 }
 
-fn solve(problem: &mut Problem<'_, Res, Res>) -> (f64, Vec<f64>) {
+fn solve(problem: Problem<'_, Res, Res>) -> (f64, Vec<f64>) {
     let mut solver = Ilqg::new(
         problem,
         IlqgSettings {
@@ -74,8 +74,8 @@ fn solve(problem: &mut Problem<'_, Res, Res>) -> (f64, Vec<f64>) {
 #[test]
 fn a_binding_constraint_is_respected_and_a_slack_one_changes_nothing() {
     let model = project_model("reach");
-    let mut free = reach_problem(&model);
-    let (free_cost, free_ctrls) = solve(&mut free);
+    let free = reach_problem(&model);
+    let (free_cost, free_ctrls) = solve(free);
     let max_sum = free_ctrls
         .chunks(2)
         .map(|u| u[0] + u[1])
@@ -87,10 +87,10 @@ fn a_binding_constraint_is_respected_and_a_slack_one_changes_nothing() {
 
     // u0 + u1 ≤ limit, well below what the free plan uses.
     let limit = max_sum - 0.3;
-    let mut bound = reach_problem(&model)
+    let bound = reach_problem(&model)
         .with_ctrl_constraints(vec![1.0, 1.0], vec![limit])
         .unwrap();
-    let (bound_cost, bound_ctrls) = solve(&mut bound);
+    let (bound_cost, bound_ctrls) = solve(bound);
     let worst = bound_ctrls
         .chunks(2)
         .map(|u| u[0] + u[1] - limit)
@@ -101,10 +101,10 @@ fn a_binding_constraint_is_respected_and_a_slack_one_changes_nothing() {
     assert!(bound_cost >= free_cost - 1e-9);
 
     // A constraint far from the plan changes nothing.
-    let mut slack = reach_problem(&model)
+    let slack = reach_problem(&model)
         .with_ctrl_constraints(vec![1.0, 1.0], vec![100.0])
         .unwrap();
-    let (slack_cost, _) = solve(&mut slack);
+    let (slack_cost, _) = solve(slack);
     assert!(
         (slack_cost - free_cost).abs() < 1e-6 * free_cost.abs().max(1.0),
         "{slack_cost} vs {free_cost}"

@@ -33,7 +33,7 @@ fn one_iteration_on_a_linear_quadratic_problem_is_the_lqr_solution() {
     data.qpos_mut()[0] = 0.8;
     data.qvel_mut()[0] = -0.3;
     let x0 = data.state();
-    let mut problem = Problem::new(
+    let problem = Problem::new(
         &model,
         vec![Term::new("state_and_effort", 3, Norm::Quadratic, 1.0)],
         running,
@@ -53,7 +53,7 @@ fn one_iteration_on_a_linear_quadratic_problem_is_the_lqr_solution() {
         fd_eps: 1e-3,
         ..IlqgSettings::default()
     };
-    let mut solver = Ilqg::new(&mut problem, settings).unwrap();
+    let mut solver = Ilqg::new(problem, settings).unwrap();
     solver.solve().unwrap();
 
     // Closed-form finite-horizon LQR.
@@ -152,7 +152,7 @@ fn swing_up(settings: IlqgSettings) -> SwingUp {
     });
     let data = Data::new(&model).unwrap();
     let horizon = 400;
-    let mut problem = Problem::new(
+    let problem = Problem::new(
         &model,
         vec![
             Term::new("upright", 2, Norm::Quadratic, 0.5),
@@ -172,7 +172,7 @@ fn swing_up(settings: IlqgSettings) -> SwingUp {
         vec![0.3; horizon],
     )
     .unwrap();
-    let mut solver = Ilqg::new(&mut problem, settings).unwrap();
+    let mut solver = Ilqg::new(problem, settings).unwrap();
     let outcome = solver.solve().unwrap();
     let last = &solver.nominal().states[horizon];
     eprintln!("{outcome:?}: θ = {}, θ̇ = {}", last.qpos[0], last.qvel[0]);
@@ -354,7 +354,7 @@ fn backward_pass_alongside_the_finite_differences_gives_the_sequential_numbers()
             .build()
             .unwrap();
         pool.install(|| {
-            let mut problem = apprentice::perf::ilqg::relocate_problem(&model, 12, 1).unwrap();
+            let problem = apprentice::perf::ilqg::relocate_problem(&model, 12, 1).unwrap();
             let settings = IlqgSettings {
                 max_iterations: 3,
                 line_search: LineSearch::Parallel { steps: 2 },
@@ -362,7 +362,7 @@ fn backward_pass_alongside_the_finite_differences_gives_the_sequential_numbers()
                 tolerance_gradient: 0.0,
                 ..IlqgSettings::default()
             };
-            let mut solver = Ilqg::new(&mut problem, settings).unwrap();
+            let mut solver = Ilqg::new(problem, settings).unwrap();
             for _ in 0..3 {
                 solver.iterate().unwrap();
             }

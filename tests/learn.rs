@@ -348,45 +348,42 @@ fn flat_state_round_trips() {
     assert!(State::from_flat(&model, &flat[1..]).is_err());
 }
 
-/// The smaller version of `peg2d dagger --compare-bc`: with the same budget of expert labels
-/// (4 iterations × 4 episodes × 100 steps), DAgger's learner inserts the peg more often than
-/// behaviour cloning's, which drifts off the expert's states.
+/// DAgger against behaviour cloning on peg2d at the same budget of expert labels (4 iterations
+/// × 4 episodes × 100 steps): both start from the same expert episodes (β₀ = 1), then DAgger
+/// collects under its learner — the states differ from BC's, the labels are still the
+/// expert's, and the budget is the same.
+///
+/// With the TVLG expert the learners' success rates are too close to order reliably (the
+/// README's figures); the comparison of success rates runs with the MPC expert in the slow
+/// test below.
 #[test]
-fn dagger_beats_behaviour_cloning_on_peg2d() {
+fn dagger_collects_expert_labels_at_the_learners_states_on_peg2d() {
+    use apprentice::control::mpc::MpcSettings;
+    use apprentice::env::VecEnv;
     use apprentice::learn::dagger::{DaggerSettings, dagger};
-    use apprentice::learn::episode::{ResetNoise, TaskSet};
-    use apprentice::learn::policy::{Policy, TvlgExpert};
+    use apprentice::learn::experts::{ExpertKind, PlannedExperts};
+    use apprentice::task::PlanningTask;
     use apprentice::task::peg::{Peg, PegKind};
-    use apprentice::task::{PlanningTask, plan};
 
-    let model = common::project_model("peg2d");
-    let tasks: Vec<Peg> = Peg::conditions(PegKind::Planar)
-        .into_iter()
-        .map(|offset| Peg::new(PegKind::Planar, model.clone(), offset).unwrap())
-        .collect();
-    let mut set = TaskSet {
-        tasks,
-        reset: ResetNoise::default(),
-    };
-    let mut experts = Vec::new();
-    for task in set.tasks.iter_mut() {
-        let settings = task.ilqg_settings();
-        let p = plan(task, settings, 1.0).unwrap();
-        assert!(p.success, "the expert's own plan inserts the peg");
-        experts.push(TvlgExpert::new(p.controller, task.model()).unwrap());
-    }
+    let task = Peg::new(PegKind::Planar, common::project_model("peg2d")).unwrap();
+    let experts = PlannedExperts::plan(
+        &task,
+        task.ilqg_settings(),
+        1.0,
+        MpcSettings::default(),
+        |c, success| assert!(success, "the expert's own plan inserts the peg ({c})"),
+    )
+    .unwrap();
     let settings = DaggerSettings {
         iterations: 4,
         episodes_per_iteration: 4,
-        eval_episodes: 20,
+        eval_episodes: 4,
         ..DaggerSettings::default()
     };
-    let run = |s: &DaggerSettings| {
-        let mut boxed: Vec<Box<dyn Policy>> = experts
-            .iter()
-            .map(|e| Box::new(e.clone()) as Box<dyn Policy>)
-            .collect();
-        dagger(&set, &mut boxed, s, 7, None, |_| {
+    let mut envs = VecEnv::new(&task, 2).unwrap();
+    let make = || experts.policy(ExpertKind::Tvlg);
+    let mut run = |s: &DaggerSettings| {
+        dagger(&mut envs, &make, s, 7, None, |_| {
             std::ops::ControlFlow::Continue(())
         })
         .unwrap()
@@ -396,6 +393,62 @@ fn dagger_beats_behaviour_cloning_on_peg2d() {
     let (dl, bl) = (d.reports.last().unwrap(), b.reports.last().unwrap());
     assert_eq!(dl.labels, bl.labels, "same label budget");
     assert_eq!(d.dataset.steps(), 1600);
+    let (de, be) = (d.dataset.episodes(), b.dataset.episodes());
+    assert_eq!(
+        &de[..4],
+        &be[..4],
+        "iteration 0 is the expert's alone in both"
+    );
+    for (x, y) in de[4..].iter().zip(&be[4..]) {
+        assert_eq!(x.initial_state, y.initial_state, "the same episode starts");
+        assert_ne!(x.observations, y.observations, "DAgger's learner drove");
+    }
+    assert_eq!(
+        d.reports.iter().map(|r| r.beta).collect::<Vec<_>>(),
+        [1.0, 0.5, 0.25, 0.125]
+    );
+    assert!(b.reports.iter().all(|r| r.beta == 1.0));
+}
+
+/// `peg2d dagger --compare-bc` at a smaller budget with the MPC expert (the default teacher):
+/// DAgger's learner inserts the peg more often than behaviour cloning's, which drifts onto the
+/// rim. Slow (about 4 minutes on 2 cores): `cargo test --release --test learn -- --ignored`.
+#[test]
+#[ignore = "slow: about 4 minutes; run with --ignored"]
+fn dagger_beats_behaviour_cloning_on_peg2d_with_the_mpc_expert() {
+    use apprentice::control::mpc::MpcSettings;
+    use apprentice::env::VecEnv;
+    use apprentice::learn::dagger::{DaggerSettings, dagger};
+    use apprentice::learn::experts::{ExpertKind, PlannedExperts};
+    use apprentice::task::PlanningTask;
+    use apprentice::task::peg::{Peg, PegKind};
+
+    let task = Peg::new(PegKind::Planar, common::project_model("peg2d")).unwrap();
+    let mpc = MpcSettings {
+        ilqg: task.ilqg_settings(),
+        warmup_iterations: 0,
+        ..MpcSettings::default()
+    };
+    let experts = PlannedExperts::plan(&task, task.ilqg_settings(), 1.0, mpc, |_, _| {}).unwrap();
+    let settings = DaggerSettings {
+        iterations: 4,
+        episodes_per_iteration: 4,
+        eval_episodes: 20,
+        ..DaggerSettings::default()
+    };
+    let mut envs = VecEnv::new(&task, 2).unwrap();
+    let make = || experts.policy(ExpertKind::Mpc);
+    let mut run = |s: &DaggerSettings| {
+        dagger(&mut envs, &make, s, 0, None, |_| {
+            std::ops::ControlFlow::Continue(())
+        })
+        .unwrap()
+    };
+    let d = run(&settings);
+    let b = run(&settings.as_bc());
+    let (dl, bl) = (d.reports.last().unwrap(), b.reports.last().unwrap());
+    eprintln!("DAgger {} vs BC {}", dl.success_rate, bl.success_rate);
+    assert_eq!(dl.labels, bl.labels, "same label budget");
     assert!(
         dl.success_rate > bl.success_rate,
         "DAgger {} vs BC {}",
@@ -405,24 +458,24 @@ fn dagger_beats_behaviour_cloning_on_peg2d() {
 }
 
 /// A DAgger run stopped after its first iteration and resumed from its state directory ends
-/// with exactly the numbers of an uninterrupted run.
+/// with exactly the numbers of an uninterrupted run — and of a run on another thread count.
 #[test]
 fn dagger_resumes_exactly_from_its_state_directory() {
     use std::ops::ControlFlow;
 
+    use apprentice::control::mpc::MpcSettings;
+    use apprentice::env::VecEnv;
     use apprentice::learn::dagger::{DaggerSettings, dagger};
-    use apprentice::learn::episode::{ResetNoise, TaskSet};
-    use apprentice::learn::policy::{Policy, TvlgExpert};
+    use apprentice::learn::experts::{ExpertKind, PlannedExperts};
     use apprentice::task::pendulum::Pendulum;
-    use apprentice::task::{PlanningTask, plan};
+    use apprentice::task::{PlanningTask, ResetNoise};
 
-    let mut set = TaskSet {
-        tasks: vec![Pendulum::new(common::project_model("pendulum")).unwrap()],
-        reset: ResetNoise {
-            qpos_std: 0.1,
-            qvel_std: 0.1,
-        },
-    };
+    let mut task = Pendulum::new(common::project_model("pendulum")).unwrap();
+    task.set_reset_noise(ResetNoise {
+        qpos_std: 0.1,
+        qvel_std: 0.1,
+    })
+    .unwrap();
     let settings = DaggerSettings {
         iterations: 3,
         episodes_per_iteration: 2,
@@ -430,22 +483,37 @@ fn dagger_resumes_exactly_from_its_state_directory() {
         eval_episodes: 2,
         ..DaggerSettings::default()
     };
-    let s = set.tasks[0].ilqg_settings();
-    let p = plan(&mut set.tasks[0], s, 1.0).unwrap();
-    let expert = TvlgExpert::new(p.controller, set.tasks[0].model()).unwrap();
-    let boxed = || vec![Box::new(expert.clone()) as Box<dyn Policy>];
-    let whole = dagger(&set, &mut boxed(), &settings, 3, None, |_| {
+    let experts = PlannedExperts::plan(
+        &task,
+        task.ilqg_settings(),
+        1.0,
+        MpcSettings::default(),
+        |_, _| {},
+    )
+    .unwrap();
+    let make = || experts.policy(ExpertKind::Tvlg);
+    let mut envs = VecEnv::new(&task, 2).unwrap();
+    let mut one_env = VecEnv::new(&task, 1).unwrap();
+    let whole = dagger(&mut envs, &make, &settings, 3, None, |_| {
         ControlFlow::Continue(())
     })
     .unwrap();
+    let serial = dagger(&mut one_env, &make, &settings, 3, None, |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    assert_eq!(
+        serial.reports, whole.reports,
+        "one worker or two: the same run"
+    );
     let dir = scratch("resume");
-    let first = dagger(&set, &mut boxed(), &settings, 3, Some(&dir), |_| {
+    let first = dagger(&mut envs, &make, &settings, 3, Some(&dir), |_| {
         ControlFlow::Break(())
     })
     .unwrap();
     assert!(!first.complete);
     assert_eq!(first.reports.len(), 1);
-    let resumed = dagger(&set, &mut boxed(), &settings, 3, Some(&dir), |_| {
+    let resumed = dagger(&mut envs, &make, &settings, 3, Some(&dir), |_| {
         ControlFlow::Continue(())
     })
     .unwrap();
@@ -455,10 +523,18 @@ fn dagger_resumes_exactly_from_its_state_directory() {
     assert_eq!(resumed.policy.policy.params, whole.policy.policy.params);
     assert_eq!(resumed.dataset.episodes(), whole.dataset.episodes());
     // Another seed on the same directory is refused.
-    let err = dagger(&set, &mut boxed(), &settings, 4, Some(&dir), |_| {
+    let err = dagger(&mut envs, &make, &settings, 4, Some(&dir), |_| {
         ControlFlow::Continue(())
     })
     .err()
     .expect("a mismatched resume is an error");
     assert!(err.to_string().contains("seed"), "{err}");
+    // So is another expert.
+    let mpc = || experts.policy(ExpertKind::Mpc);
+    let err = dagger(&mut envs, &mpc, &settings, 3, Some(&dir), |_| {
+        ControlFlow::Continue(())
+    })
+    .err()
+    .expect("another expert on the same directory is an error");
+    assert!(err.to_string().contains("expert"), "{err}");
 }

@@ -1,11 +1,10 @@
 //! MPC holds the cartpole upright under random pushes and sensor noise.
 mod common;
 
-use apprentice::control::mpc::{Mpc, MpcSettings, run_mpc};
+use apprentice::control::mpc::{Disturbances, Mpc, MpcSettings, run_mpc};
 use apprentice::task::PlanningTask;
 use apprentice::task::cartpole::Cartpole;
 use common::project_model;
-use rand::{Rng, SeedableRng};
 
 fn wrap(angle: f64) -> f64 {
     (angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
@@ -17,33 +16,18 @@ fn mpc_holds_the_cartpole_upright_under_pushes() {
     let mut task = Cartpole::new(model.clone()).unwrap();
     task.start_upright = true;
     task.set_horizon(60);
-    let mut problem = task.problem().unwrap();
-    let mut mpc = Mpc::new(&mut problem, MpcSettings::default()).unwrap();
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let pushes: Vec<(usize, f64)> = (1..5)
-        .map(|i| {
-            (
-                i * 100,
-                rng.random_range(1.5..2.5) * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
-            )
-        })
-        .collect();
-    let mut noise_rng = rand_chacha::ChaCha8Rng::seed_from_u64(12);
+    let problem = task.problem().unwrap();
+    let mut mpc = Mpc::new(problem, MpcSettings::default()).unwrap();
     let steps = 500;
+    // The binaries' schedule: 1.5 N·m on the pole's hinge for 5 steps every 100, sensor noise.
+    let Disturbances { pushes, mut noise } = Disturbances::on_dofs(11, steps, &[1], 1.5, 5e-4);
+    assert_eq!(pushes.pushes.len(), 5);
     let report = run_mpc(
         &model,
         &mut mpc,
         steps,
-        |step, d| {
-            for &(at, torque) in &pushes {
-                if (at..at + 5).contains(&step) {
-                    d.qfrc_applied_mut()[1] = torque;
-                }
-            }
-        },
-        |_, state| {
-            state.qpos[1] += noise_rng.random_range(-1e-3..1e-3);
-        },
+        |step, d| pushes.apply(step, d),
+        |_, state| noise.apply(state),
     )
     .unwrap();
     let nq = model.nq();

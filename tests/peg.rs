@@ -3,16 +3,14 @@
 use apprentice::models;
 use apprentice::sim::Model;
 use apprentice::task::peg::{Peg, PegKind};
-use apprentice::task::{PlanningTask, plan};
+use apprentice::task::{PlanningTask, Task, plan};
 
 fn insert_every_condition(kind: PegKind, file: &str) {
-    for offset in Peg::conditions(kind) {
-        let mut task = Peg::new(
-            kind,
-            Model::from_xml_path(models::path(file)).unwrap(),
-            offset,
-        )
-        .unwrap();
+    let base = Peg::new(kind, Model::from_xml_path(models::path(file)).unwrap()).unwrap();
+    for (condition, offset) in Peg::conditions(kind).into_iter().enumerate() {
+        let mut task = base.clone();
+        task.set_condition(condition).unwrap();
+        assert_eq!(task.offset(), offset);
         let settings = task.ilqg_settings();
         let result = plan(&mut task, settings, 1.0).unwrap();
         eprintln!(
@@ -48,6 +46,6 @@ fn peg3d_is_inserted_for_every_hole_offset() {
 #[test]
 fn a_model_without_the_task_sites_is_a_clear_error() {
     let model = Model::from_xml_path(models::path("cartpole")).unwrap();
-    let err = Peg::new(PegKind::Planar, model, [0.0; 3]).err().unwrap();
+    let err = Peg::new(PegKind::Planar, model).err().unwrap();
     assert!(err.to_string().contains("slot"), "{err}");
 }

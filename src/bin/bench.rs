@@ -489,12 +489,8 @@ fn bench_ilqg(
     };
     let time = |substeps: usize| -> Result<perf::ilqg::IterationTimes> {
         pool.install(|| {
-            let mut problem = perf::ilqg::relocate_problem(&model, knots, substeps)?;
-            Ok(perf::ilqg::time_iterations(
-                &mut problem,
-                settings,
-                iterations,
-            )?)
+            let problem = perf::ilqg::relocate_problem(&model, knots, substeps)?;
+            Ok(perf::ilqg::time_iterations(problem, settings, iterations)?)
         })
     };
     let python = peer_python(python);

@@ -1,17 +1,9 @@
-//! `cartpole`: plan (offline iLQG) and mpc (receding horizon) on models/cartpole.xml.
-//! `cargo run --release --bin cartpole -- plan`; `--help` lists the flags.
-#[path = "common/learning.rs"]
-mod learning;
-#[path = "common/planning.rs"]
-mod planning;
-
+//! `cartpole`: swing-up on models/cartpole.xml — `plan`, `mpc`, `demos`, `bc`, `dagger`,
+//! `eval`. `--help` lists the flags.
 use apprentice::task::cartpole::Cartpole;
 
 fn main() -> anyhow::Result<()> {
-    planning::main(
-        "cartpole",
-        apprentice::models::path("cartpole"),
-        1,
-        |model, _condition| Ok(Cartpole::new(model)?),
-    )
+    apprentice::cli::planning::main("cartpole", apprentice::models::path("cartpole"), |m| {
+        Ok(Cartpole::new(m)?)
+    })
 }

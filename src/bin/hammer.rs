@@ -1,8 +1,5 @@
-//! `hammer`: the ADROIT hammer task — `mpc` (the sampling-MPC expert over N reset seeds), `demos`
-//! (expert demonstrations to .npz), `eval` (a neural checkpoint). `--help` lists the flags.
-#[path = "common/adroit.rs"]
-mod adroit;
-
+//! `hammer`: the ADROIT hammer task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
+//! `eval`. `--help` lists the flags.
 fn main() -> anyhow::Result<()> {
-    adroit::main(apprentice::task::adroit::AdroitKind::Hammer)
+    apprentice::cli::adroit::main(apprentice::task::adroit::AdroitKind::Hammer)
 }

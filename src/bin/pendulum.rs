@@ -1,17 +1,9 @@
-//! `pendulum`: plan (offline iLQG) and mpc (receding horizon) on models/pendulum.xml.
-//! `cargo run --release --bin pendulum -- plan`; `--help` lists the flags.
-#[path = "common/learning.rs"]
-mod learning;
-#[path = "common/planning.rs"]
-mod planning;
-
+//! `pendulum`: swing-up on models/pendulum.xml — `plan`, `mpc`, `demos`, `bc`, `dagger`,
+//! `eval`. `--help` lists the flags.
 use apprentice::task::pendulum::Pendulum;
 
 fn main() -> anyhow::Result<()> {
-    planning::main(
-        "pendulum",
-        apprentice::models::path("pendulum"),
-        1,
-        |model, _condition| Ok(Pendulum::new(model)?),
-    )
+    apprentice::cli::planning::main("pendulum", apprentice::models::path("pendulum"), |m| {
+        Ok(Pendulum::new(m)?)
+    })
 }

@@ -5,7 +5,10 @@
 //! - [`cost`]: costs as named terms over residuals, Gauss-Newton quadratization;
 //! - [`problem`]: a trajectory-optimization problem on a MuJoCo model;
 //! - [`ilqg`]: iLQG with box-constrained controls and parallel line search;
-//! - [`mpc`]: receding-horizon iLQG against the simulator, with pushes and sensor noise;
+//! - [`planner`]: the one planner interface (set state, improve, action, shift), implemented
+//!   by iLQG and predictive sampling;
+//! - [`mpc`]: MPC settings and the disturbance schedule (pushes, sensor noise);
+//! - [`sampling`]: predictive sampling over control spaces (hand synergies);
 //! - [`tvlg`]: time-varying linear-Gaussian controllers (act, sample, save, load);
 //! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
@@ -16,6 +19,7 @@ pub mod ilqg;
 pub mod linalg;
 pub mod mpc;
 pub mod norm;
+pub mod planner;
 pub mod problem;
 pub mod qp;
 pub mod sampling;

@@ -31,18 +31,18 @@ impl Default for MpcSettings {
 }
 
 /// An MPC agent around an iLQG solver.
-pub struct Mpc<'p, 'm, R: Residual, RT: Residual> {
-    solver: Ilqg<'p, 'm, R, RT>,
+pub struct Mpc<'m, R: Residual, RT: Residual> {
+    solver: Ilqg<'m, R, RT>,
     settings: MpcSettings,
     steps: usize,
 }
 
-impl<'p, 'm, R: Residual, RT: Residual> Mpc<'p, 'm, R, RT> {
+impl<'m, R: Residual, RT: Residual> Mpc<'m, R, RT> {
     /// Makes the agent and its first plan (from the problem's start state and initial
     /// controls, `warmup_iterations` iterations).
     ///
     /// Errors: [`crate::sim::SimError`] from the simulator.
-    pub fn new(problem: &'p mut Problem<'m, R, RT>, settings: MpcSettings) -> SimResult<Self> {
+    pub fn new(problem: Problem<'m, R, RT>, settings: MpcSettings) -> SimResult<Self> {
         let mut solver = Ilqg::new(problem, settings.ilqg)?;
         for _ in 0..settings.warmup_iterations {
             if solver.iterate()?.is_some() {
@@ -90,7 +90,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Mpc<'p, 'm, R, RT> {
     }
 
     /// The underlying solver (plan, gains, statistics).
-    pub fn solver(&self) -> &Ilqg<'p, 'm, R, RT> {
+    pub fn solver(&self) -> &Ilqg<'m, R, RT> {
         &self.solver
     }
 }
@@ -108,6 +108,109 @@ pub struct MpcReport {
     pub qpos: Vec<f64>,
     /// Executed controls, steps rows.
     pub ctrl: Vec<f64>,
+    /// The executed velocities at the end (nv).
+    pub final_qvel: Vec<f64>,
+}
+
+/// The MPC disturbance schedule the binaries and the tests share: [`Pushes`] on the simulated
+/// system and [`SensorNoise`] on the state the planner sees, both drawn from one seed
+/// ([`crate::seeds::Stream::Disturbance`]).
+#[derive(Debug, Clone)]
+pub struct Disturbances {
+    /// The pushes.
+    pub pushes: Pushes,
+    /// The sensor noise.
+    pub noise: SensorNoise,
+}
+
+impl Disturbances {
+    /// Pushes of magnitude `push` on any of the `nv` dofs over `steps` control steps, and
+    /// sensor noise of standard deviation `noise`.
+    pub fn new(seed: u64, steps: usize, nv: usize, push: f64, noise: f64) -> Disturbances {
+        let dofs: Vec<usize> = (0..nv).collect();
+        Disturbances::on_dofs(seed, steps, &dofs, push, noise)
+    }
+
+    /// The same with pushes only on `dofs` (none if empty).
+    pub fn on_dofs(seed: u64, steps: usize, dofs: &[usize], push: f64, noise: f64) -> Disturbances {
+        Disturbances {
+            pushes: Pushes::new(seed, steps, dofs, push),
+            noise: SensorNoise::new(seed, noise),
+        }
+    }
+}
+
+/// Pushes: a generalized force of magnitude `push` (N or N·m, random sign) on one of the
+/// candidate dofs (drawn at random) for [`Pushes::DURATION`] control steps every
+/// [`Pushes::PERIOD`] steps, the first at step 100.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Pushes {
+    /// (first step, dof, generalized force) of every push.
+    pub pushes: Vec<(usize, usize, f64)>,
+}
+
+impl Pushes {
+    /// Control steps between the starts of two pushes.
+    pub const PERIOD: usize = 100;
+    /// Control steps a push lasts.
+    pub const DURATION: usize = 5;
+
+    /// The pushes of a run seeded `seed` over `steps` control steps.
+    pub fn new(seed: u64, steps: usize, dofs: &[usize], push: f64) -> Pushes {
+        use rand::Rng;
+        let mut rng = crate::seeds::rng(seed, crate::seeds::Stream::Disturbance, 0);
+        let pushes = if dofs.is_empty() || push == 0.0 {
+            Vec::new()
+        } else {
+            (1..=steps / Self::PERIOD)
+                .map(|k| {
+                    let dof = dofs[rng.random_range(0..dofs.len())];
+                    let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                    (k * Self::PERIOD, dof, sign * push)
+                })
+                .collect()
+        };
+        Pushes { pushes }
+    }
+
+    /// Writes the push of control step `step` into `data`'s `qfrc_applied` (which the caller
+    /// cleared).
+    pub fn apply(&self, step: usize, data: &mut Data) {
+        for &(at, dof, f) in &self.pushes {
+            if (at..at + Self::DURATION).contains(&step) {
+                data.qfrc_applied_mut()[dof] = f;
+            }
+        }
+    }
+}
+
+/// Gaussian sensor noise added to every qpos and qvel entry of the planner's state.
+#[derive(Debug, Clone)]
+pub struct SensorNoise {
+    normal: Option<rand_distr::Normal<f64>>,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl SensorNoise {
+    /// Noise of standard deviation `std` (no noise unless finite and > 0; the config loader
+    /// refuses a negative or non-finite value before it gets here).
+    pub fn new(seed: u64, std: f64) -> SensorNoise {
+        SensorNoise {
+            normal: (std.is_finite() && std > 0.0)
+                .then(|| rand_distr::Normal::new(0.0, std).expect("finite, > 0")),
+            rng: crate::seeds::rng(seed, crate::seeds::Stream::Disturbance, 1),
+        }
+    }
+
+    /// Adds the noise to `state`.
+    pub fn apply(&mut self, state: &mut State) {
+        use rand_distr::Distribution;
+        if let Some(normal) = &self.normal {
+            for v in state.qpos.iter_mut().chain(state.qvel.iter_mut()) {
+                *v += normal.sample(&mut self.rng);
+            }
+        }
+    }
 }
 
 /// Runs MPC against the simulator for `steps` control steps from the problem's start state.
@@ -118,7 +221,7 @@ pub struct MpcReport {
 /// Errors: [`crate::sim::SimError`] from the simulator or planner.
 pub fn run_mpc<R: Residual, RT: Residual>(
     model: &Model,
-    mpc: &mut Mpc<'_, '_, R, RT>,
+    mpc: &mut Mpc<'_, R, RT>,
     steps: usize,
     mut disturb: impl FnMut(usize, &mut Data),
     mut observe: impl FnMut(usize, &mut State),
@@ -138,6 +241,7 @@ pub fn run_mpc<R: Residual, RT: Residual>(
         realtime_factor: 0.0,
         qpos: Vec::with_capacity((steps + 1) * model.nq()),
         ctrl: Vec::with_capacity(steps * model.nu()),
+        final_qvel: Vec::new(),
     };
     let start = Instant::now();
     let sim_start = sim.time();
@@ -163,6 +267,7 @@ pub fn run_mpc<R: Residual, RT: Residual>(
         report.ctrl.extend_from_slice(&ctrl);
     }
     report.qpos.extend_from_slice(sim.qpos());
+    report.final_qvel = sim.qvel().to_vec();
     sim.forward(model)?;
     let problem = mpc.solver.problem();
     problem
@@ -172,4 +277,11 @@ pub fn run_mpc<R: Residual, RT: Residual>(
     let wall = start.elapsed().as_secs_f64();
     report.realtime_factor = (sim.time() - sim_start) / wall.max(1e-12);
     Ok(report)
+}
+
+impl crate::settings::Validate for MpcSettings {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        crate::settings::at_least("iterations_per_step", self.iterations_per_step, 1)?;
+        self.ilqg.validate().map_err(|e| e.within("ilqg"))
+    }
 }

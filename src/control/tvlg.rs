@@ -86,7 +86,7 @@ impl LinearGaussianController {
     /// (cannot happen after a successful backward pass); [`ControllerError::Dimension`] for a
     /// negative or non-finite scale.
     pub fn from_ilqg<R: Residual, RT: Residual>(
-        solver: &Ilqg<'_, '_, R, RT>,
+        solver: &Ilqg<'_, R, RT>,
         covariance_scale: f64,
     ) -> Result<Self, ControllerError> {
         if !(covariance_scale.is_finite() && covariance_scale >= 0.0) {

@@ -1,19 +1,23 @@
-//! Gymnasium-shaped environments: a task ([`EnvTask`]) with its own model copy and a `Data`.
+//! Gymnasium-shaped environments over any [`Task`], and the one episode runner.
 //!
 //! - [`Env`]: `reset(seed)` → observation; `step(action)` → observation, reward,
 //!   terminated, truncated, info (the per-step goal, the goal steps so far, episode success);
-//! - [`TaskEnv`]: the one implementation, over any [`EnvTask`];
+//! - [`TaskEnv`]: the one implementation, over any [`Task`] (its own model copy and `Data`);
+//! - [`policy`]: the [`Policy`] trait every expert and learner implements;
 //! - [`vec_env::VecEnv`]: one environment per rayon worker, whole episodes per worker,
-//!   deterministic per-episode seeds (results do not depend on the thread count).
+//!   deterministic per-episode seeds (results do not depend on the thread count), episodes
+//!   recorded as the dataset's [`crate::io::dataset::EpisodeRecord`].
 
+pub mod policy;
 pub mod vec_env;
 
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 
 use crate::sim::{Data, SimError, State};
-use crate::task::env_task::EnvTask;
+use crate::task::{Task, TaskError};
 
-pub use vec_env::{EnvPolicy, EpisodeRecord, EpisodeSummary, FnPolicy, VecEnv, episode_seed};
+pub use policy::{EpisodeStart, FnPolicy, Policy, PolicyError, PolicyInput};
+pub use vec_env::{EpisodeOptions, EpisodeSummary, Evaluation, VecEnv, episode_seed};
 
 /// Errors of an environment.
 #[derive(Debug, thiserror::Error)]
@@ -43,6 +47,9 @@ pub enum EnvError {
     /// The simulator failed (an unstable state, an engine error).
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The task refused (a condition out of range, a bad reset setting).
+    #[error(transparent)]
+    Task(#[from] TaskError),
 }
 
 /// What a step reports beside observation and reward.
@@ -80,8 +87,8 @@ pub trait Env {
     fn obs_dim(&self) -> usize;
     /// Action dimension.
     fn action_dim(&self) -> usize;
-    /// Starts an episode whose reset parameters are drawn from `seed`; returns the first
-    /// observation. Errors: the simulator's.
+    /// Starts an episode whose condition and reset parameters are drawn from `seed`; returns
+    /// the first observation. Errors: the simulator's.
     fn reset(&mut self, seed: u64) -> Result<&[f64], EnvError>;
     /// Applies `action` for one control step. Errors: [`EnvError::ActionDimension`],
     /// [`EnvError::NonFiniteAction`], [`EnvError::NeedsReset`], the simulator's.
@@ -96,8 +103,10 @@ pub trait Env {
 pub struct EnvState {
     /// The physical state.
     pub physics: State,
-    /// The task's reset parameters (model fields; see [`EnvTask::params`]).
+    /// The task's reset parameters (model fields; see [`Task::params`]).
     pub params: Vec<f64>,
+    /// The task condition of the episode.
+    pub condition: usize,
     /// Control steps taken.
     pub step: usize,
     /// Goal steps so far.
@@ -116,7 +125,8 @@ impl EnvState {
     }
 
     /// The inverse of [`EnvState::to_flat`] for `model` and a task whose reset parameters have
-    /// `params_len` entries (a dataset's `initial_states` row), at step 0 of an episode.
+    /// `params_len` entries (a dataset's `initial_states` row), at step 0 of an episode in
+    /// condition 0 (the parameters carry what a condition changes).
     /// Errors: [`EnvError::StateMismatch`] if the length does not fit.
     pub fn from_flat(
         model: &crate::sim::Model,
@@ -137,6 +147,7 @@ impl EnvState {
         Ok(EnvState {
             physics,
             params: flat[physics_len..].to_vec(),
+            condition: 0,
             step: 0,
             goal_steps: 0,
             done: false,
@@ -146,19 +157,32 @@ impl EnvState {
 
 /// An environment over a task: the task (with its own model copy), a `Data`, and the episode's
 /// counters.
-#[derive(Debug)]
-pub struct TaskEnv<T: EnvTask> {
+pub struct TaskEnv<T: Task> {
     task: T,
+    scratch: T::Scratch,
     data: Data,
     obs: Vec<f64>,
     ctrl: Vec<f64>,
+    condition: usize,
     step: usize,
     goal_steps: usize,
     /// `true` before the first reset and after the episode ends.
     done: bool,
 }
 
-impl<T: EnvTask> TaskEnv<T> {
+impl<T: Task + std::fmt::Debug> std::fmt::Debug for TaskEnv<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TaskEnv")
+            .field("task", &self.task)
+            .field("condition", &self.condition)
+            .field("step", &self.step)
+            .field("goal_steps", &self.goal_steps)
+            .field("done", &self.done)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<T: Task> TaskEnv<T> {
     /// An environment over `task`. Errors: [`SimError::Engine`] if MuJoCo cannot allocate the
     /// `Data`.
     pub fn new(task: T) -> Result<TaskEnv<T>, EnvError> {
@@ -166,12 +190,34 @@ impl<T: EnvTask> TaskEnv<T> {
         Ok(TaskEnv {
             obs: vec![0.0; task.obs_dim()],
             ctrl: vec![0.0; task.model().nu()],
+            scratch: T::Scratch::default(),
             data,
             task,
+            condition: 0,
             step: 0,
             goal_steps: 0,
             done: true,
         })
+    }
+
+    /// Starts an episode in `condition` with reset parameters drawn from `seed`; returns the
+    /// first observation. Errors: [`TaskError::Condition`], the simulator's.
+    pub fn reset_in(&mut self, seed: u64, condition: usize) -> Result<&[f64], EnvError> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        self.done = true;
+        self.task.reset(condition, &mut rng, &mut self.data)?;
+        self.scratch = T::Scratch::default();
+        self.condition = condition;
+        self.step = 0;
+        self.goal_steps = 0;
+        self.done = false;
+        self.task.observe(&self.data, &mut self.obs);
+        Ok(&self.obs)
+    }
+
+    /// The task condition of the current episode.
+    pub fn condition(&self) -> usize {
+        self.condition
     }
 
     /// The task.
@@ -204,6 +250,7 @@ impl<T: EnvTask> TaskEnv<T> {
         EnvState {
             physics: self.data.state(),
             params: self.task.params(),
+            condition: self.condition,
             step: self.step,
             goal_steps: self.goal_steps,
             done: self.done,
@@ -231,6 +278,8 @@ impl<T: EnvTask> TaskEnv<T> {
             self.task.set_params(&old)?;
             return Err(e.into());
         }
+        self.scratch = T::Scratch::default();
+        self.condition = state.condition;
         self.step = state.step;
         self.goal_steps = state.goal_steps;
         self.done = state.done;
@@ -239,7 +288,7 @@ impl<T: EnvTask> TaskEnv<T> {
     }
 }
 
-impl<T: EnvTask> Env for TaskEnv<T> {
+impl<T: Task> Env for TaskEnv<T> {
     fn obs_dim(&self) -> usize {
         self.task.obs_dim()
     }
@@ -248,14 +297,22 @@ impl<T: EnvTask> Env for TaskEnv<T> {
         self.task.action_dim()
     }
 
+    /// The condition is drawn uniformly from a generator seeded by `seed` (one stream; the
+    /// reset parameters from another), so a task with one condition resets as
+    /// [`TaskEnv::reset_in`]`(seed, 0)` does.
     fn reset(&mut self, seed: u64) -> Result<&[f64], EnvError> {
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        self.task.reset(&mut rng, &mut self.data)?;
-        self.step = 0;
-        self.goal_steps = 0;
-        self.done = false;
-        self.task.observe(&self.data, &mut self.obs);
-        Ok(&self.obs)
+        let conditions = self.task.conditions();
+        let condition = if conditions > 1 {
+            rand_chacha::ChaCha8Rng::seed_from_u64(crate::seeds::derive(
+                seed,
+                crate::seeds::Stream::Condition,
+                0,
+            ))
+            .random_range(0..conditions)
+        } else {
+            0
+        };
+        self.reset_in(seed, condition)
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Transition<'_>, EnvError> {
@@ -276,15 +333,18 @@ impl<T: EnvTask> Env for TaskEnv<T> {
             });
         }
         self.task.action_to_ctrl(action, &mut self.ctrl);
-        let result = self
-            .data
-            .control_step(self.task.model(), &self.ctrl, self.task.frame_skip());
-        if let Err(e) = result {
-            self.done = true;
-            return Err(e.into());
-        }
+        let last = self.step + 1 >= self.task.horizon();
+        let eval = match self
+            .task
+            .step(&mut self.scratch, &mut self.data, &self.ctrl, last)
+        {
+            Ok(eval) => eval,
+            Err(e) => {
+                self.done = true;
+                return Err(e.into());
+            }
+        };
         self.step += 1;
-        let eval = self.task.evaluate(&self.data);
         self.goal_steps += usize::from(eval.goal);
         self.task.observe(&self.data, &mut self.obs);
         let truncated = !eval.terminated && self.step >= self.task.horizon();

@@ -1,82 +1,73 @@
-//! `VecEnv`: many episodes over rayon workers, one [`TaskEnv`] per worker.
+//! `VecEnv`: the one episode runner — many episodes over rayon workers, one [`TaskEnv`] per
+//! worker.
 //!
 //! Workers take whole episodes (chunks of work; no synchronisation per step) from a shared
-//! counter; episode `i` is reset with [`episode_seed`]`(seed, i)` and its results land at index
-//! `i`, so the results are the same whatever the thread count, as long as the policy's action
-//! depends only on the episode (its index, seed and what it observes), not on which worker
-//! runs it. [`VecEnv::reset_all`] / [`VecEnv::step_all`] give the Gymnasium-style batched
-//! interface (one step of every environment per call) on top of the same environments.
+//! counter; episode `i` is reset in condition `i mod conditions` with
+//! [`episode_seed`]`(seed, i)` and its results land at index `i`, so the results are the same
+//! whatever the thread count, as long as the policy's action depends only on the episode (its
+//! index, seed and what it observes), not on which worker runs it. Sampled actions draw from
+//! a generator seeded by the episode's seed ([`crate::seeds::Stream::Exploration`]).
+//! [`VecEnv::reset_all`] / [`VecEnv::step_all`] give the Gymnasium-style batched interface
+//! (one step of every environment per call) on top of the same environments.
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
+use super::policy::{EpisodeStart, Policy, PolicyError, PolicyInput};
 use super::{Env, EnvError, EnvState, StepInfo, TaskEnv};
-use crate::task::env_task::EnvTask;
+use crate::io::dataset::EpisodeRecord;
+use crate::seeds::{self, Stream};
+use crate::sim::State;
+use crate::task::Task;
 
-/// The seed of episode `index` of a run seeded `seed` (SplitMix64 of the pair): distinct,
-/// well-mixed seeds for consecutive episodes.
+/// The seed of episode `index` of a run seeded `seed` ([`crate::seeds::episode`]).
 pub fn episode_seed(seed: u64, index: usize) -> u64 {
-    let mut z = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(
-        (index as u64)
-            .wrapping_add(1)
-            .wrapping_mul(0xBF58_476D_1CE4_E5B9),
-    );
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
+    seeds::episode(seed, index)
 }
 
-/// A policy run by [`VecEnv::run_episodes`]: one instance per worker, told when an episode
-/// begins, asked for an action at every step.
-pub trait EnvPolicy<T: EnvTask> {
-    /// Called after the reset of episode `episode` (seeded `seed`): drop per-episode memory
-    /// (an MPC warm start) here. Default: nothing.
-    fn begin(&mut self, _episode: usize, _seed: u64, _env: &TaskEnv<T>) {}
-    /// Writes the action (action_dim) for the environment's current state. Errors end the
-    /// episode and are reported in its summary.
-    fn act(&mut self, env: &TaskEnv<T>, action: &mut [f64]) -> Result<(), String>;
+/// Which episodes [`VecEnv::run_episodes`] runs, and how.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct EpisodeOptions {
+    /// Index of the first episode (its seed and condition follow from it).
+    pub first: usize,
+    /// Number of episodes.
+    pub count: usize,
+    /// Record observations, labels and rewards (the summaries' `record`).
+    pub record: bool,
+    /// Act with [`Policy::sample`] instead of the deterministic [`Policy::act`].
+    pub sample: bool,
 }
 
-/// A stateless policy from a closure `(episode_seed, step, obs, action)`: the action may depend
-/// on the episode's seed (for reproducible noise), the step and the observation.
-pub struct FnPolicy<F> {
-    f: F,
-    seed: u64,
-}
-
-impl<F> FnPolicy<F> {
-    /// Wraps `f`.
-    pub fn new(f: F) -> FnPolicy<F> {
-        FnPolicy { f, seed: 0 }
+impl EpisodeOptions {
+    /// Episodes `0..count`, deterministic actions, not recorded.
+    pub fn new(count: usize) -> EpisodeOptions {
+        EpisodeOptions {
+            first: 0,
+            count,
+            record: false,
+            sample: false,
+        }
     }
-}
-
-impl<T: EnvTask, F> EnvPolicy<T> for FnPolicy<F>
-where
-    F: FnMut(u64, usize, &[f64], &mut [f64]),
-{
-    fn begin(&mut self, _episode: usize, seed: u64, _env: &TaskEnv<T>) {
-        self.seed = seed;
+    /// The same, recorded.
+    pub fn recorded(self) -> EpisodeOptions {
+        EpisodeOptions {
+            record: true,
+            ..self
+        }
     }
-
-    fn act(&mut self, env: &TaskEnv<T>, action: &mut [f64]) -> Result<(), String> {
-        (self.f)(self.seed, env.steps_taken(), env.observation(), action);
-        Ok(())
+    /// The same, starting at episode `first`.
+    pub fn starting_at(self, first: usize) -> EpisodeOptions {
+        EpisodeOptions { first, ..self }
     }
-}
-
-/// What an episode recorded (with `record`): observations before each action, the actions,
-/// the rewards.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct EpisodeRecord {
-    /// Observations, one row (obs_dim) per step, the one the action was chosen from.
-    pub observations: Vec<f64>,
-    /// Actions, one row (action_dim) per step, as the policy wrote them (before clipping).
-    pub actions: Vec<f64>,
-    /// Rewards, one per step.
-    pub rewards: Vec<f64>,
+    /// The same, with sampled actions.
+    pub fn sampled(self) -> EpisodeOptions {
+        EpisodeOptions {
+            sample: true,
+            ..self
+        }
+    }
 }
 
 /// The outcome of one episode.
@@ -86,6 +77,8 @@ pub struct EpisodeSummary {
     pub episode: usize,
     /// Its reset seed.
     pub seed: u64,
+    /// Its task condition.
+    pub condition: usize,
     /// Sum of rewards.
     pub episode_return: f64,
     /// Control steps taken.
@@ -98,19 +91,73 @@ pub struct EpisodeSummary {
     pub terminated: bool,
     /// The state right after the reset.
     pub initial_state: EnvState,
-    /// The trajectory, if recorded.
+    /// The trajectory, if recorded: observations before each action, the labels (the action
+    /// itself unless the policy gives another, [`Policy::label`]), the rewards; the initial
+    /// state as [`EnvState::to_flat`].
     pub record: Option<EpisodeRecord>,
     /// Why it stopped early (a policy or simulator error), if it did.
     pub error: Option<String>,
 }
 
+/// Success rate and return of a batch of episodes.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Evaluation {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Fraction that met the task's success rule (episodes that failed with an error count as
+    /// failures).
+    pub success_rate: f64,
+    /// Mean return over the episodes that ran to their end (NaN if none did).
+    pub mean_return: f64,
+    /// Mean goal steps.
+    pub mean_goal_steps: f64,
+    /// Episodes that stopped with an error.
+    pub failed_episodes: usize,
+    /// Per-episode success.
+    pub successes: Vec<bool>,
+    /// Per-episode return (NaN for an episode that stopped with an error).
+    pub returns: Vec<f64>,
+}
+
+impl Evaluation {
+    /// The figures of `summaries`.
+    pub fn of(summaries: &[EpisodeSummary]) -> Evaluation {
+        let n = summaries.len();
+        let returns: Vec<f64> = summaries
+            .iter()
+            .map(|s| {
+                if s.error.is_some() {
+                    f64::NAN
+                } else {
+                    s.episode_return
+                }
+            })
+            .collect();
+        let finite: Vec<f64> = returns.iter().copied().filter(|r| r.is_finite()).collect();
+        Evaluation {
+            episodes: n,
+            success_rate: summaries.iter().filter(|s| s.success).count() as f64 / n.max(1) as f64,
+            mean_return: if finite.is_empty() {
+                f64::NAN
+            } else {
+                finite.iter().sum::<f64>() / finite.len() as f64
+            },
+            mean_goal_steps: summaries.iter().map(|s| s.goal_steps as f64).sum::<f64>()
+                / n.max(1) as f64,
+            failed_episodes: summaries.iter().filter(|s| s.error.is_some()).count(),
+            successes: summaries.iter().map(|s| s.success).collect(),
+            returns,
+        }
+    }
+}
+
 /// A batch of environments over one task, one per worker.
 #[derive(Debug)]
-pub struct VecEnv<T: EnvTask> {
+pub struct VecEnv<T: Task> {
     envs: Vec<TaskEnv<T>>,
 }
 
-impl<T: EnvTask> VecEnv<T> {
+impl<T: Task> VecEnv<T> {
     /// `count` environments over copies of `task` (each owns its model copy). Errors: as
     /// [`TaskEnv::new`].
     pub fn new(task: &T, count: usize) -> Result<VecEnv<T>, EnvError> {
@@ -135,48 +182,60 @@ impl<T: EnvTask> VecEnv<T> {
         &self.envs
     }
 
-    /// Runs `episodes` episodes (episode `i` reset with `episode_seed(seed, i)`), the
-    /// environments working in parallel in the current rayon pool, each with its own policy
-    /// from `make_policy(worker)`. `progress(done)` is called after every episode (from the
-    /// worker that finished it). With `record`, each summary holds the trajectory.
+    /// The task (of the first environment).
+    pub fn task(&self) -> &T {
+        self.envs[0].task()
+    }
+
+    /// Runs the episodes `options` names (episode `i` reset in condition `i mod conditions`
+    /// with `episode_seed(seed, i)`), the environments working in parallel in the current
+    /// rayon pool, each with its own policy from `make_policy(worker)`. `progress(done)` is
+    /// called after every episode (from the worker that finished it). An episode that fails
+    /// (the policy's error, an unstable simulation) ends there and says why in its summary;
+    /// the others go on.
+    ///
+    /// Errors: the first error of `make_policy` (no episode runs then).
     pub fn run_episodes<P, M>(
         &mut self,
         seed: u64,
-        episodes: usize,
-        record: bool,
+        options: EpisodeOptions,
         make_policy: M,
         progress: &(dyn Fn(usize) + Sync),
-    ) -> Vec<EpisodeSummary>
+    ) -> Result<Vec<EpisodeSummary>, PolicyError>
     where
-        P: EnvPolicy<T>,
-        M: Fn(usize) -> P + Sync,
+        P: Policy + Send,
+        M: Fn(usize) -> Result<P, PolicyError> + Sync,
     {
+        let episodes = options.count;
+        let workers = self.envs.len().min(episodes.max(1));
+        let mut policies = (0..workers)
+            .map(&make_policy)
+            .collect::<Result<Vec<P>, _>>()?;
         let next = AtomicUsize::new(0);
         let finished = AtomicUsize::new(0);
         let results: Mutex<Vec<Option<EpisodeSummary>>> = Mutex::new(vec![None; episodes]);
-        let workers = self.envs.len().min(episodes.max(1));
         self.envs[..workers]
             .par_iter_mut()
-            .enumerate()
-            .for_each(|(worker, env)| {
-                let mut policy = make_policy(worker);
-                let mut action = vec![0.0; env.action_dim()];
+            .zip(policies.par_iter_mut())
+            .for_each(|(env, policy)| {
+                let mut buffers = Buffers::new(env);
                 loop {
-                    let episode = next.fetch_add(1, Ordering::Relaxed);
-                    if episode >= episodes {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= episodes {
                         break;
                     }
-                    let summary = run_one(env, &mut policy, seed, episode, record, &mut action);
-                    results.lock().expect("no worker panicked")[episode] = Some(summary);
+                    let summary =
+                        run_one(env, policy, seed, options, options.first + k, &mut buffers);
+                    results.lock().expect("no worker panicked")[k] = Some(summary);
                     progress(finished.fetch_add(1, Ordering::Relaxed) + 1);
                 }
             });
-        results
+        Ok(results
             .into_inner()
             .expect("no worker panicked")
             .into_iter()
             .map(|s| s.expect("every episode ran"))
-            .collect()
+            .collect())
     }
 
     /// Resets environment `k` with `seeds[k]` (one seed per environment), in parallel; writes
@@ -249,40 +308,91 @@ impl<T: EnvTask> VecEnv<T> {
     }
 }
 
-fn run_one<T: EnvTask, P: EnvPolicy<T>>(
+/// A worker's buffers, reused across its episodes.
+struct Buffers {
+    action: Vec<f64>,
+    state: State,
+}
+
+impl Buffers {
+    fn new<T: Task>(env: &TaskEnv<T>) -> Buffers {
+        Buffers {
+            action: vec![0.0; env.action_dim()],
+            state: env.data().state(),
+        }
+    }
+}
+
+fn run_one<T: Task, P: Policy>(
     env: &mut TaskEnv<T>,
     policy: &mut P,
     seed: u64,
+    options: EpisodeOptions,
     episode: usize,
-    record: bool,
-    action: &mut [f64],
+    buffers: &mut Buffers,
 ) -> EpisodeSummary {
     let episode_seed = episode_seed(seed, episode);
-    let reset = env.reset(episode_seed).map(|_| ());
+    let condition = episode % env.task().conditions().max(1);
+    let reset = env.reset_in(episode_seed, condition).map(|_| ());
+    let initial_state = env.state();
     let mut summary = EpisodeSummary {
         episode,
         seed: episode_seed,
+        condition,
         episode_return: 0.0,
         steps: 0,
         goal_steps: 0,
         success: false,
         terminated: false,
-        initial_state: env.state(),
-        record: record.then(EpisodeRecord::default),
+        record: options.record.then(|| EpisodeRecord {
+            observations: Vec::with_capacity(env.task().horizon() * env.obs_dim()),
+            actions: Vec::with_capacity(env.task().horizon() * env.action_dim()),
+            rewards: Vec::with_capacity(env.task().horizon()),
+            terminated: false,
+            initial_state: initial_state.to_flat(),
+            condition,
+            success: false,
+        }),
+        initial_state,
         error: reset.as_ref().err().map(ToString::to_string),
     };
     if reset.is_err() {
         return summary;
     }
-    policy.begin(episode, episode_seed, env);
+    let Buffers { action, state } = buffers;
+    env.data().save_state(state);
+    let start = EpisodeStart {
+        episode,
+        seed: episode_seed,
+        condition,
+        params: &summary.initial_state.params,
+        state,
+    };
+    if let Err(e) = policy.begin(&start) {
+        summary.error = Some(e.to_string());
+        return summary;
+    }
+    let mut rng = seeds::rng(episode_seed, Stream::Exploration, 0);
     while !env.is_done() {
-        if let Err(e) = policy.act(env, action) {
-            summary.error = Some(e);
+        env.data().save_state(state);
+        let input = PolicyInput {
+            step: env.steps_taken(),
+            obs: env.observation(),
+            state,
+        };
+        let acted = if options.sample {
+            policy.sample(&input, &mut rng, action)
+        } else {
+            policy.act(&input, action)
+        };
+        if let Err(e) = acted {
+            summary.error = Some(e.to_string());
             break;
         }
         if let Some(r) = summary.record.as_mut() {
             r.observations.extend_from_slice(env.observation());
-            r.actions.extend_from_slice(action);
+            r.actions
+                .extend_from_slice(policy.label().unwrap_or(action.as_slice()));
         }
         match env.step(action) {
             Ok(t) => {
@@ -305,6 +415,14 @@ fn run_one<T: EnvTask, P: EnvPolicy<T>>(
                 break;
             }
         }
+    }
+    if summary.error.is_some() {
+        // A failed episode is never a success, whatever its goal steps so far.
+        summary.success = false;
+    }
+    if let Some(r) = summary.record.as_mut() {
+        r.terminated = summary.terminated;
+        r.success = summary.success;
     }
     summary
 }

@@ -12,11 +12,11 @@ use crate::control::cost::Terms;
 use crate::control::sampling::{
     ControlSpace, PredictiveSampler, SamplingError, SamplingProblem, SamplingSettings,
 };
-use crate::env::{EnvPolicy, TaskEnv};
-use crate::sim::{State, hash_noise};
+use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
+use crate::sim::hash_noise;
+use crate::task::Task;
 use crate::task::adroit::cost::{AdroitResidual, CostWeights};
-use crate::task::adroit::{Adroit, AdroitKind, FRAME_SKIP, synergy};
-use crate::task::env_task::EnvTask;
+use crate::task::adroit::{ActionMap, Adroit, AdroitKind, FRAME_SKIP, synergy};
 
 /// Settings of [`SamplingExpert`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,7 +89,7 @@ impl ExpertSettings {
     }
 }
 
-/// The sampling-MPC expert of an ADROIT task, an [`EnvPolicy`] (one per worker).
+/// The sampling-MPC expert of an ADROIT task, a [`Policy`] (one per worker).
 #[derive(Debug)]
 pub struct SamplingExpert {
     settings: ExpertSettings,
@@ -99,8 +99,8 @@ pub struct SamplingExpert {
     terminal: Terms,
     sampler: PredictiveSampler,
     space: ControlSpace,
+    action_map: ActionMap,
     ctrl: Vec<f64>,
-    state: State,
     seed: u64,
     /// Planning steps per control step of the true simulation.
     shift: f64,
@@ -149,7 +149,7 @@ impl SamplingExpert {
             sampler,
             space,
             ctrl: mid,
-            state: State::default(),
+            action_map: task.action_map().clone(),
             seed: 0,
             plan_task,
             episode_plan_cost: 0.0,
@@ -182,26 +182,34 @@ impl SamplingExpert {
     }
 }
 
-impl EnvPolicy<Adroit> for SamplingExpert {
-    fn begin(&mut self, _episode: usize, seed: u64, env: &TaskEnv<Adroit>) {
-        let params = env.task().params();
-        self.plan_task
-            .set_params(&params)
-            .expect("same task, same parameter length");
+impl Policy for SamplingExpert {
+    fn name(&self) -> String {
+        format!("sampling mpc ({})", self.describe())
+    }
+
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        self.plan_task.set_params(start.params)?;
         // Start from the reset posture: every joint's target at zero (straight, open fingers).
         let mut rest = vec![0.0; self.space.dim];
         self.space.fit(&vec![0.0; self.ctrl.len()], &mut rest);
         self.sampler.reset(&rest);
-        self.seed = seed;
+        self.seed = start.seed;
         self.episode_plan_cost = 0.0;
+        Ok(())
     }
 
-    fn act(&mut self, env: &TaskEnv<Adroit>, action: &mut [f64]) -> Result<(), String> {
-        let step = env.steps_taken();
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        if action.len() != self.ctrl.len() {
+            return Err(PolicyError::Dimension {
+                what: "ADROIT action",
+                expected: self.ctrl.len(),
+                got: action.len(),
+            });
+        }
+        let step = input.step;
         if step > 0 {
             self.sampler.shift(self.shift);
         }
-        env.data().save_state(&mut self.state);
         let problem = SamplingProblem {
             model: self.plan_task.model(),
             substeps: self.settings.plan_substeps,
@@ -212,13 +220,19 @@ impl EnvPolicy<Adroit> for SamplingExpert {
             space: &self.space,
         };
         let seed = (hash_noise(self.seed, step as u64, 7, 11).to_bits()) ^ self.seed;
-        let stats = self
-            .sampler
-            .replan(&problem, &self.state, seed)
-            .map_err(|e| e.to_string())?;
+        let stats = self.sampler.replan(&problem, input.state, seed)?;
         self.episode_plan_cost += stats.best_cost;
         self.sampler.ctrl(&self.space, 0.0, &mut self.ctrl);
-        env.task().action_map().to_action(&self.ctrl, action);
+        self.action_map.to_action(&self.ctrl, action);
         Ok(())
+    }
+}
+
+impl crate::settings::Validate for ExpertSettings {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        self.sampling.validate().map_err(|e| e.within("sampling"))?;
+        self.weights.validate().map_err(|e| e.within("weights"))?;
+        crate::settings::positive("plan_timestep", self.plan_timestep)?;
+        crate::settings::at_least("plan_substeps", self.plan_substeps, 1)
     }
 }

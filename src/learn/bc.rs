@@ -141,3 +141,28 @@ pub fn fit(
     )?;
     Ok((policy, losses))
 }
+
+impl crate::settings::Validate for BcSettings {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        use crate::settings::{SettingError, at_least, positive};
+        if self.hidden.is_empty()
+            || self.hidden.contains(&0)
+            || self.hidden.iter().any(|h| *h > 1 << 16)
+        {
+            return Err(SettingError::new(
+                "hidden",
+                format!("{:?}", self.hidden),
+                "must be 1 to 65536 units per layer, at least one layer",
+            ));
+        }
+        at_least("epochs", self.epochs, 1)?;
+        at_least("batch_size", self.batch_size, 1)?;
+        positive("scale_floor", self.scale_floor)?;
+        self.adam.validate().map_err(|e| match e {
+            crate::nn::NnError::Setting { name, message } => {
+                SettingError::new(format!("adam.{name}"), "", message)
+            }
+            other => SettingError::new("adam", "", other.to_string()),
+        })
+    }
+}

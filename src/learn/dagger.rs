@@ -4,16 +4,24 @@
 //! correctly, unlike the reference code, which kept β₀). Behaviour cloning with the same budget
 //! of expert labels is the same loop with β ≡ 1 ([`DaggerSettings::as_bc`]).
 
-use rand::{Rng, SeedableRng};
+//!
+//! Collection runs on the episode runner ([`VecEnv::run_episodes`]) over any [`Task`], with
+//! any expert ([`Policy`]): each worker gets its own expert from a factory, and the mixture
+//! ([`Mixture`]) records the expert's label at every step while executing the chosen action.
+
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 use super::LearnError;
 use super::bc::{BcSettings, new_policy, train, training_arrays};
-use super::episode::{TaskSet, run_episode};
-use super::policy::{NeuralPolicy, Policy};
+use super::evaluate::evaluate;
+use super::policy::NeuralPolicy;
+use crate::env::{EpisodeOptions, EpisodeStart, Policy, PolicyError, PolicyInput, VecEnv};
 use crate::io::dataset::Dataset;
 use crate::nn::BcTrainer;
-use crate::task::PlanningTask;
+use crate::seeds::{self, Stream};
+use crate::sim::State;
+use crate::task::Task;
 
 /// Settings of DAgger. In a config file, missing fields take their defaults.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -81,71 +89,61 @@ pub struct IterationReport {
     pub mean_return: f64,
 }
 
-/// Success rate and return of a policy over evaluation episodes.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct Evaluation {
-    /// Episodes run.
-    pub episodes: usize,
-    /// Fraction that met the task's success rule.
-    pub success_rate: f64,
-    /// Mean return.
-    pub mean_return: f64,
-    /// Per-episode success.
-    pub successes: Vec<bool>,
-    /// Per-episode return.
-    pub returns: Vec<f64>,
+/// The DAgger roll-out policy: at every step the expert labels the state; the executed
+/// action is the expert's with probability β (always, before there is a learner) and the
+/// learner's otherwise, the choice drawn from the episode's seed
+/// ([`crate::seeds::Stream::Mixture`]). [`Policy::label`] gives the expert's action.
+pub struct Mixture<E: Policy> {
+    expert: E,
+    learner: Option<NeuralPolicy>,
+    beta: f64,
+    label: Vec<f64>,
+    rng: ChaCha8Rng,
 }
 
-/// Runs `policy` deterministically on evaluation episodes `0..episodes` of a run seeded
-/// `seed` (conditions cycle; see [`TaskSet::episode_start`]). A simulation failure (e.g. a
-/// policy that drives the model unstable) counts as a failed episode with the return so far
-/// unknown (−∞ is not used; the episode's return is recorded as NaN and excluded from the mean).
-///
-/// Errors: [`LearnError::Invalid`] for an empty task set.
-pub fn evaluate<T: PlanningTask>(
-    tasks: &TaskSet<T>,
-    policy: &mut dyn Policy,
-    episodes: usize,
-    seed: u64,
-) -> Result<Evaluation, LearnError> {
-    let mut successes = Vec::with_capacity(episodes);
-    let mut returns = Vec::with_capacity(episodes);
-    for k in 0..episodes {
-        let (condition, init) = tasks.episode_start(seed, k)?;
-        let outcome = run_episode(
-            &tasks.tasks[condition],
-            condition,
-            &init,
-            |input, exec, label| {
-                policy.act(input, exec)?;
-                label.copy_from_slice(exec);
-                Ok(())
-            },
-        );
-        match outcome {
-            Ok(o) => {
-                successes.push(o.record.success);
-                returns.push(o.ret);
-            }
-            Err(LearnError::Sim(_)) => {
-                successes.push(false);
-                returns.push(f64::NAN);
-            }
-            Err(e) => return Err(e),
+impl<E: Policy> Mixture<E> {
+    /// The mixture of `expert` and `learner` (None: the expert alone) with expert
+    /// probability `beta`, for actions of `action_dim`.
+    pub fn new(expert: E, learner: Option<NeuralPolicy>, beta: f64, action_dim: usize) -> Self {
+        Mixture {
+            expert,
+            learner,
+            beta,
+            label: vec![0.0; action_dim],
+            rng: seeds::rng(0, Stream::Mixture, 0),
         }
     }
-    let finite: Vec<f64> = returns.iter().copied().filter(|r| r.is_finite()).collect();
-    Ok(Evaluation {
-        episodes,
-        success_rate: successes.iter().filter(|s| **s).count() as f64 / episodes.max(1) as f64,
-        mean_return: finite.iter().sum::<f64>() / finite.len().max(1) as f64,
-        successes,
-        returns,
-    })
 }
 
-/// The seed offset of evaluation episodes (so they never coincide with training episodes).
-pub const EVAL_SEED_OFFSET: u64 = 1_000_003;
+impl<E: Policy> Policy for Mixture<E> {
+    fn name(&self) -> String {
+        format!(
+            "dagger mixture (beta {}) of {}",
+            self.beta,
+            self.expert.name()
+        )
+    }
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        self.rng = seeds::rng(start.seed, Stream::Mixture, 0);
+        self.expert.begin(start)?;
+        if let Some(l) = self.learner.as_mut() {
+            l.begin(start)?;
+        }
+        Ok(())
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        self.expert.act(input, &mut self.label)?;
+        let draw: f64 = self.rng.random();
+        match self.learner.as_mut() {
+            Some(learner) if draw >= self.beta => learner.act(input, action)?,
+            _ => action.copy_from_slice(&self.label),
+        }
+        Ok(())
+    }
+    fn label(&self) -> Option<&[f64]> {
+        Some(&self.label)
+    }
+}
 
 /// The result of [`dagger`].
 pub struct DaggerResult {
@@ -161,21 +159,12 @@ pub struct DaggerResult {
     pub complete: bool,
 }
 
-/// The random generator of iteration `iteration` (`usize::MAX`: the policy's initialization),
-/// derived from the run's seed so that a resumed run draws exactly what an uninterrupted one
-/// would.
-fn iteration_rng(seed: u64, iteration: usize) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(
-        seed ^ (iteration as u64)
-            .wrapping_add(1)
-            .wrapping_mul(0xD134_2543_DE82_EF95),
-    )
-}
-
 /// What a DAgger run saves after every iteration in its state directory.
 #[derive(serde::Serialize, serde::Deserialize)]
 struct SavedProgress {
     seed: u64,
+    task: String,
+    expert: String,
     settings: DaggerSettings,
     reports: Vec<IterationReport>,
     adam_steps: u64,
@@ -189,6 +178,7 @@ const DATA_FILE: &str = "data.npz";
 fn save_progress(
     dir: &std::path::Path,
     seed: u64,
+    identity: (&str, &str),
     settings: &DaggerSettings,
     reports: &[IterationReport],
     learner: &(NeuralPolicy, BcTrainer),
@@ -217,6 +207,8 @@ fn save_progress(
     // The progress file goes last: it marks the iteration as complete.
     let progress = SavedProgress {
         seed,
+        task: identity.0.to_string(),
+        expert: identity.1.to_string(),
         settings: settings.clone(),
         reports: reports.to_vec(),
         adam_steps: trainer.adam.steps(),
@@ -232,6 +224,7 @@ type Resumed = (Vec<IterationReport>, (NeuralPolicy, BcTrainer), Dataset);
 fn load_progress(
     dir: &std::path::Path,
     seed: u64,
+    identity: (&str, &str),
     settings: &DaggerSettings,
 ) -> Result<Option<Resumed>, LearnError> {
     let path = dir.join(PROGRESS_FILE);
@@ -241,10 +234,15 @@ fn load_progress(
     let bad = |e: String| LearnError::Invalid(format!("resuming from {}: {e}", dir.display()));
     let text = std::fs::read(&path).map_err(|e| bad(e.to_string()))?;
     let saved: SavedProgress = serde_json::from_slice(&text).map_err(|e| bad(e.to_string()))?;
-    if saved.seed != seed || saved.settings != *settings {
+    if saved.seed != seed
+        || saved.settings != *settings
+        || (saved.task.as_str(), saved.expert.as_str()) != identity
+    {
         return Err(bad(format!(
-            "the saved run used seed {} and other settings; resume with the same seed and config, or use a new --out directory",
-            saved.seed
+            "the saved run is of task {} with expert {}, seed {} and its own settings; this run \
+             is of {} with {}, seed {seed}: resume with the same task, expert, seed and config, or \
+             use a new --out directory",
+            saved.task, saved.expert, saved.seed, identity.0, identity.1
         )));
     }
     let (policy, _) = crate::io::checkpoint::load_policy(&dir.join(POLICY_FILE))
@@ -270,50 +268,58 @@ fn load_progress(
     )))
 }
 
-/// DAgger on `tasks` with one expert per condition (`experts[c]` labels condition `c`),
-/// seeded `seed`; `progress` sees every iteration's report and may stop the run after it
-/// (`ControlFlow::Break`, e.g. on an interrupt; the state is saved first). With `state_dir`, the learner, the
-/// optimizer, the aggregated data and the reports are saved there after every iteration, and a
-/// run started on a directory holding a saved state (same seed and settings) continues after
-/// its last complete iteration with the same numbers an uninterrupted run would produce.
+/// DAgger on the environments `envs` with experts from `make_expert` (one per worker; it
+/// must label any condition of the task), seeded `seed`; `progress` sees every iteration's
+/// report and may stop the run after it (`ControlFlow::Break`, e.g. on an interrupt; the
+/// state is saved first). With `state_dir`, the learner, the optimizer, the aggregated data and
+/// the reports are saved there after every iteration, and a run started on a directory holding
+/// a saved state (same task, expert, seed and settings) continues after its last complete
+/// iteration with the same numbers an uninterrupted run would produce.
 ///
-/// Errors: [`LearnError::Invalid`] if the experts do not match the conditions, a setting is
-/// out of range, or a saved state does not match; [`LearnError::Sim`] if the expert itself
-/// fails during collection; training and file errors.
-pub fn dagger<T: PlanningTask>(
-    tasks: &TaskSet<T>,
-    experts: &mut [Box<dyn Policy + '_>],
+/// Episodes in which the learner drove the simulation unstable are dropped with their labels
+/// (a warning is logged); an expert that fails on its own is an error.
+///
+/// Errors: [`LearnError::Invalid`] if a setting is out of range or a saved state does not
+/// match; [`LearnError::Policy`] if an expert cannot be made; [`LearnError::Episode`] if the
+/// expert alone fails an episode; training and file errors.
+pub fn dagger<'e, T: Task>(
+    envs: &mut VecEnv<T>,
+    make_expert: &(dyn Fn() -> Result<Box<dyn Policy + Send + 'e>, PolicyError> + Sync),
     settings: &DaggerSettings,
     seed: u64,
     state_dir: Option<&std::path::Path>,
     mut progress: impl FnMut(&IterationReport) -> std::ops::ControlFlow<()>,
 ) -> Result<DaggerResult, LearnError> {
-    if experts.len() != tasks.conditions() {
-        return Err(LearnError::Invalid(format!(
-            "{} experts for {} conditions",
-            experts.len(),
-            tasks.conditions()
-        )));
-    }
     if settings.iterations == 0 || settings.episodes_per_iteration == 0 {
         return Err(LearnError::Invalid(
             "DAgger needs at least one iteration and one episode per iteration".into(),
         ));
     }
-    let (od, ad) = (tasks.obs_dim(), tasks.act_dim());
+    if settings.eval_episodes == 0 {
+        return Err(LearnError::Invalid(
+            "DAgger needs at least one evaluation episode (eval_episodes)".into(),
+        ));
+    }
+    let task = envs.task();
+    let (od, ad) = (task.obs_dim(), task.action_dim());
+    let task_name = task.name().to_string();
+    let state_dim = State::flat_len(&task.model().sizes()) + task.params().len();
+    let expert_name = make_expert()?.name();
+    let identity = (task_name.as_str(), expert_name.as_str());
     let metadata = serde_json::json!({
-        "task": tasks.tasks[0].name(),
-        "expert": experts[0].name(),
+        "task": task_name,
+        "expert": expert_name,
         "collection": if settings.beta_decay == 1.0 && settings.beta0 == 1.0 { "bc" } else { "dagger" },
         "settings": settings,
         "seed": seed,
+        "initial_state_layout": "State::to_flat followed by the task's reset parameters",
     });
-    let mut dataset = Dataset::new(od, ad, tasks.state_dim(), metadata);
+    let mut dataset = Dataset::new(od, ad, state_dim, metadata);
     let mut learner: Option<(NeuralPolicy, BcTrainer)> = None;
     let mut reports = Vec::with_capacity(settings.iterations);
     if let Some(dir) = state_dir {
         if let Some((saved_reports, saved_learner, saved_data)) =
-            load_progress(dir, seed, settings)?
+            load_progress(dir, seed, identity, settings)?
         {
             reports = saved_reports;
             learner = Some(saved_learner);
@@ -322,43 +328,38 @@ pub fn dagger<T: PlanningTask>(
     }
     let resumed_iterations = reports.len();
     for iteration in resumed_iterations..settings.iterations {
-        let mut rng = iteration_rng(seed, iteration);
+        let mut rng = seeds::rng(seed, Stream::Training, iteration as u64);
         let beta = settings.beta(iteration);
-        for k in 0..settings.episodes_per_iteration {
-            let episode_index = iteration * settings.episodes_per_iteration + k;
-            let (condition, init) = tasks.episode_start(seed, episode_index)?;
-            let expert = &mut experts[condition];
-            let mut learner_action = vec![0.0; ad];
-            let mut mix_rng = ChaCha8Rng::seed_from_u64(rng.random());
-            let outcome = run_episode(
-                &tasks.tasks[condition],
-                condition,
-                &init,
-                |input, exec, label| {
-                    expert.act(input, label)?;
-                    let use_expert = learner.is_none() || mix_rng.random::<f64>() < beta;
-                    if use_expert {
-                        exec.copy_from_slice(label);
-                    } else if let Some((policy, _)) = learner.as_mut() {
-                        policy.act(input, &mut learner_action)?;
-                        exec.copy_from_slice(&learner_action);
-                    }
-                    Ok(())
-                },
-            );
-            match outcome {
-                Ok(o) => dataset.push(o.record)?,
+        let current = learner.as_ref().map(|(p, _)| p.clone());
+        let options = EpisodeOptions::new(settings.episodes_per_iteration)
+            .starting_at(iteration * settings.episodes_per_iteration)
+            .recorded();
+        let summaries = envs.run_episodes(
+            seed,
+            options,
+            |_| Ok(Mixture::new(make_expert()?, current.clone(), beta, ad)),
+            &|_| {},
+        )?;
+        for s in summaries {
+            match (&s.error, s.record) {
+                (None, Some(record)) => dataset.push(record)?,
                 // The learner drove the simulation unstable: the labels so far are lost with
                 // the episode; collection goes on.
-                Err(LearnError::Sim(e)) if learner.is_some() && beta < 1.0 => {
-                    tracing::warn!("DAgger episode {episode_index} failed: {e}");
+                (Some(e), _) if current.is_some() && beta < 1.0 => {
+                    tracing::warn!("DAgger episode {} failed: {e}", s.episode);
                 }
-                Err(e) => return Err(e),
+                (Some(e), _) => {
+                    return Err(LearnError::Episode {
+                        episode: s.episode,
+                        message: e.clone(),
+                    });
+                }
+                (None, None) => unreachable!("episodes are recorded"),
             }
         }
         let (obs, act) = dataset.flat();
         if learner.is_none() {
-            let mut init_rng = iteration_rng(seed, usize::MAX);
+            let mut init_rng = seeds::rng(seed, Stream::Init, 0);
             let policy = new_policy(&obs, &act, od, ad, &settings.bc, &mut init_rng)?;
             let trainer = BcTrainer::new(&policy, settings.bc.loss, settings.bc.adam)?;
             learner = Some((NeuralPolicy::new(policy), trainer));
@@ -374,12 +375,7 @@ pub fn dagger<T: PlanningTask>(
             settings.bc.batch_size,
             &mut rng,
         )?;
-        let eval = evaluate(
-            tasks,
-            neural,
-            settings.eval_episodes,
-            seed.wrapping_add(EVAL_SEED_OFFSET),
-        )?;
+        let eval = evaluate(envs, &*neural, settings.eval_episodes, seed)?;
         let report = IterationReport {
             iteration,
             beta,
@@ -394,6 +390,7 @@ pub fn dagger<T: PlanningTask>(
             save_progress(
                 dir,
                 seed,
+                identity,
                 settings,
                 &reports,
                 learner.as_ref().expect("learner"),
@@ -412,4 +409,17 @@ pub fn dagger<T: PlanningTask>(
         reports,
         resumed_iterations,
     })
+}
+
+impl crate::settings::Validate for DaggerSettings {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        use crate::settings::{at_least, within};
+        at_least("iterations", self.iterations, 1)?;
+        at_least("episodes_per_iteration", self.episodes_per_iteration, 1)?;
+        within("beta0", self.beta0, 0.0, 1.0)?;
+        within("beta_decay", self.beta_decay, 0.0, 1.0)?;
+        at_least("epochs_per_iteration", self.epochs_per_iteration, 1)?;
+        at_least("eval_episodes", self.eval_episodes, 1)?;
+        self.bc.validate().map_err(|e| e.within("bc"))
+    }
 }

@@ -1,50 +1,20 @@
-//! One interface for everything that acts: experts (a time-varying linear-Gaussian controller
-//! from offline iLQG, an MPC agent) and learners (a neural Gaussian policy).
+//! The actors of the planning tasks and the learners, as [`Policy`]s: the neural Gaussian
+//! policy, the offline iLQG expert (one linear-Gaussian controller per task condition) and
+//! the MPC expert (receding-horizon iLQG from every visited state, warm-started from each
+//! condition's offline plan).
 
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::LearnError;
-use crate::control::cost::Residual;
-use crate::control::mpc::Mpc;
+use crate::control::mpc::{Mpc, MpcSettings};
 use crate::control::tvlg::LinearGaussianController;
+use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
 use crate::nn::{GaussianPolicy, PolicyWorkspace};
-use crate::sim::{Model, State};
+use crate::sim::Model;
+use crate::task::PlanningTask;
 
-/// What a policy sees at a control step: the step index within the episode, the learner's
-/// observation vector and the full simulator state (experts plan from it).
-#[derive(Debug, Clone, Copy)]
-pub struct PolicyInput<'a> {
-    /// Control step within the episode (0 at the start).
-    pub step: usize,
-    /// The observation (the task's obs_dim).
-    pub obs: &'a [f64],
-    /// The full simulator state.
-    pub state: &'a State,
-}
-
-/// Something that maps what it sees to controls.
-pub trait Policy {
-    /// A short description (`tvlg`, `mpc`, `mlp 64-64 tanh` …).
-    fn name(&self) -> String;
-    /// The deterministic action (the mean), written to `action` (nu).
-    ///
-    /// Errors: [`LearnError`] for wrong dimensions or a failed simulation/plan.
-    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), LearnError>;
-    /// A sampled action. Default: the deterministic one.
-    ///
-    /// Errors: as [`Policy::act`].
-    fn sample(
-        &mut self,
-        input: &PolicyInput<'_>,
-        _rng: &mut dyn RngCore,
-        action: &mut [f64],
-    ) -> Result<(), LearnError> {
-        self.act(input, action)
-    }
-}
-
-/// A neural Gaussian policy as a [`Policy`] (acts on the observation).
+/// A neural Gaussian policy as a [`Policy`] (acts on the observation; samples add
+/// `σ ⊙ ε` with its learned log σ).
 #[derive(Debug, Clone)]
 pub struct NeuralPolicy {
     /// The network.
@@ -68,7 +38,7 @@ impl Policy for NeuralPolicy {
         let hidden: Vec<String> = m.hidden().iter().map(|h| h.to_string()).collect();
         format!("mlp {} {}", hidden.join("-"), m.activation().name())
     }
-    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), LearnError> {
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
         Ok(self.policy.act(input.obs, action, &mut self.ws)?)
     }
     fn sample(
@@ -76,7 +46,7 @@ impl Policy for NeuralPolicy {
         input: &PolicyInput<'_>,
         rng: &mut dyn RngCore,
         action: &mut [f64],
-    ) -> Result<(), LearnError> {
+    ) -> Result<(), PolicyError> {
         self.policy.act(input.obs, action, &mut self.ws)?;
         for (a, l) in action.iter_mut().zip(self.policy.log_std()) {
             let eps: f64 = StandardNormal.sample(rng);
@@ -86,24 +56,40 @@ impl Policy for NeuralPolicy {
     }
 }
 
-/// The offline iLQG expert: a linear-Gaussian controller indexed by the step, acting on the
-/// state (`ū_t + K_t (x ⊖ x̄_t)`, clamped).
+/// The offline iLQG expert: one linear-Gaussian controller per task condition, indexed by the
+/// step, acting on the state (`ū_t + K_t (x ⊖ x̄_t)`, clamped).
 #[derive(Debug, Clone)]
 pub struct TvlgExpert {
-    /// The controller.
-    pub controller: LinearGaussianController,
+    /// The controllers, one per condition.
+    pub controllers: Vec<LinearGaussianController>,
     model: Model,
+    condition: usize,
+    noise: Vec<f64>,
 }
 
 impl TvlgExpert {
-    /// The expert for `controller` on `model`.
+    /// The expert with `controllers[c]` for condition `c`, on `model` (any condition's: the
+    /// conditions differ in positions, not in sizes).
     ///
-    /// Errors: [`LearnError::Controller`] if the controller does not fit the model.
-    pub fn new(controller: LinearGaussianController, model: &Model) -> Result<Self, LearnError> {
-        controller.check_model(model)?;
+    /// Errors: [`PolicyError::Controller`] if a controller does not fit the model,
+    /// [`PolicyError::Unavailable`] for no controllers.
+    pub fn new(
+        controllers: Vec<LinearGaussianController>,
+        model: &Model,
+    ) -> Result<Self, PolicyError> {
+        if controllers.is_empty() {
+            return Err(PolicyError::Unavailable(
+                "a TVLG expert needs at least one controller".into(),
+            ));
+        }
+        for c in &controllers {
+            c.check_model(model)?;
+        }
         Ok(TvlgExpert {
-            controller,
+            noise: vec![0.0; controllers[0].nu],
+            controllers,
             model: model.clone(),
+            condition: 0,
         })
     }
 }
@@ -112,66 +98,137 @@ impl Policy for TvlgExpert {
     fn name(&self) -> String {
         "tvlg (offline iLQG)".into()
     }
-    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), LearnError> {
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        if start.condition >= self.controllers.len() {
+            return Err(PolicyError::Unavailable(format!(
+                "no TVLG controller for condition {} (there are {})",
+                start.condition,
+                self.controllers.len()
+            )));
+        }
+        self.condition = start.condition;
+        Ok(())
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
         let s = input.state;
-        Ok(self
-            .controller
-            .act(&self.model, input.step, &s.qpos, &s.qvel, &s.act, action)?)
+        Ok(self.controllers[self.condition].act(
+            &self.model,
+            input.step,
+            &s.qpos,
+            &s.qvel,
+            &s.act,
+            action,
+        )?)
     }
     fn sample(
         &mut self,
         input: &PolicyInput<'_>,
         rng: &mut dyn RngCore,
         action: &mut [f64],
-    ) -> Result<(), LearnError> {
-        let noise: Vec<f64> = (0..self.controller.nu)
-            .map(|_| StandardNormal.sample(rng))
-            .collect();
+    ) -> Result<(), PolicyError> {
+        for n in &mut self.noise {
+            *n = StandardNormal.sample(rng);
+        }
         let s = input.state;
-        Ok(self.controller.sample(
+        Ok(self.controllers[self.condition].sample(
             &self.model,
             input.step,
             &s.qpos,
             &s.qvel,
             &s.act,
-            &noise,
+            &self.noise,
             action,
         )?)
     }
 }
 
-/// The MPC expert: at step 0 it restarts from the given state with its initial controls and
+/// The MPC expert: receding-horizon iLQG on the planning task of the episode's condition. At
+/// step 0 it restarts from the state it is shown with that condition's offline plan and its
 /// warm-up iterations; at later steps it shifts, re-rolls and iterates from the state it is
 /// shown (so it must see the states of one episode in order). Sampling is deterministic.
-pub struct MpcExpert<'p, 'm, R: Residual, RT: Residual> {
-    mpc: Mpc<'p, 'm, R, RT>,
-    initial_ctrls: Vec<f64>,
+/// The per-condition MPC agents are built at their first episode.
+pub struct MpcExpert<'m, T: PlanningTask> {
+    tasks: &'m [T],
+    plans: &'m [Vec<f64>],
+    settings: MpcSettings,
+    mpcs: Vec<Option<Mpc<'m, T::Running, T::Terminal>>>,
+    condition: usize,
 }
 
-impl<'p, 'm, R: Residual, RT: Residual> MpcExpert<'p, 'm, R, RT> {
-    /// Wraps an MPC agent; `initial_ctrls` (T × nu) restart its plan at every episode start.
-    pub fn new(mpc: Mpc<'p, 'm, R, RT>, initial_ctrls: Vec<f64>) -> Self {
-        MpcExpert { mpc, initial_ctrls }
+impl<'m, T: PlanningTask> MpcExpert<'m, T> {
+    /// The expert over `tasks[c]` (the planning task in condition `c`) warm-started with
+    /// `plans[c]` (T × nu controls).
+    ///
+    /// Errors: [`PolicyError::Dimension`] if there are not as many plans as tasks.
+    pub fn new(
+        tasks: &'m [T],
+        plans: &'m [Vec<f64>],
+        settings: MpcSettings,
+    ) -> Result<Self, PolicyError> {
+        if tasks.len() != plans.len() {
+            return Err(PolicyError::Dimension {
+                what: "MPC expert plans (one per condition)",
+                expected: tasks.len(),
+                got: plans.len(),
+            });
+        }
+        Ok(MpcExpert {
+            tasks,
+            plans,
+            settings,
+            mpcs: (0..tasks.len()).map(|_| None).collect(),
+            condition: 0,
+        })
     }
 }
 
-impl<R: Residual, RT: Residual> Policy for MpcExpert<'_, '_, R, RT> {
+impl<T: PlanningTask> Policy for MpcExpert<'_, T> {
     fn name(&self) -> String {
         "mpc (receding-horizon iLQG)".into()
     }
-    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), LearnError> {
-        if input.step == 0 {
-            self.mpc.restart(input.state, &self.initial_ctrls)?;
-        } else {
-            self.mpc.plan(input.state)?;
-        }
-        let a = self.mpc.action();
-        if a.len() != action.len() {
-            return Err(LearnError::Invalid(format!(
-                "MPC action has {} values, {} expected",
-                a.len(),
-                action.len()
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        let c = start.condition;
+        if c >= self.tasks.len() {
+            return Err(PolicyError::Unavailable(format!(
+                "no MPC expert for condition {c} (there are {})",
+                self.tasks.len()
             )));
+        }
+        if self.mpcs[c].is_none() {
+            let mut problem = self.tasks[c]
+                .problem()
+                .map_err(|e| PolicyError::Unavailable(format!("MPC expert problem: {e}")))?;
+            let plan = &self.plans[c];
+            if plan.len() != problem.initial_ctrls.len() {
+                return Err(PolicyError::Dimension {
+                    what: "MPC expert plan controls",
+                    expected: problem.initial_ctrls.len(),
+                    got: plan.len(),
+                });
+            }
+            problem.initial_ctrls.copy_from_slice(plan);
+            self.mpcs[c] = Some(Mpc::new(problem, self.settings)?);
+        }
+        self.condition = c;
+        Ok(())
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        let c = self.condition;
+        let mpc = self.mpcs[c]
+            .as_mut()
+            .ok_or_else(|| PolicyError::Unavailable("MPC expert: begin was not called".into()))?;
+        if input.step == 0 {
+            mpc.restart(input.state, &self.plans[c])?;
+        } else {
+            mpc.plan(input.state)?;
+        }
+        let a = mpc.action();
+        if a.len() != action.len() {
+            return Err(PolicyError::Dimension {
+                what: "MPC action",
+                expected: action.len(),
+                got: a.len(),
+            });
         }
         action.copy_from_slice(a);
         Ok(())

@@ -3,11 +3,11 @@
 
 use rayon::prelude::*;
 
-use crate::env::{FnPolicy, VecEnv};
+use crate::env::{EpisodeOptions, FnPolicy, VecEnv};
 use crate::sim::raw::raw_step_loop;
 use crate::sim::{Data, SimResult, hash_noise};
+use crate::task::Task;
 use crate::task::adroit::Adroit;
-use crate::task::env_task::EnvTask;
 
 /// Uniform random action in [−1, 1] per entry, hashed from (seed, step, entry).
 fn random_action(seed: u64, step: usize, action: &mut [f64]) {
@@ -26,13 +26,18 @@ pub fn env_rate(task: &Adroit, episodes_per_thread: usize, seed: u64) -> SimResu
     })?;
     let episodes = episodes_per_thread * threads;
     let started = std::time::Instant::now();
-    let summaries = vec_env.run_episodes(
-        seed,
-        episodes,
-        false,
-        |_| FnPolicy::new(|s, t, _obs: &[f64], a: &mut [f64]| random_action(s, t, a)),
-        &|_| {},
-    );
+    let summaries = vec_env
+        .run_episodes(
+            seed,
+            EpisodeOptions::new(episodes),
+            |_| {
+                Ok(FnPolicy::new(|s, t, _obs: &[f64], a: &mut [f64]| {
+                    random_action(s, t, a)
+                }))
+            },
+            &|_| {},
+        )
+        .map_err(|e| crate::sim::SimError::InvalidArgument(e.to_string()))?;
     let seconds = started.elapsed().as_secs_f64();
     let steps: usize = summaries.iter().map(|s| s.steps).sum();
     Ok((steps * task.frame_skip()) as f64 / seconds)

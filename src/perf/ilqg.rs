@@ -96,7 +96,7 @@ pub struct IterationTimes {
 
 /// Runs `iterations + 1` iterations and returns the median phase times.
 pub fn time_iterations(
-    problem: &mut Problem<'_, BenchResidual, BenchResidual>,
+    problem: Problem<'_, BenchResidual, BenchResidual>,
     settings: crate::control::ilqg::IlqgSettings,
     iterations: usize,
 ) -> SimResult<IterationTimes> {

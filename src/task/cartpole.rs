@@ -1,13 +1,21 @@
 //! Cart-pole swing-up: θ = 0 hangs down, θ = π is upright; the cart must end near x = 0.
 
-use super::{PlanningTask, wrap_angle};
+//!
+//! As an environment: observation (x, θ, ẋ, θ̇); action = the cart force (clamped by the
+//! model); reward = − the planning cost of the step (the last step also pays the terminal
+//! cost); goal and success: the final state as [`PlanningTask::success`] says; reset: the
+//! start state plus [`ResetNoise`] (default 0.05 on x and θ); one condition.
+
+use super::{PlanningTask, ResetNoise, Task, TaskError, planning, wrap_angle};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
 
 /// The swing-up task on `models/cartpole.xml` (or a swapped-in model of the same shape).
+#[derive(Debug, Clone)]
 pub struct Cartpole {
     model: Model,
+    reset_noise: ResetNoise,
     /// Control steps (0.01 s each). Default 300.
     pub horizon: usize,
     /// Start upright (θ = π − 0.1) instead of hanging, for balancing. Default false.
@@ -20,6 +28,7 @@ impl Cartpole {
         super::require_shape(&model, "cartpole", 2, 2, 1)?;
         Ok(Cartpole {
             model,
+            reset_noise: ResetNoise::default(),
             horizon: 300,
             start_upright: false,
         })
@@ -57,15 +66,46 @@ impl Residual for CartpoleResidual {
     }
 }
 
-impl PlanningTask for Cartpole {
-    type Running = CartpoleResidual;
-    type Terminal = CartpoleResidual;
+impl Task for Cartpole {
+    crate::planning_env_methods!();
 
     fn name(&self) -> &'static str {
         "cartpole"
     }
     fn model(&self) -> &Model {
         &self.model
+    }
+    fn obs_dim(&self) -> usize {
+        4
+    }
+    fn observe(&self, data: &Data, obs: &mut [f64]) {
+        planning::observe_state(data, obs);
+    }
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+    fn frame_skip(&self) -> usize {
+        1
+    }
+    fn params(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        planning::no_params(self, params)
+    }
+}
+
+impl PlanningTask for Cartpole {
+    type Running = CartpoleResidual;
+    type Terminal = CartpoleResidual;
+
+    fn reset_noise(&self) -> ResetNoise {
+        self.reset_noise
+    }
+    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
+        noise.check("cartpole")?;
+        self.reset_noise = noise;
+        Ok(())
     }
     fn initial_state(&self) -> State {
         let mut data = Data::new(&self.model).expect("Data");
@@ -74,14 +114,8 @@ impl PlanningTask for Cartpole {
         }
         data.state()
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
     fn set_horizon(&mut self, horizon: usize) {
         self.horizon = horizon;
-    }
-    fn substeps(&self) -> usize {
-        1
     }
     fn initial_ctrls(&self) -> Vec<f64> {
         if self.start_upright {

@@ -1,39 +1,41 @@
-//! Tasks: what to do on a model. A planning task is a model (possibly edited per condition), a
-//! start state, cost residuals and terms, a horizon, and a success test — MJPC's "task = model +
-//! residual".
+//! Tasks: what to do on a model. Every task is an environment ([`Task`]: reset distribution,
+//! actions, observation, reward, goal, success); a task an optimizer can plan on adds its
+//! planning cost ([`PlanningTask`]: residuals and terms, a nominal start state, a horizon,
+//! planning stages) — MJPC's "task = model + residual".
 //!
+//! - [`environment`]: the [`Task`] trait, [`StepEval`], [`TaskError`];
+//! - [`planning`]: what planning tasks share as environments (reset noise, reward = − cost);
 //! - [`pendulum`] and [`cartpole`]: swing-up and balance;
-//! - [`peg`]: 2D and 3D peg insertion (GPS's benchmark), with hole offsets as conditions.
+//! - [`peg`]: 2D and 3D peg insertion (GPS's benchmark), with hole offsets as conditions;
+//! - [`reach`]: DMP tracking on arms (episodic movement-primitive tasks);
+//! - [`adroit`]: the four ADROIT hand tasks of the DAPG paper.
 
 pub mod adroit;
 pub mod cartpole;
-pub mod env_task;
+pub mod environment;
 pub mod peg;
 pub mod pendulum;
+pub mod planning;
 pub mod reach;
+
+pub use environment::{StepEval, Task, TaskError};
+pub use planning::ResetNoise;
 
 use crate::control::cost::{Residual, Term};
 use crate::control::problem::{Problem, ProblemError};
 use crate::sim::{Model, State};
 
-/// A trajectory-optimization task.
-pub trait PlanningTask: Sync {
+/// A task an optimizer plans on: an environment ([`Task`]) with a planning cost. Its reward
+/// as an environment is minus that cost ([`planning::step`]).
+pub trait PlanningTask: Task {
     /// The running residual type.
-    type Running: Residual + Clone;
+    type Running: Residual + Clone + Send;
     /// The terminal residual type.
-    type Terminal: Residual + Clone;
+    type Terminal: Residual + Clone + Send;
 
-    /// Short name (`pendulum`, `peg3d`, …).
-    fn name(&self) -> &'static str;
-    /// The model to plan and simulate on.
-    fn model(&self) -> &Model;
-    /// The start state.
+    /// The start state of the current condition, without noise.
     fn initial_state(&self) -> State;
-    /// Control steps in a plan.
-    fn horizon(&self) -> usize;
-    /// Physics steps per control step.
-    fn substeps(&self) -> usize;
-    /// Sets the number of control steps in a plan.
+    /// Sets the number of control steps in a plan (and an episode).
     fn set_horizon(&mut self, horizon: usize);
     /// Initial guess of the controls (T × nu; empty = zeros).
     fn initial_ctrls(&self) -> Vec<f64> {
@@ -55,24 +57,26 @@ pub trait PlanningTask: Sync {
     }
     /// Selects a planning stage (see [`PlanningTask::stages`]); the last one by default.
     fn set_stage(&mut self, _stage: usize) {}
+    /// The condition the task is in (see [`Task::conditions`]). Default 0.
+    fn condition(&self) -> usize {
+        0
+    }
+    /// Moves the task to `condition` (peg insertion: moves the hole). Default: only
+    /// condition 0 exists. Errors: [`TaskError::Condition`].
+    fn set_condition(&mut self, condition: usize) -> Result<(), TaskError> {
+        environment::check_condition(self, condition)
+    }
+    /// The start-state noise of the reset distribution.
+    fn reset_noise(&self) -> ResetNoise;
+    /// Sets the start-state noise. Errors: [`TaskError::Setting`] for a negative or
+    /// non-finite deviation (nothing changes then).
+    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError>;
     /// Whether the final state of an episode counts as success.
     fn success(&self, final_state: &State) -> bool;
     /// Named scalar measures of the final state, for reports (distances, angles …).
     fn measures(&self, final_state: &State) -> Vec<(&'static str, f64)>;
 
-    /// Dimension of the observation a learned policy sees. Default `nq + nv`.
-    fn obs_dim(&self) -> usize {
-        self.model().nq() + self.model().nv()
-    }
-    /// Writes the observation of `data` (positions up to date: after a forward pass) to `obs`
-    /// (obs_dim). Default: `qpos` then `qvel`.
-    fn observe(&self, data: &crate::sim::Data, obs: &mut [f64]) {
-        let nq = self.model().nq();
-        obs[..nq].copy_from_slice(data.qpos());
-        obs[nq..].copy_from_slice(data.qvel());
-    }
-
-    /// The iLQG problem of this task.
+    /// The iLQG problem of this task from its start state (current condition and stage).
     fn problem(&self) -> Result<Problem<'_, Self::Running, Self::Terminal>, ProblemError> {
         let (running, running_residual) = self.running();
         let (terminal, terminal_residual) = self.terminal();
@@ -83,7 +87,7 @@ pub trait PlanningTask: Sync {
             terminal,
             terminal_residual,
             self.horizon(),
-            self.substeps(),
+            self.frame_skip(),
             self.initial_state(),
             self.initial_ctrls(),
         )
@@ -167,7 +171,7 @@ pub fn plan_with_progress<T: PlanningTask>(
         if stage + 1 < stages {
             stage_settings.max_iterations = settings.max_iterations.min(EARLY_STAGE_ITERATIONS);
         }
-        let mut solver = crate::control::ilqg::Ilqg::new(&mut problem, stage_settings)?;
+        let mut solver = crate::control::ilqg::Ilqg::new(problem, stage_settings)?;
         let outcome = solver.solve_with_progress(|s| progress(stage, s))?;
         stats.extend_from_slice(solver.stats());
         ctrls = solver.nominal().ctrls.clone();

@@ -6,11 +6,18 @@
 //! l2 10, α 1e-5; terminal: l1 1, ×10), and an effort term `½ Σ wᵤ u²`. Success: at the last
 //! step the peg bottom is inside the opening (each horizontal offset below half the opening)
 //! and less than 0.05 above the hole floor.
+//!
+//! As an environment: observation `qpos`, `qvel`, then the peg bottom and top relative to
+//! their targets at the hole floor (m); action = the joint torques (clamped by the model);
+//! reward = − the planning cost of the step (the last step also pays the terminal cost); goal
+//! and success: the final state inserts the peg (above); reset: one of the four hole offsets
+//! ([`Peg::conditions`]) and the start posture plus [`ResetNoise`] (default 0.05 rad per
+//! joint). The reset parameters are the hole's offset (m, 3 values).
 
-use super::PlanningTask;
+use super::{PlanningTask, ResetNoise, Task, TaskError};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
-use crate::sim::{Data, Model, SimResult, State};
+use crate::sim::{Data, Model, SimError, SimResult, State};
 
 /// Which peg model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -21,12 +28,21 @@ pub enum PegKind {
     Arm3d,
 }
 
-/// The insertion task for one hole offset.
+/// The insertion task; the hole moves per condition.
+#[derive(Debug, Clone)]
 pub struct Peg {
     kind: PegKind,
     model: Model,
     bottom: usize,
     top: usize,
+    hole: usize,
+    floor_site: usize,
+    /// The hole body's position in the model as loaded (m).
+    base_hole_pos: [f64; 3],
+    peg_length: f64,
+    offset: [f64; 3],
+    condition: usize,
+    reset_noise: ResetNoise,
     targets: [f64; 6],
     floor_targets: [f64; 6],
     stage: usize,
@@ -41,25 +57,20 @@ pub struct Peg {
 const AXIS_WEIGHTS: [f64; 3] = [2.0, 2.0, 1.0];
 
 impl Peg {
-    /// The task on `model` with the hole moved by `offset` (m, world frame; the planar slot only
-    /// moves along x and z).
+    /// The task on `model` in condition 0 (the first hole offset of [`Peg::conditions`]).
     ///
-    /// Errors: [`crate::sim::SimError::UnknownName`] if the model lacks the bodies and sites of the task
-    /// (`slot`/`hole`, `slot_floor`/`hole_floor`, `peg_bottom`, `peg_top`).
-    pub fn new(kind: PegKind, mut model: Model, offset: [f64; 3]) -> SimResult<Peg> {
+    /// Errors: [`crate::sim::SimError::UnknownName`] if the model lacks the bodies and sites of
+    /// the task (`slot`/`hole`, `slot_floor`/`hole_floor`, `peg_bottom`, `peg_top`).
+    pub fn new(kind: PegKind, model: Model) -> SimResult<Peg> {
         let (hole_body, floor_site, half_opening, peg_length) = match kind {
             PegKind::Planar => ("slot", "slot_floor", 0.025, 0.5),
             PegKind::Arm3d => ("hole", "hole_floor", 0.033, 0.3),
         };
         let hole = model.body_id(hole_body)?;
-        let mut pos = model.body_pos(hole)?;
-        for i in 0..3 {
-            pos[i] += offset[i];
-        }
-        model.set_body_pos(hole, pos)?;
+        let base_hole_pos = model.body_pos(hole)?;
         let bottom = model.site_id("peg_bottom")?;
         let top = model.site_id("peg_top")?;
-        let floor = model.site_id(floor_site)?;
+        let floor_site = model.site_id(floor_site)?;
         let mut data = Data::new(&model)?;
         let initial_qpos = match kind {
             PegKind::Planar => vec![0.0; model.nq()],
@@ -70,9 +81,6 @@ impl Peg {
                 data.qpos().to_vec()
             }
         };
-        data.forward(&model)?;
-        let f = data.site_pos(floor)?;
-        let targets = [f[0], f[1], f[2], f[0], f[1], f[2] + peg_length];
         let nu = model.nu();
         let effort = match kind {
             PegKind::Planar => vec![1e-3; nu],
@@ -84,19 +92,51 @@ impl Peg {
                     .collect()
             }
         };
-        Ok(Peg {
+        let mut peg = Peg {
             kind,
             model,
             bottom,
             top,
-            targets,
-            floor_targets: targets,
+            hole,
+            floor_site,
+            base_hole_pos,
+            peg_length,
+            offset: [0.0; 3],
+            condition: 0,
+            reset_noise: ResetNoise::default(),
+            targets: [0.0; 6],
+            floor_targets: [0.0; 6],
             stage: Self::STAGE_HEIGHTS.len() - 1,
             half_opening,
             initial_qpos,
             horizon: 100,
             effort,
-        })
+        };
+        peg.set_offset(Self::conditions(kind)[0])?;
+        Ok(peg)
+    }
+
+    /// Moves the hole by `offset` (m, world frame, from the model's own position; the planar
+    /// slot only moves along x and z) and the targets with it. The condition index stays.
+    /// Errors: [`crate::sim::SimError::NonFinite`] for a NaN offset.
+    pub fn set_offset(&mut self, offset: [f64; 3]) -> SimResult<()> {
+        let mut pos = self.base_hole_pos;
+        for i in 0..3 {
+            pos[i] += offset[i];
+        }
+        self.model.set_body_pos(self.hole, pos)?;
+        let mut data = Data::new(&self.model)?;
+        data.forward(&self.model)?;
+        let f = data.site_pos(self.floor_site)?;
+        self.floor_targets = [f[0], f[1], f[2], f[0], f[1], f[2] + self.peg_length];
+        self.offset = offset;
+        self.set_stage(self.stage);
+        Ok(())
+    }
+
+    /// The hole's current offset (m).
+    pub fn offset(&self) -> [f64; 3] {
+        self.offset
     }
 
     /// The four training conditions (hole offsets, m) of each kind.
@@ -179,9 +219,8 @@ impl Residual for PegResidual {
     }
 }
 
-impl PlanningTask for Peg {
-    type Running = PegResidual;
-    type Terminal = PegResidual;
+impl Task for Peg {
+    crate::planning_env_methods!();
 
     fn name(&self) -> &'static str {
         match self.kind {
@@ -192,13 +231,34 @@ impl PlanningTask for Peg {
     fn model(&self) -> &Model {
         &self.model
     }
-    fn initial_state(&self) -> State {
-        let mut data = Data::new(&self.model).expect("Data");
-        data.qpos_mut().copy_from_slice(&self.initial_qpos);
-        data.state()
-    }
     fn horizon(&self) -> usize {
         self.horizon
+    }
+    fn frame_skip(&self) -> usize {
+        5
+    }
+    fn conditions(&self) -> usize {
+        Self::conditions(self.kind).len()
+    }
+    /// The hole's offset (m, 3 values).
+    fn params(&self) -> Vec<f64> {
+        self.offset.to_vec()
+    }
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        let offset: [f64; 3] = params.try_into().map_err(|_| SimError::Dimension {
+            what: "peg reset parameters (hole offset)",
+            expected: 3,
+            got: params.len(),
+        })?;
+        if let Some(i) = offset.iter().position(|v| !v.is_finite()) {
+            return Err(SimError::NonFinite {
+                what: "hole offset",
+                index: i,
+                value: offset[i],
+            }
+            .into());
+        }
+        Ok(self.set_offset(offset)?)
     }
     fn obs_dim(&self) -> usize {
         self.model.nq() + self.model.nv() + 6
@@ -216,11 +276,36 @@ impl PlanningTask for Peg {
             }
         }
     }
+}
+
+impl PlanningTask for Peg {
+    type Running = PegResidual;
+    type Terminal = PegResidual;
+
+    fn initial_state(&self) -> State {
+        let mut data = Data::new(&self.model).expect("Data");
+        data.qpos_mut().copy_from_slice(&self.initial_qpos);
+        data.state()
+    }
     fn set_horizon(&mut self, horizon: usize) {
         self.horizon = horizon;
     }
-    fn substeps(&self) -> usize {
-        5
+    fn condition(&self) -> usize {
+        self.condition
+    }
+    fn set_condition(&mut self, condition: usize) -> Result<(), TaskError> {
+        super::environment::check_condition(self, condition)?;
+        self.set_offset(Self::conditions(self.kind)[condition])?;
+        self.condition = condition;
+        Ok(())
+    }
+    fn reset_noise(&self) -> ResetNoise {
+        self.reset_noise
+    }
+    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
+        noise.check(self.name())?;
+        self.reset_noise = noise;
+        Ok(())
     }
     fn running(&self) -> (Vec<Term>, PegResidual) {
         let nu = self.model.nu();

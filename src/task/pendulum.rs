@@ -1,16 +1,24 @@
 //! Pendulum swing-up: θ = 0 hangs down, θ = π is upright; the torque limit (2 N·m) is below
 //! m·g·l (4.9 N·m), so the plan must pump energy.
 
-use super::{PlanningTask, wrap_angle};
+//!
+//! As an environment: observation (θ, θ̇); action = the torque (N·m, clamped to ±2 by the
+//! model); reward = − the planning cost of the step (the last step also pays the terminal
+//! cost); goal and success: the final state is upright (|θ − π| < 0.05, |θ̇| < 0.1); reset:
+//! hanging still plus [`ResetNoise`] (default 0.05 rad on θ); one condition.
+
+use super::{PlanningTask, ResetNoise, Task, TaskError, planning, wrap_angle};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
 
 /// The swing-up task on `models/pendulum.xml` (or a swapped-in model of the same shape).
+#[derive(Debug, Clone)]
 pub struct Pendulum {
     model: Model,
     /// Control steps (0.01 s each). Default 400.
     pub horizon: usize,
+    reset_noise: ResetNoise,
 }
 
 impl Pendulum {
@@ -21,6 +29,7 @@ impl Pendulum {
         Ok(Pendulum {
             model,
             horizon: 400,
+            reset_noise: ResetNoise::default(),
         })
     }
 }
@@ -54,9 +63,8 @@ impl Residual for UprightResidual {
     }
 }
 
-impl PlanningTask for Pendulum {
-    type Running = UprightResidual;
-    type Terminal = UprightResidual;
+impl Task for Pendulum {
+    crate::planning_env_methods!();
 
     fn name(&self) -> &'static str {
         "pendulum"
@@ -64,17 +72,43 @@ impl PlanningTask for Pendulum {
     fn model(&self) -> &Model {
         &self.model
     }
-    fn initial_state(&self) -> State {
-        Data::new(&self.model).expect("Data").state()
+    fn obs_dim(&self) -> usize {
+        2
+    }
+    fn observe(&self, data: &Data, obs: &mut [f64]) {
+        planning::observe_state(data, obs);
     }
     fn horizon(&self) -> usize {
         self.horizon
     }
+    fn frame_skip(&self) -> usize {
+        1
+    }
+    fn params(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        planning::no_params(self, params)
+    }
+}
+
+impl PlanningTask for Pendulum {
+    type Running = UprightResidual;
+    type Terminal = UprightResidual;
+
+    fn initial_state(&self) -> State {
+        Data::new(&self.model).expect("Data").state()
+    }
     fn set_horizon(&mut self, horizon: usize) {
         self.horizon = horizon;
     }
-    fn substeps(&self) -> usize {
-        1
+    fn reset_noise(&self) -> ResetNoise {
+        self.reset_noise
+    }
+    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
+        noise.check("pendulum")?;
+        self.reset_noise = noise;
+        Ok(())
     }
     fn initial_ctrls(&self) -> Vec<f64> {
         // Hanging still is a stationary point of the cost: start from a small push.

@@ -10,6 +10,7 @@
 //! All buffers are allocated by [`Ilqg::new`]; iterations reuse them.
 
 mod backward;
+mod planner;
 mod rollout;
 
 use std::sync::Mutex;
@@ -19,6 +20,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 pub use backward::Regularization;
+pub use planner::IlqgPlanner;
 pub use rollout::Trajectory;
 
 use backward::{Backward, BackwardFailure, Gains, SweepInputs};
@@ -163,8 +165,8 @@ pub struct IlqgOutcome {
 }
 
 /// The iLQG solver with all its workspaces.
-pub struct Ilqg<'p, 'm, R: Residual, RT: Residual> {
-    problem: &'p mut Problem<'m, R, RT>,
+pub struct Ilqg<'m, R: Residual, RT: Residual> {
+    problem: Problem<'m, R, RT>,
     /// Settings; may be changed between calls.
     pub settings: IlqgSettings,
     nu: usize,
@@ -192,11 +194,11 @@ pub struct Ilqg<'p, 'm, R: Residual, RT: Residual> {
     stats: Vec<IterationStats>,
 }
 
-impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
+impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
     /// Allocates every workspace for `problem` and rolls out its initial controls.
     ///
     /// Errors: [`SimError`] if a Data cannot be made or the initial rollout fails.
-    pub fn new(problem: &'p mut Problem<'m, R, RT>, settings: IlqgSettings) -> SimResult<Self> {
+    pub fn new(problem: Problem<'m, R, RT>, settings: IlqgSettings) -> SimResult<Self> {
         let model = problem.model;
         let s = model.sizes();
         let (nx, nu, horizon) = (s.nx(), s.nu, problem.horizon);
@@ -274,7 +276,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
 
     /// Rolls out rollout `i` with step `alpha`; `open_loop` ignores the gains.
     fn roll(&mut self, i: usize, alpha: f64, open_loop: bool) {
-        let p = &*self.problem;
+        let p = &self.problem;
         let zero_gains;
         let gains: &[f64] = if open_loop {
             zero_gains = vec![0.0; self.gains.len()];
@@ -336,6 +338,17 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
 
     /// The problem being solved.
     pub fn problem(&self) -> &Problem<'m, R, RT> {
+        &self.problem
+    }
+
+    /// The problem, to edit between iterations (cost weights, targets). Sizes must not change:
+    /// the workspaces were allocated for them.
+    pub fn problem_mut(&mut self) -> &mut Problem<'m, R, RT> {
+        &mut self.problem
+    }
+
+    /// Gives the problem back (with the start state of the last solve).
+    pub fn into_problem(self) -> Problem<'m, R, RT> {
         self.problem
     }
 
@@ -353,14 +366,19 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
         Ok(())
     }
 
-    /// MPC warm start: shifts the plan by one knot (the last knot's control, gains and
-    /// feedforward are held), makes `state` the new start, and re-rolls the shifted policy
-    /// with its feedback from that state, `u = ū + K (x ⊖ x̄)`, as the new nominal.
+    /// MPC warm start: shifts the plan by one knot ([`Ilqg::shift_plan`]), makes `state` the
+    /// new start, and re-rolls the shifted policy with its feedback from that state
+    /// ([`Ilqg::reroll`]).
     ///
     /// Errors: [`SimError`] if the state does not fit or the re-roll fails.
     pub fn shift_and_reroll(&mut self, state: &crate::sim::State) -> SimResult<()> {
-        state.check_sizes(&self.problem.model.sizes())?;
-        state.check_finite()?;
+        self.shift_plan();
+        self.reroll(state)
+    }
+
+    /// Shifts the plan by one knot: states, controls, gains and feedforward move one step
+    /// earlier, and the last knot holds its control, gains and feedforward.
+    pub fn shift_plan(&mut self) {
         let nu = self.nu;
         let horizon = self.problem.horizon;
         let per_knot = self.gains.len() / horizon;
@@ -381,6 +399,15 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
                 .copy_within((last - 1) * nu..last * nu, last * nu);
             self.quu.rotate_left(nu * nu);
         }
+    }
+
+    /// Makes `state` the start and re-rolls the current policy with its feedback from it,
+    /// `u = ū + K (x ⊖ x̄)`, as the new nominal.
+    ///
+    /// Errors: [`SimError`] if the state does not fit or the re-roll fails.
+    pub fn reroll(&mut self, state: &crate::sim::State) -> SimResult<()> {
+        state.check_sizes(&self.problem.model.sizes())?;
+        state.check_finite()?;
         self.problem.initial_state.copy_from(state);
         self.roll(0, 0.0, false);
         if let Some(e) = &self.rollouts[0].error {
@@ -397,7 +424,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
     /// Returns that pass's outcome and its thread-seconds during the finite differences.
     /// Errors: a finite-difference error.
     fn linearize_and_backward(&mut self) -> SimResult<(Result<f64, BackwardFailure>, f64)> {
-        let p = &mut *self.problem;
+        let p = &mut self.problem;
         let horizon = p.horizon;
         self.terminal_linearizer.residual_jacobian(
             p.model,
@@ -473,7 +500,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
     }
 
     fn backward_pass(&mut self) -> Result<f64, BackwardFailure> {
-        let p = &mut *self.problem;
+        let p = &mut self.problem;
         let mut out = Gains {
             gains: &mut self.gains,
             feedforward: &mut self.feedforward,
@@ -530,7 +557,7 @@ impl<'p, 'm, R: Residual, RT: Residual> Ilqg<'p, 'm, R, RT> {
         let cost = self.nominal.cost;
         match self.settings.line_search {
             LineSearch::Parallel { .. } => {
-                let p = &*self.problem;
+                let p = &self.problem;
                 let policy_parts = (&self.nominal, &self.gains, &self.feedforward);
                 let (lower, upper) = (&self.lower, &self.upper);
                 self.rollouts
@@ -827,5 +854,40 @@ impl SweepJob<'_> {
     /// The knot the sweep needs next, if it is not done or failed.
     fn waiting_on(&self) -> Option<usize> {
         (self.failure.is_none() && self.remaining > 0).then(|| self.remaining - 1)
+    }
+}
+
+impl crate::settings::Validate for IlqgSettings {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        use crate::settings::{at_least, between, non_negative, positive};
+        at_least("max_iterations", self.max_iterations, 1)?;
+        non_negative("tolerance_cost", self.tolerance_cost)?;
+        non_negative("tolerance_gradient", self.tolerance_gradient)?;
+        match self.line_search {
+            LineSearch::Parallel { steps } => at_least("line_search.steps", steps, 1)?,
+            LineSearch::Armijo { factor, armijo } => {
+                between("line_search.factor", factor, 0.0, 1.0)?;
+                between("line_search.armijo", armijo, 0.0, 1.0)?;
+            }
+        }
+        between("min_step", self.min_step, 0.0, 1.0 + f64::EPSILON)?;
+        non_negative("regularization_initial", self.regularization_initial)?;
+        if !(self.regularization_factor.is_finite() && self.regularization_factor > 1.0) {
+            return Err(crate::settings::SettingError::new(
+                "regularization_factor",
+                self.regularization_factor,
+                "must be finite and > 1",
+            ));
+        }
+        positive("regularization_min", self.regularization_min)?;
+        positive("regularization_max", self.regularization_max)?;
+        if self.regularization_max < self.regularization_min {
+            return Err(crate::settings::SettingError::new(
+                "regularization_max",
+                self.regularization_max,
+                format!("must be ≥ regularization_min ({})", self.regularization_min),
+            ));
+        }
+        positive("fd_eps", self.fd_eps)
     }
 }

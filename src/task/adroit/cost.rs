@@ -11,7 +11,7 @@ use crate::control::cost::{Residual, Term};
 use crate::control::linalg::dot;
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimError};
-use crate::task::env_task::EnvTask;
+use crate::task::Task;
 
 /// The finger-flexion actuators the grasp term closes (index, middle, ring, little: joints 2,
 /// 1, 0 of each) and the thumb's flexion.
@@ -305,5 +305,25 @@ impl Residual for AdroitResidual {
         {
             *o = (c - mid) / half;
         }
+    }
+}
+
+impl crate::settings::Validate for CostWeights {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        use crate::settings::{finite, non_negative};
+        for (name, w) in [
+            ("reach", self.reach),
+            ("grasp", self.grasp),
+            ("grasp_radius", self.grasp_radius),
+            ("goal", self.goal),
+            ("lift", self.lift),
+            ("effort", self.effort),
+            ("orient", self.orient),
+            ("pen_damping", self.pen_damping),
+        ] {
+            non_negative(name, w)?;
+        }
+        finite("grasp_closure", self.grasp_closure)?;
+        finite("hammer_on_table", self.hammer_on_table)
     }
 }

@@ -27,9 +27,9 @@ pub mod synergy;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::models::{self, ModelPathError};
+use crate::models;
 use crate::sim::{Data, Model, SimError};
-use crate::task::env_task::{EnvTask, StepEval, TaskError};
+use crate::task::environment::{StepEval, Task, TaskError, check_condition};
 
 /// Which ADROIT task.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -254,7 +254,7 @@ impl Adroit {
     }
 
     /// The model, mutably (for planning copies: a coarser timestep). Reset parameters are
-    /// written by [`EnvTask::reset`] / [`EnvTask::set_params`].
+    /// written by [`Task::reset`] / [`Task::set_params`].
     pub fn model_mut(&mut self) -> &mut Model {
         &mut self.model
     }
@@ -329,7 +329,9 @@ impl Adroit {
     }
 }
 
-impl EnvTask for Adroit {
+impl Task for Adroit {
+    type Scratch = ();
+
     fn name(&self) -> &'static str {
         self.kind.name()
     }
@@ -368,13 +370,30 @@ impl EnvTask for Adroit {
         self.action_map.to_ctrl(action, ctrl);
     }
 
-    fn reset(&mut self, rng: &mut dyn rand::RngCore, data: &mut Data) -> Result<(), SimError> {
+    fn reset(
+        &mut self,
+        condition: usize,
+        rng: &mut dyn rand::RngCore,
+        data: &mut Data,
+    ) -> Result<(), TaskError> {
+        check_condition(self, condition)?;
         data.reset(&self.model)?;
         let params = self.sample_params(rng);
         self.set_params(&params)?;
         data.qpos_mut().fill(0.0);
         data.qvel_mut().fill(0.0);
-        data.forward(&self.model)
+        Ok(data.forward(&self.model)?)
+    }
+
+    fn step(
+        &self,
+        _scratch: &mut (),
+        data: &mut Data,
+        ctrl: &[f64],
+        _last: bool,
+    ) -> Result<StepEval, TaskError> {
+        data.control_step(&self.model, ctrl, FRAME_SKIP)?;
+        Ok(self.evaluate(data))
     }
 
     fn observe(&self, data: &Data, obs: &mut [f64]) {
@@ -387,7 +406,18 @@ impl EnvTask for Adroit {
         }
     }
 
-    fn evaluate(&self, data: &Data) -> StepEval {
+    fn params(&self) -> Vec<f64> {
+        self.current_params()
+    }
+
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        Ok(self.write_params(params)?)
+    }
+}
+
+impl Adroit {
+    /// The reward, goal flag and termination of `data` as it is after a control step.
+    pub fn evaluate(&self, data: &Data) -> StepEval {
         let (dense, goal) = self.dense(data);
         let reward = match self.settings.reward {
             RewardKind::Dense => dense,
@@ -410,7 +440,8 @@ impl EnvTask for Adroit {
         }
     }
 
-    fn params(&self) -> Vec<f64> {
+    /// The current reset parameters (see [`Task::params`]).
+    fn current_params(&self) -> Vec<f64> {
         let m = &self.model;
         let params = match &self.spec {
             Spec::Door(d) => m.body_pos(d.frame).map(|p| p.to_vec()),
@@ -424,7 +455,7 @@ impl EnvTask for Adroit {
         params.expect("ids were checked at construction")
     }
 
-    fn set_params(&mut self, params: &[f64]) -> Result<(), SimError> {
+    fn write_params(&mut self, params: &[f64]) -> Result<(), SimError> {
         if params.len() != self.kind.params_len() {
             return Err(SimError::Dimension {
                 what: "reset parameters",
@@ -447,7 +478,8 @@ impl EnvTask for Adroit {
         }
     }
 
-    fn sample_params(&self, rng: &mut dyn rand::RngCore) -> Vec<f64> {
+    /// Draws reset parameters from the reset distribution without writing them.
+    pub fn sample_params(&self, rng: &mut dyn rand::RngCore) -> Vec<f64> {
         let m = &self.model;
         let mut u = |lo: f64, hi: f64| rng.random_range(lo..hi);
         match &self.spec {
@@ -469,12 +501,6 @@ impl EnvTask for Adroit {
                 vec![x, y, ball[2], tx, ty, tz]
             }
         }
-    }
-}
-
-impl From<ModelPathError> for TaskError {
-    fn from(e: ModelPathError) -> Self {
-        TaskError::ModelPath(e.to_string())
     }
 }
 

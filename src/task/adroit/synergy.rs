@@ -9,7 +9,7 @@
 use super::{Adroit, AdroitKind};
 use crate::control::sampling::ControlSpace;
 use crate::sim::SimError;
-use crate::task::env_task::EnvTask;
+use crate::task::Task;
 
 const FINGERS: [&str; 12] = [
     "A_FFJ2", "A_FFJ1", "A_FFJ0", "A_MFJ2", "A_MFJ1", "A_MFJ0", "A_RFJ2", "A_RFJ1", "A_RFJ0",

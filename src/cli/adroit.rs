@@ -1,0 +1,427 @@
+//! The ADROIT binaries (relocate, door, hammer, pen): `mpc` (the sampling-MPC expert over N
+//! reset seeds: success rate, return, seconds per episode) and the learning commands
+//! ([`super::learning`]: `demos`, `bc`, `dagger`, `eval`) with that expert. Every command
+//! writes a run directory whose `config.toml` holds every setting, flags included.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use serde::{Deserialize, Serialize};
+
+use super::Common;
+use super::config::{self, ConfigError};
+use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
+use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
+use crate::io::run_dir::RunDir;
+use crate::learn::adroit_expert::{ExpertSettings, SamplingExpert};
+use crate::settings::{SettingError, Validate};
+use crate::sim::Model;
+use crate::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode, RewardKind};
+
+/// Task flags of every ADROIT subcommand.
+#[derive(Args, Debug, Clone, Default)]
+pub struct AdroitArgs {
+    /// Episodes to run (`mpc`, `demos`, `eval`); overrides `[run] episodes` (default 10).
+    #[arg(long)]
+    pub episodes: Option<usize>,
+    /// Horizon and termination: `paper` (pen 100 steps, ends when dropped; others 200) or
+    /// `gymnasium` (200 everywhere, never terminated). Overrides `[task] horizon`.
+    #[arg(long, value_enum)]
+    pub horizon: Option<HorizonArg>,
+    /// Dense (shaped) or sparse (+10 / −0.1) reward. Overrides `[task] reward`.
+    #[arg(long, value_enum)]
+    pub reward: Option<RewardArg>,
+}
+
+/// `--horizon` values.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum HorizonArg {
+    /// The DAPG paper's horizons.
+    Paper,
+    /// Gymnasium's.
+    Gymnasium,
+}
+
+/// `--reward` values.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum RewardArg {
+    /// Shaped.
+    Dense,
+    /// Sparse.
+    Sparse,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug, Clone)]
+pub enum Command {
+    /// Runs the expert (predictive-sampling MPC on the task's planning cost, replanning at
+    /// every control step) for --episodes episodes from the reset distribution. Writes
+    /// config.toml, episodes.jsonl, summary.json; prints seconds_per_episode and success_rate.
+    Mpc {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+    },
+    /// Records expert demonstrations to an .npz dataset (observations, actions in [−1, 1],
+    /// rewards, terminated/truncated, episode boundaries, each episode's initial task state:
+    /// the physics state then the reset parameters; numpy opens it with np.load).
+    Demos {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Dataset file to append to (default: demos.npz in the run directory). An existing
+        /// file is extended; it is replaced only once the new file is complete.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: Option<PathBuf>,
+    },
+    /// Behaviour cloning on a dataset (from `demos`); evaluates the policy over
+    /// --eval-episodes episodes; writes policy.safetensors (+ .json), metrics.jsonl, loss.svg /
+    /// .png, summary.json; prints success_rate last.
+    Bc {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// The dataset.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: PathBuf,
+    },
+    /// DAgger with the sampling expert: β-mixed roll-outs, expert labels at every visited
+    /// state, aggregated data, retraining, evaluation after every iteration. `--compare-bc`
+    /// also runs behaviour cloning with the same budget of expert labels.
+    Dagger {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// Also run behaviour cloning with the same label budget.
+        #[arg(long)]
+        compare_bc: bool,
+    },
+    /// Evaluates a neural checkpoint (policy.safetensors from a trainer) with its mean action
+    /// over --episodes episodes: success rate and mean return.
+    Eval {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// The checkpoint.
+        #[arg(long, value_name = "FILE.safetensors")]
+        checkpoint: PathBuf,
+    },
+}
+
+impl Command {
+    fn name(&self) -> &'static str {
+        match self {
+            Command::Mpc { .. } => "mpc",
+            Command::Demos { .. } => "demos",
+            Command::Bc { .. } => "bc",
+            Command::Dagger { .. } => "dagger",
+            Command::Eval { .. } => "eval",
+        }
+    }
+    fn task_args(&self) -> &AdroitArgs {
+        match self {
+            Command::Mpc { task }
+            | Command::Demos { task, .. }
+            | Command::Bc { task, .. }
+            | Command::Dagger { task, .. }
+            | Command::Eval { task, .. } => task,
+        }
+    }
+}
+
+/// The command line of an ADROIT binary.
+#[derive(Parser, Debug)]
+pub struct Cli {
+    /// Flags every binary has.
+    #[command(flatten)]
+    pub common: Common,
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The `[run]` table: what the flags set.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSettings {
+    /// Seed of everything random. Default 0.
+    pub seed: u64,
+    /// Episodes of `mpc`, `demos` and `eval`. Default 10.
+    pub episodes: usize,
+    /// DAgger: also run BC at the same label budget. Default false.
+    pub compare_bc: bool,
+    /// The model file (default: the fetched gymnasium-robotics model).
+    pub model: Option<PathBuf>,
+    /// The dataset of `bc` (input) or `demos` (file to extend).
+    pub dataset: Option<PathBuf>,
+    /// The checkpoint of `eval`.
+    pub checkpoint: Option<PathBuf>,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            seed: 0,
+            episodes: 10,
+            compare_bc: false,
+            model: None,
+            dataset: None,
+            checkpoint: None,
+        }
+    }
+}
+
+/// The config of an ADROIT binary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AdroitConfig {
+    /// What the flags set.
+    pub run: RunSettings,
+    /// Horizon mode and reward.
+    pub task: AdroitSettings,
+    /// The expert's planner and cost weights (default: the task's,
+    /// [`ExpertSettings::for_task`]).
+    pub expert: ExpertSettings,
+    /// Learning: DAgger, behaviour cloning, evaluation.
+    pub learn: LearnConfig,
+}
+
+impl Default for AdroitConfig {
+    fn default() -> Self {
+        AdroitConfig::defaults_for(AdroitKind::Relocate)
+    }
+}
+
+impl AdroitConfig {
+    /// The defaults of `kind`, with DAgger sized for the sampling expert (about 13 s per
+    /// expert episode on two cores): 6 iterations of 4 episodes, 20 evaluation episodes, the
+    /// DAPG paper's 32 × 32 policy.
+    pub fn defaults_for(kind: AdroitKind) -> AdroitConfig {
+        let mut learn = LearnConfig::default();
+        learn.dagger.bc.hidden = vec![32, 32];
+        learn.bc.hidden = vec![32, 32];
+        AdroitConfig {
+            run: RunSettings::default(),
+            task: AdroitSettings::default(),
+            expert: ExpertSettings::for_task(kind),
+            learn,
+        }
+    }
+
+    /// Applies the command's flags over the config.
+    pub fn apply(&mut self, common: &Common, command: &Command) {
+        if let Some(s) = common.seed {
+            self.run.seed = s;
+        }
+        if let Some(m) = &common.model {
+            self.run.model = Some(m.clone());
+        }
+        let t = command.task_args();
+        if let Some(e) = t.episodes {
+            self.run.episodes = e;
+        }
+        if let Some(h) = t.horizon {
+            self.task.horizon = match h {
+                HorizonArg::Paper => HorizonMode::Paper,
+                HorizonArg::Gymnasium => HorizonMode::Gymnasium,
+            };
+        }
+        if let Some(r) = t.reward {
+            self.task.reward = match r {
+                RewardArg::Dense => RewardKind::Dense,
+                RewardArg::Sparse => RewardKind::Sparse,
+            };
+        }
+        match command {
+            Command::Bc { learn, dataset, .. } => {
+                self.learn.apply(learn);
+                self.run.dataset = Some(dataset.clone());
+            }
+            Command::Dagger {
+                learn, compare_bc, ..
+            } => {
+                self.learn.apply(learn);
+                self.run.compare_bc |= *compare_bc;
+            }
+            Command::Demos { dataset, .. } => {
+                if let Some(d) = dataset {
+                    self.run.dataset = Some(d.clone());
+                }
+            }
+            Command::Eval { checkpoint, .. } => self.run.checkpoint = Some(checkpoint.clone()),
+            Command::Mpc { .. } => {}
+        }
+    }
+}
+
+impl Validate for AdroitConfig {
+    fn validate(&self) -> Result<(), SettingError> {
+        if self.run.seed > i64::MAX as u64 {
+            return Err(SettingError::new(
+                "run.seed",
+                self.run.seed,
+                format!("must be at most {} (TOML integers)", i64::MAX),
+            ));
+        }
+        crate::settings::at_least("run.episodes", self.run.episodes, 1)?;
+        self.expert.validate().map_err(|e| e.within("expert"))?;
+        self.learn.validate().map_err(|e| e.within("learn"))
+    }
+}
+
+/// Loads the config of an ADROIT run: the task's defaults, the file merged over them, the
+/// flags over that, all validated.
+pub fn load_config(
+    kind: AdroitKind,
+    common: &Common,
+    command: &Command,
+) -> Result<AdroitConfig, ConfigError> {
+    let mut config = config::load(&AdroitConfig::defaults_for(kind), common.config.as_deref())?;
+    config.apply(common, command);
+    config.validate().map_err(|source| ConfigError::Setting {
+        path: PathBuf::from("<flags>"),
+        source,
+    })?;
+    Ok(config)
+}
+
+#[derive(Serialize)]
+struct EpisodeLine {
+    episode: usize,
+    seed: u64,
+    episode_return: f64,
+    steps: usize,
+    goal_steps: usize,
+    success: bool,
+    terminated: bool,
+    error: Option<String>,
+}
+
+fn episode_line(s: &EpisodeSummary) -> EpisodeLine {
+    EpisodeLine {
+        episode: s.episode,
+        seed: s.seed,
+        episode_return: s.episode_return,
+        steps: s.steps,
+        goal_steps: s.goal_steps,
+        success: s.success,
+        terminated: s.terminated,
+        error: s.error.clone(),
+    }
+}
+
+/// Runs an ADROIT binary.
+pub fn main(kind: AdroitKind) -> Result<()> {
+    super::init_logging();
+    let cli = Cli::parse();
+    run(kind, &cli.common, &cli.command)
+}
+
+/// [`main`] on parsed arguments.
+pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
+    let threads = common.thread_pool()?;
+    let config = load_config(kind, common, command)?;
+    let task = match &config.run.model {
+        Some(path) => {
+            let model = Model::from_xml_path(path)
+                .with_context(|| format!("loading --model {}", path.display()))?;
+            Adroit::new(kind, model, config.task)?
+        }
+        None => Adroit::load(kind, config.task)?,
+    };
+    let expert = config.expert;
+    // Checks the settings against the model before any episode runs.
+    let probe = SamplingExpert::new(&task, expert)?;
+    let cmd = command.name();
+    let run = RunDir::create(common.out.as_deref(), kind.name(), cmd)?;
+    run.write_toml("config.toml", &config)?;
+    eprintln!(
+        "{} {cmd}: run directory {}",
+        kind.name(),
+        run.path().display()
+    );
+    let make_expert = || -> Result<Box<dyn Policy + Send>, crate::env::PolicyError> {
+        Ok(Box::new(SamplingExpert::new(&task, expert)?))
+    };
+    let ctx = learning::RunContext {
+        task: &task,
+        run: &run,
+        seed: config.run.seed,
+    };
+    match command {
+        Command::Mpc { .. } => {}
+        Command::Demos { .. } => {
+            return learning::demos(
+                &ctx,
+                &make_expert,
+                config.run.episodes,
+                config.run.dataset.as_deref(),
+            );
+        }
+        Command::Bc { dataset, .. } => {
+            return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);
+        }
+        Command::Dagger { .. } => {
+            return learning::run_dagger(
+                &ctx,
+                &make_expert,
+                &config.learn.dagger,
+                config.run.compare_bc,
+            );
+        }
+        Command::Eval { checkpoint, .. } => {
+            return learning::eval(&ctx, checkpoint, config.run.episodes);
+        }
+    }
+    // `mpc`: the expert over the episodes.
+    println!("planner: {}", probe.describe());
+    let episodes = config.run.episodes;
+    let mut vec_env = VecEnv::new(&task, threads.min(episodes))?;
+    let bar = progress_bar(episodes as u64, &format!("{} expert", kind.name()));
+    let started = Instant::now();
+    let summaries = vec_env.run_episodes(
+        config.run.seed,
+        EpisodeOptions::new(episodes),
+        |_| SamplingExpert::new(&task, expert).map_err(Into::into),
+        &|done| bar.set_position(done as u64),
+    )?;
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    let lines: Vec<EpisodeLine> = summaries.iter().map(episode_line).collect();
+    run.write_jsonl("episodes.jsonl", &lines)?;
+    let eval = Evaluation::of(&summaries);
+    let seconds_per_episode = seconds / episodes as f64;
+    run.write_json(
+        "summary.json",
+        &serde_json::json!({
+            "task": kind.name(),
+            "policy": probe.describe(),
+            "evaluation": eval,
+            "seconds_per_episode": seconds_per_episode,
+            "threads": threads,
+        }),
+    )?;
+    for s in summaries.iter().filter(|s| s.error.is_some()) {
+        eprintln!(
+            "episode {} stopped early: {}",
+            s.episode,
+            s.error.as_deref().unwrap_or("")
+        );
+    }
+    println!("run: {}", run.path().display());
+    println!("episodes: {}", eval.episodes);
+    println!("failed_episodes: {}", eval.failed_episodes);
+    println!("mean_return: {:.3}", eval.mean_return);
+    println!("mean_goal_steps: {:.1}", eval.mean_goal_steps);
+    println!("seconds_per_episode: {seconds_per_episode:.2}");
+    println!("success_rate: {:.3}", eval.success_rate);
+    Ok(())
+}

@@ -1,0 +1,406 @@
+//! The learning subcommands every task binary has, over any [`Task`] and any expert:
+//! `demos` (expert episodes to an .npz dataset), `bc` (behaviour cloning on a dataset),
+//! `dagger` (DAgger, and with `--compare-bc` behaviour cloning at the same label budget) and
+//! `eval` (a checkpoint over episodes). Each writes into the run directory and prints
+//! `name: value` lines, the success rate last.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+
+use crate::env::{EpisodeOptions, Evaluation, Policy, PolicyError, VecEnv};
+use crate::io::checkpoint::{load_policy, save_policy};
+use crate::io::dataset::Dataset;
+use crate::io::plot::{Series, line_plot};
+use crate::io::run_dir::RunDir;
+use crate::learn::bc::{BcSettings, fit};
+use crate::learn::dagger::{DaggerSettings, IterationReport, dagger};
+use crate::learn::evaluate::evaluate;
+use crate::learn::experts::ExpertKind;
+use crate::learn::policy::NeuralPolicy;
+use crate::seeds::{self, Stream};
+use crate::sim::State;
+use crate::task::Task;
+
+/// Makes one expert (called once per worker of the episode runner).
+pub type ExpertFactory<'e> =
+    dyn Fn() -> Result<Box<dyn Policy + Send + 'e>, PolicyError> + Sync + 'e;
+
+/// Flags of the learning subcommands.
+#[derive(Args, Debug, Clone)]
+pub struct LearnArgs {
+    /// Which expert labels the states (planning tasks; the ADROIT tasks have one expert, the
+    /// sampling MPC).
+    #[arg(long, value_enum, default_value_t = ExpertKind::Mpc)]
+    pub expert: ExpertKind,
+    /// Standard deviation of the noise on the start state's qpos (rad or m; planning tasks).
+    #[arg(long)]
+    pub init_noise: Option<f64>,
+    /// Evaluation episodes (conditions cycle).
+    #[arg(long)]
+    pub eval_episodes: Option<usize>,
+    /// Behaviour-cloning loss (overrides the config's `[learn.bc] loss` and
+    /// `[learn.dagger.bc] loss`): mse on the mean, or nll (Gaussian negative log-likelihood,
+    /// which also fits log σ).
+    #[arg(long, value_enum)]
+    pub loss: Option<LossArg>,
+}
+
+/// `--loss` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LossArg {
+    /// Mean squared error of the mean action.
+    Mse,
+    /// Gaussian negative log-likelihood.
+    Nll,
+}
+
+impl LossArg {
+    /// The library's loss.
+    pub fn loss(self) -> crate::nn::BcLoss {
+        match self {
+            LossArg::Mse => crate::nn::BcLoss::Mse,
+            LossArg::Nll => crate::nn::BcLoss::Nll,
+        }
+    }
+}
+
+/// The `[learn]` table of a config file: DAgger (and its BC comparison), behaviour cloning
+/// of the `bc` subcommand, and the evaluation episodes of `bc` and `eval`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnConfig {
+    /// DAgger (and its BC comparison).
+    pub dagger: DaggerSettings,
+    /// Behaviour cloning of the `bc` subcommand.
+    pub bc: BcSettings,
+    /// Evaluation episodes of `bc` and `eval`. Default 20.
+    pub eval_episodes: usize,
+}
+
+impl Default for LearnConfig {
+    fn default() -> Self {
+        LearnConfig {
+            dagger: DaggerSettings::default(),
+            bc: BcSettings::default(),
+            eval_episodes: 20,
+        }
+    }
+}
+
+impl LearnConfig {
+    /// Applies the flags: `--eval-episodes` to every evaluation, `--loss` to both losses.
+    pub fn apply(&mut self, args: &LearnArgs) {
+        if let Some(e) = args.eval_episodes {
+            self.dagger.eval_episodes = e;
+            self.eval_episodes = e;
+        }
+        if let Some(l) = args.loss {
+            self.dagger.bc.loss = l.loss();
+            self.bc.loss = l.loss();
+        }
+    }
+}
+
+/// What every learning command works on: the task (its reset distribution as configured),
+/// the run directory and the seed.
+pub struct RunContext<'a, T: Task> {
+    /// The task.
+    pub task: &'a T,
+    /// The run directory.
+    pub run: &'a RunDir,
+    /// The run's seed.
+    pub seed: u64,
+}
+
+impl<T: Task> RunContext<'_, T> {
+    fn envs(&self) -> Result<VecEnv<T>> {
+        Ok(VecEnv::new(self.task, rayon::current_num_threads())?)
+    }
+
+    fn state_dim(&self) -> usize {
+        State::flat_len(&self.task.model().sizes()) + self.task.params().len()
+    }
+}
+
+/// A progress bar over `len` items.
+pub fn progress_bar(len: u64, message: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} eta {eta}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar.set_message(message.to_string());
+    bar
+}
+
+fn print_eval(prefix: &str, e: &Evaluation) {
+    println!("{prefix}mean_return: {:.4}", e.mean_return);
+    println!("{prefix}success_rate: {:.3}", e.success_rate);
+}
+
+/// `demos`: `episodes` expert episodes to an .npz dataset (appended to `dataset` if it names
+/// an existing file; default `demos.npz` in the run directory). Prints the file, its episode
+/// count and the expert's success rate. Episodes that failed are reported and not recorded.
+pub fn demos<T: Task>(
+    ctx: &RunContext<'_, T>,
+    make_expert: &ExpertFactory<'_>,
+    episodes: usize,
+    dataset: Option<&Path>,
+) -> Result<()> {
+    if episodes == 0 {
+        bail!("--episodes must be at least 1");
+    }
+    let path = dataset.map_or_else(|| ctx.run.file("demos.npz"), Path::to_path_buf);
+    let name = make_expert()?.name();
+    println!("expert: {name}");
+    let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
+    let mut envs = ctx.envs()?;
+    let summaries = envs.run_episodes(
+        ctx.seed,
+        EpisodeOptions::new(episodes).recorded(),
+        |_| make_expert(),
+        &|done| bar.set_position(done as u64),
+    )?;
+    bar.finish_and_clear();
+    let meta = serde_json::json!({
+        "task": ctx.task.name(),
+        "expert": name,
+        "seed": ctx.seed,
+        "model": ctx.task.model().source(),
+        "initial_state_layout": "State::to_flat (time, qpos, qvel, act, ctrl, qacc_warmstart, \
+            mocap, userdata, applied forces, extra) followed by the task's reset parameters",
+    });
+    let mut data = Dataset::new(
+        ctx.task.obs_dim(),
+        ctx.task.action_dim(),
+        ctx.state_dim(),
+        meta,
+    );
+    for s in &summaries {
+        match (&s.error, &s.record) {
+            (None, Some(r)) => data.push(r.clone())?,
+            (Some(e), _) => eprintln!("episode {} failed and is not recorded: {e}", s.episode),
+            (None, None) => unreachable!("recorded"),
+        }
+    }
+    let total = data.append_to_file(&path)?;
+    let eval = Evaluation::of(&summaries);
+    ctx.run.write_json("summary.json", &eval)?;
+    println!("dataset: {}", path.display());
+    println!("episodes_in_file: {}", total.episodes().len());
+    println!("failed_episodes: {}", eval.failed_episodes);
+    println!("mean_return: {:.4}", eval.mean_return);
+    println!("expert_success_rate: {:.3}", eval.success_rate);
+    Ok(())
+}
+
+/// `bc`: behaviour cloning on a dataset, then an evaluation over `eval_episodes`; writes
+/// `policy.safetensors` (+ `.json`), `metrics.jsonl`, `loss.svg`/`.png`, `summary.json`.
+pub fn bc<T: Task>(
+    ctx: &RunContext<'_, T>,
+    dataset_path: &Path,
+    settings: &BcSettings,
+    eval_episodes: usize,
+) -> Result<()> {
+    let name = ctx.task.name();
+    let data = Dataset::load(dataset_path)?;
+    if (data.obs_dim, data.act_dim) != (ctx.task.obs_dim(), ctx.task.action_dim()) {
+        bail!(
+            "{} has obs_dim {} / act_dim {}, the {name} task needs {} / {}",
+            dataset_path.display(),
+            data.obs_dim,
+            data.act_dim,
+            ctx.task.obs_dim(),
+            ctx.task.action_dim()
+        );
+    }
+    let (obs, act) = data.flat();
+    let mut rng = seeds::rng(ctx.seed, Stream::Init, 0);
+    let (policy, losses) = fit(&obs, &act, data.obs_dim, data.act_dim, settings, &mut rng)?;
+    let ckpt = ctx.run.file("policy.safetensors");
+    save_policy(
+        &ckpt,
+        &policy,
+        Some(name),
+        serde_json::json!({"algorithm": "bc", "dataset": dataset_path, "samples": data.steps(),
+            "settings": settings}),
+    )?;
+    #[derive(Serialize)]
+    struct Line {
+        epoch: usize,
+        loss: f64,
+    }
+    let lines: Vec<Line> = losses
+        .iter()
+        .enumerate()
+        .map(|(epoch, &loss)| Line { epoch, loss })
+        .collect();
+    ctx.run.write_jsonl("metrics.jsonl", &lines)?;
+    let neural = NeuralPolicy::new(policy);
+    let mut envs = ctx.envs()?;
+    let eval = evaluate(&mut envs, &neural, eval_episodes, ctx.seed)?;
+    ctx.run.write_json("summary.json", &eval)?;
+    let points: Vec<(f64, f64)> = lines
+        .iter()
+        .map(|l| ((l.epoch + 1) as f64, l.loss))
+        .collect();
+    line_plot(
+        &ctx.run.file("loss"),
+        &format!("{name}: behaviour cloning loss"),
+        "epoch",
+        "loss",
+        &[Series {
+            label: "train loss",
+            points: &points,
+        }],
+    )?;
+    println!("checkpoint: {}", ckpt.display());
+    println!("demonstrations: {}", data.episodes().len());
+    println!("samples: {}", data.steps());
+    println!(
+        "final_loss: {:.6}",
+        losses.last().copied().unwrap_or(f64::NAN)
+    );
+    println!("eval_episodes: {eval_episodes}");
+    print_eval("", &eval);
+    Ok(())
+}
+
+/// `eval`: a checkpoint's mean action over `episodes` evaluation episodes. Any hidden widths
+/// and activation load; the dimensions must be the task's.
+pub fn eval<T: Task>(ctx: &RunContext<'_, T>, checkpoint: &Path, episodes: usize) -> Result<()> {
+    let (policy, _) = load_policy(checkpoint)?;
+    if policy.obs_dim() != ctx.task.obs_dim() || policy.act_dim() != ctx.task.action_dim() {
+        bail!(
+            "{}: the checkpoint maps {} observations to {} actions; {} has {} and {}",
+            checkpoint.display(),
+            policy.obs_dim(),
+            policy.act_dim(),
+            ctx.task.name(),
+            ctx.task.obs_dim(),
+            ctx.task.action_dim()
+        );
+    }
+    let neural = NeuralPolicy::new(policy);
+    let mut envs = ctx.envs()?;
+    let e = evaluate(&mut envs, &neural, episodes, ctx.seed)?;
+    ctx.run.write_json("summary.json", &e)?;
+    println!("episodes: {episodes}");
+    println!("failed_episodes: {}", e.failed_episodes);
+    println!("mean_goal_steps: {:.1}", e.mean_goal_steps);
+    print_eval("", &e);
+    Ok(())
+}
+
+/// `dagger` (and `--compare-bc`): DAgger with experts from `make_expert`, and optionally
+/// behaviour cloning at the same label budget; state saved after every iteration in
+/// `<method>_state/` (a rerun on the same `--out` resumes); writes `metrics.jsonl`,
+/// `learning_curve.svg`/`.png`, `<method>_policy.safetensors`, `<method>_data.npz`,
+/// `summary.json`; prints `<method>_labels`, `<method>_mean_return` and, last,
+/// `<method>_success_rate` for each.
+pub fn run_dagger<T: Task>(
+    ctx: &RunContext<'_, T>,
+    make_expert: &ExpertFactory<'_>,
+    settings: &DaggerSettings,
+    compare_bc: bool,
+) -> Result<()> {
+    let name = ctx.task.name();
+    println!("expert: {}", make_expert()?.name());
+    let total = settings.iterations as u64 * (1 + u64::from(compare_bc));
+    let bar = progress_bar(total, &format!("{name} dagger"));
+    let mut runs: Vec<(&str, DaggerSettings)> = vec![("dagger", settings.clone())];
+    if compare_bc {
+        runs.push(("bc", settings.as_bc()));
+    }
+    let mut envs = ctx.envs()?;
+    let mut finals = Vec::new();
+    let mut curves = Vec::new();
+    let mut all_lines = Vec::new();
+    for (label, s) in &runs {
+        let state_dir = ctx.run.file(&format!("{label}_state"));
+        let result = dagger(
+            &mut envs,
+            make_expert,
+            s,
+            ctx.seed,
+            Some(&state_dir),
+            |r: &IterationReport| {
+                bar.inc(1);
+                bar.set_message(format!(
+                    "{label} iteration {}: success {:.2}",
+                    r.iteration, r.success_rate
+                ));
+                std::ops::ControlFlow::Continue(())
+            },
+        )
+        .with_context(|| format!("{name} {label}"))?;
+        if result.resumed_iterations > 0 {
+            bar.inc(result.resumed_iterations as u64);
+            eprintln!(
+                "{label}: resumed after {} saved iterations in {}",
+                result.resumed_iterations,
+                ctx.run.path().display()
+            );
+        }
+        for r in &result.reports {
+            all_lines.push(serde_json::json!({"method": label, "report": r}));
+        }
+        let ckpt = ctx.run.file(&format!("{label}_policy.safetensors"));
+        save_policy(
+            &ckpt,
+            &result.policy.policy,
+            Some(name),
+            serde_json::json!({"algorithm": label, "labels": result.dataset.steps(), "settings": s}),
+        )?;
+        result
+            .dataset
+            .save(&ctx.run.file(&format!("{label}_data.npz")))?;
+        let points: Vec<(f64, f64)> = result
+            .reports
+            .iter()
+            .map(|r| (r.labels as f64, r.success_rate))
+            .collect();
+        let last = result.reports.last().cloned().context("no iterations")?;
+        finals.push((*label, last));
+        curves.push((*label, points));
+    }
+    bar.finish_and_clear();
+    ctx.run.write_jsonl("metrics.jsonl", &all_lines)?;
+    let summary: serde_json::Map<String, serde_json::Value> = finals
+        .iter()
+        .map(|(l, r)| (l.to_string(), serde_json::to_value(r).unwrap_or_default()))
+        .collect();
+    ctx.run.write_json("summary.json", &summary)?;
+    let series: Vec<Series<'_>> = curves
+        .iter()
+        .map(|(label, points)| Series { label, points })
+        .collect();
+    line_plot(
+        &ctx.run.file("learning_curve"),
+        &format!("{name}: success rate against expert labels"),
+        "expert labels",
+        "success rate",
+        &series,
+    )?;
+    println!("eval_episodes: {}", settings.eval_episodes);
+    for (label, r) in &finals {
+        println!("{label}_labels: {}", r.labels);
+        println!("{label}_mean_return: {:.4}", r.mean_return);
+    }
+    for (label, r) in &finals {
+        println!("{label}_success_rate: {:.3}", r.success_rate);
+    }
+    Ok(())
+}
+
+impl crate::settings::Validate for LearnConfig {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        self.dagger.validate().map_err(|e| e.within("dagger"))?;
+        self.bc.validate().map_err(|e| e.within("bc"))?;
+        crate::settings::at_least("eval_episodes", self.eval_episodes, 1)
+    }
+}

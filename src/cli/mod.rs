@@ -1,0 +1,82 @@
+//! What the binaries share, as library code (tested like the rest): the shared flags
+//! ([`Common`]), the one config loader ([`config`]), logging, `--model` resolution, and the
+//! subcommands themselves — [`learning`] (`demos`, `bc`, `dagger`, `eval` on every task),
+//! [`planning`] (the planning tasks' binaries: `plan`, `mpc` and the learning commands) and
+//! [`adroit`] (the ADROIT binaries: `mpc` with the sampling expert and the learning
+//! commands). A task binary is a few lines that call [`planning::main`] or [`adroit::main`].
+
+pub mod adroit;
+pub mod config;
+pub mod learning;
+pub mod planning;
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+use crate::models::{self, ModelPathError};
+
+/// Flags every task binary has.
+#[derive(Args, Debug, Clone)]
+pub struct Common {
+    /// Swap in another MJCF file of the same task (same joints, sites, bodies and actuators);
+    /// default: the task's own model.
+    #[arg(long, value_name = "FILE.xml", global = true)]
+    pub model: Option<PathBuf>,
+    /// A TOML config merged over the task's defaults (see the `config.toml` a run writes for
+    /// every field and its value; passing it back reproduces the run).
+    #[arg(long, value_name = "FILE.toml", global = true)]
+    pub config: Option<PathBuf>,
+    /// Run directory (default: runs/<task>/<unix-time>-<command>). Rerunning a learning
+    /// command on the same directory resumes it.
+    #[arg(long, value_name = "DIR", global = true)]
+    pub out: Option<PathBuf>,
+    /// Seed of everything random (resets, noise, networks); overrides the config's
+    /// `[run] seed` (default 0).
+    #[arg(long, global = true)]
+    pub seed: Option<u64>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub threads: Option<u64>,
+}
+
+impl Common {
+    /// Sets up the global thread pool (`--threads`, else all cores). Errors: a pool that
+    /// cannot be built.
+    pub fn thread_pool(&self) -> anyhow::Result<usize> {
+        let threads = self.threads.map_or_else(
+            || std::thread::available_parallelism().map_or(1, |n| n.get()),
+            |t| t as usize,
+        );
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("setting up {threads} worker threads: {e}"))?;
+        Ok(threads)
+    }
+}
+
+/// Logs to stderr through `tracing`, at the level `RUST_LOG` names (default `warn`).
+pub fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
+    // A second call (tests) keeps the first subscriber.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// Resolves a `--model` argument: an ADROIT task name (`relocate`, `door`, `hammer`, `pen`)
+/// becomes the fetched model's path (an error says how to fetch it); anything else is taken as
+/// an MJCF path. Returns (short name for output, path).
+pub fn resolve_model(arg: &str) -> Result<(String, PathBuf), ModelPathError> {
+    if models::ADROIT_TASKS.contains(&arg) {
+        return Ok((arg.to_string(), models::adroit_path(arg)?));
+    }
+    let path = PathBuf::from(arg);
+    let name = path
+        .file_stem()
+        .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
+    Ok((name, path))
+}

@@ -1,0 +1,630 @@
+//! The planning tasks' binaries (pendulum, cartpole, peg2d, peg3d): `plan` (offline iLQG),
+//! `mpc` (receding horizon against the simulator, with pushes and sensor noise) and the
+//! learning commands ([`super::learning`]) with the iLQG experts (`--expert tvlg|mpc`). The
+//! same flags everywhere; every setting, flags included, lands in the run's `config.toml`.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use serde::{Deserialize, Serialize};
+
+use super::Common;
+use super::config::{self, ConfigError};
+use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
+use crate::control::ilqg::{IlqgSettings, IterationStats};
+use crate::control::mpc::{Disturbances, Mpc, MpcSettings, run_mpc};
+use crate::io::plot::{Series, line_plot};
+use crate::io::run_dir::RunDir;
+use crate::learn::experts::{ExpertKind, PlannedExperts};
+use crate::settings::{SettingError, Validate};
+use crate::sim::{Model, State};
+use crate::task::{PlanningTask, ResetNoise, plan_with_progress};
+
+/// Flags of the planning subcommands that select the task's condition and size the plan.
+#[derive(Args, Debug, Clone, Default)]
+pub struct PlanArgs {
+    /// Task condition of `plan` and `mpc` (peg: which of the 4 hole offsets, 0-3); overrides
+    /// `[run] condition` (default 0).
+    #[arg(long)]
+    pub condition: Option<usize>,
+    /// Control steps in a plan and an episode; overrides `[run] horizon` (default: the
+    /// task's).
+    #[arg(long)]
+    pub horizon: Option<usize>,
+    /// Maximum iLQG iterations; overrides `[ilqg] max_iterations`.
+    #[arg(long)]
+    pub iterations: Option<usize>,
+}
+
+/// The subcommands.
+#[derive(Subcommand, Debug, Clone)]
+pub enum Command {
+    /// Offline iLQG from the task's start state. Writes config.toml, stats.jsonl (one line per
+    /// iteration), trajectory.json, controller.json (time-varying linear-Gaussian), summary.json,
+    /// cost.svg / cost.png; prints the task's measures, then `success:` and `final_cost:`.
+    Plan {
+        /// Planning flags.
+        #[command(flatten)]
+        plan: PlanArgs,
+    },
+    /// Receding-horizon iLQG against the simulator from the task's start state, seeded by an
+    /// offline plan; optional pushes and sensor noise. Writes config.toml, trajectory.json,
+    /// summary.json (cost, success, real-time factor), cost.svg / cost.png; prints `success:`
+    /// and `final_cost:` last.
+    Mpc {
+        /// Planning flags.
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// Control steps to simulate (default: 1.5 × the plan's horizon, time to settle).
+        #[arg(long)]
+        steps: Option<usize>,
+        /// Magnitude of random generalized-force pushes (N or N·m on a random dof, 5 control
+        /// steps every 100; default 0).
+        #[arg(long)]
+        push: Option<f64>,
+        /// Standard deviation of the sensor noise added to the planner's qpos and qvel
+        /// (default 0).
+        #[arg(long)]
+        noise: Option<f64>,
+    },
+    /// Expert demonstrations to an .npz dataset (observations, expert actions, rewards,
+    /// episode boundaries, initial states; numpy opens it with np.load). Experts are planned
+    /// for every condition; episodes start from each condition's start state plus noise.
+    Demos {
+        /// Planning flags.
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// Episodes to record (conditions cycle; default 8).
+        #[arg(long)]
+        episodes: Option<usize>,
+        /// Dataset file to append to (default: demos.npz in the run directory). An existing
+        /// file is extended; it is replaced only once the new file is complete.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: Option<PathBuf>,
+    },
+    /// Behaviour cloning on a dataset (from `demos`); writes policy.safetensors (+ .json),
+    /// metrics.jsonl, loss.svg / loss.png, summary.json; prints success_rate last.
+    Bc {
+        /// Planning flags.
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// The dataset.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: PathBuf,
+    },
+    /// DAgger with the chosen expert: β-mixed roll-outs, expert labels at every visited state,
+    /// aggregated data, retraining, evaluation after every iteration. `--compare-bc` also runs
+    /// behaviour cloning with the same budget of expert labels and prints both success rates.
+    /// Writes metrics.jsonl, learning_curve.svg / .png, checkpoints and datasets per method.
+    Dagger {
+        /// Planning flags.
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// Also run behaviour cloning with the same label budget.
+        #[arg(long)]
+        compare_bc: bool,
+    },
+    /// Evaluates a checkpoint over episodes from the reset distribution: success rate and mean
+    /// return.
+    Eval {
+        /// Planning flags.
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// The checkpoint (policy.safetensors).
+        #[arg(long, value_name = "FILE.safetensors")]
+        checkpoint: PathBuf,
+    },
+}
+
+impl Command {
+    fn name(&self) -> &'static str {
+        match self {
+            Command::Plan { .. } => "plan",
+            Command::Mpc { .. } => "mpc",
+            Command::Demos { .. } => "demos",
+            Command::Bc { .. } => "bc",
+            Command::Dagger { .. } => "dagger",
+            Command::Eval { .. } => "eval",
+        }
+    }
+    fn plan_args(&self) -> &PlanArgs {
+        match self {
+            Command::Plan { plan }
+            | Command::Mpc { plan, .. }
+            | Command::Demos { plan, .. }
+            | Command::Bc { plan, .. }
+            | Command::Dagger { plan, .. }
+            | Command::Eval { plan, .. } => plan,
+        }
+    }
+    fn learn_args(&self) -> Option<&LearnArgs> {
+        match self {
+            Command::Demos { learn, .. }
+            | Command::Bc { learn, .. }
+            | Command::Dagger { learn, .. }
+            | Command::Eval { learn, .. } => Some(learn),
+            Command::Plan { .. } | Command::Mpc { .. } => None,
+        }
+    }
+}
+
+/// The command line of a planning binary.
+#[derive(Parser, Debug)]
+pub struct Cli {
+    /// Flags every binary has.
+    #[command(flatten)]
+    pub common: Common,
+    /// The subcommand.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The `[run]` table: what the flags set (each flag overrides its entry).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSettings {
+    /// Seed of everything random. Default 0.
+    pub seed: u64,
+    /// Condition of `plan` and `mpc`. Default 0.
+    pub condition: usize,
+    /// Control steps in a plan and an episode (0: the task's own). Default 0.
+    pub horizon: usize,
+    /// The expert of the learning commands. Default `mpc`.
+    pub expert: ExpertKind,
+    /// Episodes of `demos`. Default 8.
+    pub episodes: usize,
+    /// MPC: control steps to simulate (0: 1.5 × the horizon). Default 0.
+    pub steps: usize,
+    /// MPC: push magnitude (N or N·m). Default 0.
+    pub push: f64,
+    /// MPC: sensor noise standard deviation. Default 0.
+    pub noise: f64,
+    /// DAgger: also run BC at the same label budget. Default false.
+    pub compare_bc: bool,
+    /// The model file (default: the task's own).
+    pub model: Option<PathBuf>,
+    /// The dataset of `bc` (input) or `demos` (file to extend).
+    pub dataset: Option<PathBuf>,
+    /// The checkpoint of `eval`.
+    pub checkpoint: Option<PathBuf>,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            seed: 0,
+            condition: 0,
+            horizon: 0,
+            expert: ExpertKind::Mpc,
+            episodes: 8,
+            steps: 0,
+            push: 0.0,
+            noise: 0.0,
+            compare_bc: false,
+            model: None,
+            dataset: None,
+            checkpoint: None,
+        }
+    }
+}
+
+impl Validate for RunSettings {
+    fn validate(&self) -> Result<(), SettingError> {
+        use crate::settings::{at_least, finite, non_negative};
+        if self.seed > i64::MAX as u64 {
+            return Err(SettingError::new(
+                "seed",
+                self.seed,
+                format!("must be at most {} (TOML integers)", i64::MAX),
+            ));
+        }
+        at_least("episodes", self.episodes, 1)?;
+        finite("push", self.push)?;
+        non_negative("noise", self.noise)
+    }
+}
+
+/// The config of a planning binary: every field optional in a file, unknown fields refused.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlanningConfig {
+    /// What the flags set.
+    pub run: RunSettings,
+    /// The start-state noise of the learning commands' episodes.
+    pub reset: ResetNoise,
+    /// iLQG settings of offline planning (the plans of `plan`, `mpc` and the experts).
+    pub ilqg: IlqgSettings,
+    /// MPC settings (`mpc` and the MPC expert).
+    pub mpc: MpcSettings,
+    /// Σ = covariance_scale · Quu⁻¹ in the saved controller. Default 1.
+    pub covariance_scale: f64,
+    /// Learning: DAgger, behaviour cloning, evaluation.
+    pub learn: LearnConfig,
+}
+
+impl Default for PlanningConfig {
+    fn default() -> Self {
+        PlanningConfig {
+            run: RunSettings::default(),
+            reset: ResetNoise::default(),
+            ilqg: IlqgSettings::default(),
+            mpc: MpcSettings::default(),
+            covariance_scale: 1.0,
+            learn: LearnConfig::default(),
+        }
+    }
+}
+
+impl PlanningConfig {
+    /// The defaults of `task`: its iLQG settings for planning and for MPC's iterations (no
+    /// MPC warm-up: MPC starts from an offline plan).
+    pub fn defaults_for<T: PlanningTask>(task: &T) -> PlanningConfig {
+        PlanningConfig {
+            ilqg: task.ilqg_settings(),
+            mpc: MpcSettings {
+                ilqg: task.ilqg_settings(),
+                warmup_iterations: 0,
+                ..MpcSettings::default()
+            },
+            reset: task.reset_noise(),
+            ..PlanningConfig::default()
+        }
+    }
+
+    /// Applies the command's flags over the config.
+    pub fn apply(&mut self, common: &Common, command: &Command) {
+        let run = &mut self.run;
+        if let Some(s) = common.seed {
+            run.seed = s;
+        }
+        if let Some(m) = &common.model {
+            run.model = Some(m.clone());
+        }
+        let p = command.plan_args();
+        if let Some(c) = p.condition {
+            run.condition = c;
+        }
+        if let Some(h) = p.horizon {
+            run.horizon = h;
+        }
+        if let Some(n) = p.iterations {
+            self.ilqg.max_iterations = n;
+        }
+        if let Some(l) = command.learn_args() {
+            run.expert = l.expert;
+            if let Some(n) = l.init_noise {
+                self.reset.qpos_std = n;
+            }
+            self.learn.apply(l);
+        }
+        match command {
+            Command::Mpc {
+                steps, push, noise, ..
+            } => {
+                if let Some(s) = steps {
+                    run.steps = *s;
+                }
+                if let Some(p) = push {
+                    run.push = *p;
+                }
+                if let Some(n) = noise {
+                    run.noise = *n;
+                }
+            }
+            Command::Demos {
+                episodes, dataset, ..
+            } => {
+                if let Some(e) = episodes {
+                    run.episodes = *e;
+                }
+                if let Some(d) = dataset {
+                    run.dataset = Some(d.clone());
+                }
+            }
+            Command::Bc { dataset, .. } => run.dataset = Some(dataset.clone()),
+            Command::Dagger { compare_bc, .. } => run.compare_bc |= *compare_bc,
+            Command::Eval { checkpoint, .. } => run.checkpoint = Some(checkpoint.clone()),
+            Command::Plan { .. } => {}
+        }
+    }
+}
+
+impl Validate for PlanningConfig {
+    fn validate(&self) -> Result<(), SettingError> {
+        self.run.validate().map_err(|e| e.within("run"))?;
+        crate::settings::Validate::validate(&self.reset).map_err(|e| e.within("reset"))?;
+        self.ilqg.validate().map_err(|e| e.within("ilqg"))?;
+        self.mpc.validate().map_err(|e| e.within("mpc"))?;
+        crate::settings::non_negative("covariance_scale", self.covariance_scale)?;
+        self.learn.validate().map_err(|e| e.within("learn"))
+    }
+}
+
+#[derive(Serialize)]
+struct TrajectoryFile<'a> {
+    qpos: Vec<&'a [f64]>,
+    qvel: Vec<&'a [f64]>,
+    ctrl: Vec<&'a [f64]>,
+}
+
+fn trajectory_file<'a>(states: &'a [State], ctrls: &'a [f64], nu: usize) -> TrajectoryFile<'a> {
+    TrajectoryFile {
+        qpos: states.iter().map(|s| s.qpos.as_slice()).collect(),
+        qvel: states.iter().map(|s| s.qvel.as_slice()).collect(),
+        ctrl: if nu == 0 {
+            Vec::new()
+        } else {
+            ctrls.chunks(nu).collect()
+        },
+    }
+}
+
+/// Loads the config of a planning run: the task's defaults, the file merged over them, the
+/// flags over that, all validated. Errors: [`ConfigError`] naming the file or the setting.
+pub fn load_config<T: PlanningTask>(
+    task: &T,
+    common: &Common,
+    command: &Command,
+) -> Result<PlanningConfig, ConfigError> {
+    let mut config = config::load(
+        &PlanningConfig::defaults_for(task),
+        common.config.as_deref(),
+    )?;
+    config.apply(common, command);
+    config.validate().map_err(|source| ConfigError::Setting {
+        path: PathBuf::from("<flags>"),
+        source,
+    })?;
+    Ok(config)
+}
+
+/// Runs a planning binary: `make(model)` builds the task on a model (the default model file
+/// is `default_model`).
+pub fn main<T: PlanningTask>(
+    name: &str,
+    default_model: PathBuf,
+    make: impl Fn(Model) -> Result<T>,
+) -> Result<()> {
+    super::init_logging();
+    let cli = Cli::parse();
+    run(name, default_model, make, &cli.common, &cli.command)
+}
+
+/// [`main`] on parsed arguments.
+pub fn run<T: PlanningTask>(
+    name: &str,
+    default_model: PathBuf,
+    make: impl Fn(Model) -> Result<T>,
+    common: &Common,
+    command: &Command,
+) -> Result<()> {
+    common.thread_pool()?;
+    let model_path = common.model.clone().unwrap_or(default_model);
+    let model =
+        Model::from_xml_path(&model_path).with_context(|| format!("loading the {name} model"))?;
+    let mut task = make(model)?;
+    let config = load_config(&task, common, command)?;
+    if config.run.horizon > 0 {
+        task.set_horizon(config.run.horizon);
+    }
+    task.set_reset_noise(config.reset)?;
+    let cmd = command.name();
+    let run = RunDir::create(common.out.as_deref(), name, cmd)?;
+    run.write_toml("config.toml", &config)?;
+    eprintln!(
+        "{name} {cmd}: model {}, run directory {}",
+        model_path.display(),
+        run.path().display()
+    );
+    let ctx = learning::RunContext {
+        task: &task,
+        run: &run,
+        seed: config.run.seed,
+    };
+    match command {
+        Command::Plan { .. } | Command::Mpc { .. } => {}
+        Command::Bc { dataset, .. } => {
+            return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);
+        }
+        Command::Eval { checkpoint, .. } => {
+            return learning::eval(&ctx, checkpoint, config.learn.eval_episodes);
+        }
+        Command::Demos { .. } | Command::Dagger { .. } => {
+            let experts = plan_experts(&task, &config)?;
+            let kind = config.run.expert;
+            let make_expert = || experts.policy(kind);
+            return match command {
+                Command::Demos { .. } => learning::demos(
+                    &ctx,
+                    &make_expert,
+                    config.run.episodes,
+                    config.run.dataset.as_deref(),
+                ),
+                _ => learning::run_dagger(
+                    &ctx,
+                    &make_expert,
+                    &config.learn.dagger,
+                    config.run.compare_bc,
+                ),
+            };
+        }
+    }
+    task.set_condition(config.run.condition)?;
+
+    // Offline plan (the `plan` result, and MPC's seed).
+    let bar = progress_bar(
+        (config.ilqg.max_iterations * task.stages().max(1)) as u64,
+        "iLQG",
+    );
+    let mut all_stats: Vec<(usize, IterationStats)> = Vec::new();
+    let plan = plan_with_progress(
+        &mut task,
+        config.ilqg,
+        config.covariance_scale,
+        |stage, s| {
+            bar.inc(1);
+            bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
+            all_stats.push((stage, *s));
+        },
+    )?;
+    bar.finish_and_clear();
+    #[derive(Serialize)]
+    struct StatsLine<'a> {
+        stage: usize,
+        #[serde(flatten)]
+        stats: &'a IterationStats,
+    }
+    let lines: Vec<StatsLine<'_>> = all_stats
+        .iter()
+        .map(|(stage, stats)| StatsLine {
+            stage: *stage,
+            stats,
+        })
+        .collect();
+    run.write_jsonl("stats.jsonl", &lines)?;
+    let nu = task.model().nu();
+
+    let (success, final_cost, summary) = match command {
+        Command::Plan { .. } => {
+            run.write_json(
+                "trajectory.json",
+                &trajectory_file(&plan.states, &plan.ctrls, nu),
+            )?;
+            plan.controller.save(run.file("controller.json"))?;
+            let summary = serde_json::json!({
+                "task": name,
+                "command": "plan",
+                "status": format!("{:?}", plan.outcome.status),
+                "iterations": plan.stats.len(),
+                "final_cost": plan.outcome.cost,
+                "success": plan.success,
+                "measures": plan.measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
+            });
+            for (k, v) in &plan.measures {
+                println!("{k}: {v:.6}");
+            }
+            println!("iterations: {}", plan.stats.len());
+            (plan.success, plan.outcome.cost, summary)
+        }
+        _ => {
+            let steps = if config.run.steps > 0 {
+                config.run.steps
+            } else {
+                task.horizon() * 3 / 2
+            };
+            let mut problem = task.problem()?;
+            problem.initial_ctrls.copy_from_slice(&plan.ctrls);
+            let mut mpc = Mpc::new(problem, config.mpc)?;
+            let Disturbances { pushes, mut noise } = Disturbances::new(
+                config.run.seed,
+                steps,
+                task.model().nv(),
+                config.run.push,
+                config.run.noise,
+            );
+            let bar = progress_bar(steps as u64, "MPC");
+            let report = run_mpc(
+                task.model(),
+                &mut mpc,
+                steps,
+                |step, d| {
+                    bar.set_position(step as u64);
+                    pushes.apply(step, d);
+                },
+                |_, state| noise.apply(state),
+            )?;
+            bar.finish_and_clear();
+            let nq = task.model().nq();
+            let mut final_state = task.initial_state();
+            final_state
+                .qpos
+                .copy_from_slice(&report.qpos[steps * nq..(steps + 1) * nq]);
+            final_state.qvel.copy_from_slice(&report.final_qvel);
+            let success = task.success(&final_state);
+            let measures = task.measures(&final_state);
+            #[derive(Serialize)]
+            struct Executed<'a> {
+                qpos: Vec<&'a [f64]>,
+                ctrl: Vec<&'a [f64]>,
+            }
+            run.write_json(
+                "trajectory.json",
+                &Executed {
+                    qpos: report.qpos.chunks(nq.max(1)).collect(),
+                    ctrl: report.ctrl.chunks(nu.max(1)).collect(),
+                },
+            )?;
+            for (k, v) in &measures {
+                println!("{k}: {v:.6}");
+            }
+            println!("realtime_factor: {:.3}", report.realtime_factor);
+            let summary = serde_json::json!({
+                "task": name,
+                "command": "mpc",
+                "steps": steps,
+                "final_cost": report.cost,
+                "success": success,
+                "realtime_factor": report.realtime_factor,
+                "push": config.run.push,
+                "noise": config.run.noise,
+            });
+            (success, report.cost, summary)
+        }
+    };
+    run.write_json("summary.json", &summary)?;
+    let points: Vec<(f64, f64)> = all_stats
+        .iter()
+        .enumerate()
+        .map(|(i, (_, s))| ((i + 1) as f64, s.cost))
+        .collect();
+    line_plot(
+        &run.file("cost"),
+        &format!("{name}: iLQG cost per iteration"),
+        "iteration",
+        "cost",
+        &[Series {
+            label: "cost",
+            points: &points,
+        }],
+    )?;
+    println!("run_dir: {}", run.path().display());
+    println!("success: {}", u8::from(success));
+    println!("final_cost: {final_cost:.6}");
+    Ok(())
+}
+
+/// Plans the experts of every condition, with a progress bar.
+fn plan_experts<T: PlanningTask>(task: &T, config: &PlanningConfig) -> Result<PlannedExperts<T>> {
+    let bar = progress_bar(task.conditions() as u64, "planning experts");
+    let experts = PlannedExperts::plan(
+        task,
+        config.ilqg,
+        config.covariance_scale,
+        config.mpc,
+        |c, success| {
+            bar.inc(1);
+            eprintln!(
+                "expert for condition {c}: plan success {}",
+                u8::from(success)
+            );
+        },
+    )?;
+    bar.finish_and_clear();
+    Ok(experts)
+}
+
+/// Which expert kinds exist for a planning task (for `--help` and errors).
+pub const EXPERTS: [ExpertKind; 2] = [ExpertKind::Tvlg, ExpertKind::Mpc];

@@ -1,0 +1,131 @@
+//! Settings that validate themselves (Clarabel's manner): every settings table implements
+//! [`Validate`], which names the first setting out of range ([`SettingError`]: its dotted name,
+//! its value, what it must be). The config loader ([`crate::cli::config`]) calls it on every
+//! config it loads, the flags' values included, so that no run starts with a value that would
+//! panic later or be silently replaced.
+
+use std::fmt::Display;
+
+/// A setting out of range.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{setting} = {value}: {expected}")]
+pub struct SettingError {
+    /// The setting's dotted name (`mpc.ilqg.max_iterations`).
+    pub setting: String,
+    /// Its value, printed.
+    pub value: String,
+    /// What it must be.
+    pub expected: String,
+}
+
+impl SettingError {
+    /// The error of `setting` with `value`, which must be `expected`.
+    pub fn new(
+        setting: impl Into<String>,
+        value: impl Display,
+        expected: impl Into<String>,
+    ) -> SettingError {
+        SettingError {
+            setting: setting.into(),
+            value: value.to_string(),
+            expected: expected.into(),
+        }
+    }
+
+    /// The same error inside the table `prefix` (`ilqg` + `max_iterations` →
+    /// `ilqg.max_iterations`).
+    pub fn within(mut self, prefix: &str) -> SettingError {
+        self.setting = format!("{prefix}.{}", self.setting);
+        self
+    }
+}
+
+/// Settings that can check themselves.
+pub trait Validate {
+    /// Errors: the first setting out of range.
+    fn validate(&self) -> Result<(), SettingError>;
+}
+
+/// `value` ≥ `min`.
+pub fn at_least(setting: &str, value: usize, min: usize) -> Result<(), SettingError> {
+    if value >= min {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            setting,
+            value,
+            format!("must be at least {min}"),
+        ))
+    }
+}
+
+/// `value` finite.
+pub fn finite(setting: &str, value: f64) -> Result<(), SettingError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(SettingError::new(setting, value, "must be finite"))
+    }
+}
+
+/// `value` finite and > 0.
+pub fn positive(setting: &str, value: f64) -> Result<(), SettingError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(SettingError::new(setting, value, "must be finite and > 0"))
+    }
+}
+
+/// `value` finite and ≥ 0.
+pub fn non_negative(setting: &str, value: f64) -> Result<(), SettingError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(SettingError::new(setting, value, "must be finite and ≥ 0"))
+    }
+}
+
+/// `value` in [lo, hi].
+pub fn within(setting: &str, value: f64, lo: f64, hi: f64) -> Result<(), SettingError> {
+    if value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            setting,
+            value,
+            format!("must lie in [{lo}, {hi}]"),
+        ))
+    }
+}
+
+/// `value` in the open interval (lo, hi).
+pub fn between(setting: &str, value: f64, lo: f64, hi: f64) -> Result<(), SettingError> {
+    if value > lo && value < hi {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            setting,
+            value,
+            format!("must lie in ({lo}, {hi})"),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checks_name_the_setting_and_refuse_nan() {
+        assert!(positive("x", 1.0).is_ok());
+        let e = positive("x", f64::NAN).unwrap_err().within("table");
+        assert_eq!(e.setting, "table.x");
+        assert!(e.to_string().contains("table.x = NaN"), "{e}");
+        assert!(non_negative("y", -1.0).is_err());
+        assert!(non_negative("y", f64::INFINITY).is_err());
+        assert!(at_least("n", 0, 1).is_err());
+        assert!(within("p", 1.5, 0.0, 1.0).is_err());
+        assert!(between("p", 1.0, 0.0, 1.0).is_err());
+    }
+}

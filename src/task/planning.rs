@@ -1,0 +1,221 @@
+//! What planning tasks share as environments: the start-state noise of their reset
+//! distribution ([`ResetNoise`]), their per-step reward (minus the planning cost: the running
+//! cost of each step, the last step also paying the terminal cost, so an episode's return is
+//! minus the cost iLQG minimizes), and the [`Task`] methods every planning task implements the
+//! same way ([`planning_env_methods!`](crate::planning_env_methods)).
+
+use rand_distr::{Distribution, Normal};
+
+use super::PlanningTask;
+use super::environment::{StepEval, Task, TaskError, check_condition};
+use crate::control::cost::{Residual, Terms};
+use crate::sim::Data;
+
+/// Gaussian noise added to a condition's start state at reset.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResetNoise {
+    /// Standard deviation on every `qpos` entry (rad or m; finite, ≥ 0). Default 0.05.
+    pub qpos_std: f64,
+    /// Standard deviation on every `qvel` entry (rad/s or m/s; finite, ≥ 0). Default 0.
+    pub qvel_std: f64,
+}
+
+impl Default for ResetNoise {
+    fn default() -> Self {
+        ResetNoise {
+            qpos_std: 0.05,
+            qvel_std: 0.0,
+        }
+    }
+}
+
+impl ResetNoise {
+    /// Checks both deviations. Errors: [`TaskError::Setting`] naming the one that is negative,
+    /// NaN or infinite.
+    pub fn check(&self, task: &'static str) -> Result<(), TaskError> {
+        for (setting, value) in [
+            ("reset.qpos_std", self.qpos_std),
+            ("reset.qvel_std", self.qvel_std),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(TaskError::Setting {
+                    task,
+                    setting,
+                    value: value.to_string(),
+                    expected: "must be finite and ≥ 0",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The planning cost's terms and residual buffers, built at an episode's first step.
+#[derive(Debug, Clone)]
+pub struct PlanningCost<R, RT> {
+    running: Terms,
+    running_residual: R,
+    terminal: Terms,
+    terminal_residual: RT,
+    r: Vec<f64>,
+    rt: Vec<f64>,
+}
+
+impl<R: Residual, RT: Residual> PlanningCost<R, RT> {
+    /// The cost of `task` as it is now (stage, condition). Errors: [`TaskError::Cost`] if its
+    /// terms do not fit its residuals.
+    pub fn of<T: PlanningTask<Running = R, Terminal = RT>>(task: &T) -> Result<Self, TaskError> {
+        let (running, running_residual) = task.running();
+        let (terminal, terminal_residual) = task.terminal();
+        let cost = |source| TaskError::Cost {
+            task: task.name(),
+            source,
+        };
+        Ok(PlanningCost {
+            running: Terms::new(running, running_residual.dim()).map_err(cost)?,
+            terminal: Terms::new(terminal, terminal_residual.dim()).map_err(cost)?,
+            r: vec![0.0; running_residual.dim()],
+            rt: vec![0.0; terminal_residual.dim()],
+            running_residual,
+            terminal_residual,
+        })
+    }
+}
+
+/// The environment scratch of a planning task: its cost, built at the first step.
+pub type PlanningScratch<T> =
+    Option<PlanningCost<<T as PlanningTask>::Running, <T as PlanningTask>::Terminal>>;
+
+/// [`Task::reset`] of a planning task: selects `condition`, then restores its start state with
+/// [`PlanningTask::reset_noise`] added (drawn from `rng`, qpos entries first) and runs a
+/// forward pass. Errors: [`TaskError::Condition`], [`TaskError::Setting`] for a bad noise, the
+/// simulator's.
+pub fn reset<T: PlanningTask>(
+    task: &mut T,
+    condition: usize,
+    rng: &mut dyn rand::RngCore,
+    data: &mut Data,
+) -> Result<(), TaskError> {
+    check_condition(task, condition)?;
+    let noise = task.reset_noise();
+    noise.check(task.name())?;
+    task.set_condition(condition)?;
+    let mut state = task.initial_state();
+    let normal = |std: f64| Normal::new(0.0, std).expect("validated: finite, ≥ 0");
+    let (qp, qv) = (normal(noise.qpos_std), normal(noise.qvel_std));
+    for q in &mut state.qpos {
+        *q += qp.sample(rng);
+    }
+    for v in &mut state.qvel {
+        *v += qv.sample(rng);
+    }
+    data.restore_state_and_forward(task.model(), &state)?;
+    Ok(())
+}
+
+/// [`Task::step`] of a planning task: the control step with the running residual read where
+/// iLQG reads it, then a forward pass (observations see the new state's kinematics); the
+/// reward is minus the running cost, on the last step also minus the terminal cost, and the
+/// goal is [`PlanningTask::success`] of the final state (false before it).
+pub fn step<T: PlanningTask>(
+    task: &T,
+    scratch: &mut PlanningScratch<T>,
+    data: &mut Data,
+    ctrl: &[f64],
+    last: bool,
+) -> Result<StepEval, TaskError> {
+    if scratch.is_none() {
+        *scratch = Some(PlanningCost::of(task)?);
+    }
+    let PlanningCost {
+        running,
+        running_residual,
+        terminal,
+        terminal_residual,
+        r,
+        rt,
+    } = scratch.as_mut().expect("built above");
+    let model = task.model();
+    data.control_step_observed(model, ctrl, task.frame_skip(), |m, d| {
+        running_residual.eval(m, d, r)
+    })?;
+    data.forward(model)?;
+    let mut reward = -running.value(r);
+    let mut goal = false;
+    if last {
+        terminal_residual.eval(model, data, rt);
+        reward -= terminal.value(rt);
+        goal = task.success(&data.state());
+    }
+    Ok(StepEval {
+        reward,
+        goal,
+        terminated: false,
+    })
+}
+
+/// The [`Task`] methods that every planning task implements the same way (inside its
+/// `impl Task for …` block): the scratch, actions = controls (MuJoCo clamps them to the
+/// ctrlrange), success = the final state's goal, [`reset`] and [`step`].
+#[macro_export]
+macro_rules! planning_env_methods {
+    () => {
+        type Scratch = $crate::task::planning::PlanningScratch<Self>;
+        fn action_dim(&self) -> usize {
+            $crate::task::Task::model(self).nu()
+        }
+        fn success_goal_steps(&self) -> usize {
+            1
+        }
+        fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
+            ctrl.copy_from_slice(action);
+        }
+        fn reset(
+            &mut self,
+            condition: usize,
+            rng: &mut dyn rand::RngCore,
+            data: &mut $crate::sim::Data,
+        ) -> Result<(), $crate::task::TaskError> {
+            $crate::task::planning::reset(self, condition, rng, data)
+        }
+        fn step(
+            &self,
+            scratch: &mut Self::Scratch,
+            data: &mut $crate::sim::Data,
+            ctrl: &[f64],
+            last: bool,
+        ) -> Result<$crate::task::StepEval, $crate::task::TaskError> {
+            $crate::task::planning::step(self, scratch, data, ctrl, last)
+        }
+    };
+}
+
+/// Observation of the planning tasks that do not define their own: `qpos` then `qvel`.
+pub fn observe_state(data: &Data, obs: &mut [f64]) {
+    let nq = data.qpos().len();
+    obs[..nq].copy_from_slice(data.qpos());
+    obs[nq..nq + data.qvel().len()].copy_from_slice(data.qvel());
+}
+
+/// Parameters of a task without reset parameters: checks that `params` is empty.
+/// Errors: [`crate::sim::SimError::Dimension`].
+pub fn no_params<T: Task>(_task: &T, params: &[f64]) -> Result<(), TaskError> {
+    if params.is_empty() {
+        Ok(())
+    } else {
+        Err(crate::sim::SimError::Dimension {
+            what: "reset parameters",
+            expected: 0,
+            got: params.len(),
+        }
+        .into())
+    }
+}
+
+impl crate::settings::Validate for ResetNoise {
+    fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        crate::settings::non_negative("qpos_std", self.qpos_std)?;
+        crate::settings::non_negative("qvel_std", self.qvel_std)
+    }
+}
