@@ -13,10 +13,13 @@ use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
 use crate::control::ilqg::{IlqgSettings, IterationStats};
-use crate::control::mpc::{Disturbances, Mpc, MpcSettings, run_mpc};
+use crate::control::mpc::{Disturbances, MpcSettings, planner_for};
+use crate::control::planner::PlannerKind;
+use crate::env::TaskEnv;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertKind, PlannedExperts};
+use crate::learn::mpc::{MpcPolicy, run_disturbed};
 use crate::settings::{SettingError, Validate};
 use crate::sim::{Model, State};
 use crate::task::{PlanningTask, ResetNoise, plan_with_progress};
@@ -35,6 +38,11 @@ pub struct PlanArgs {
     /// Maximum iLQG iterations; overrides `[ilqg] max_iterations`.
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// MPC's planner (`mpc` and the MPC expert): iLQG, warm-started from the offline plan, or
+    /// predictive sampling (derivative-free, from scratch); overrides `[mpc] planner`
+    /// (default ilqg).
+    #[arg(long, value_enum)]
+    pub planner: Option<PlannerKind>,
 }
 
 /// The subcommands.
@@ -48,10 +56,11 @@ pub enum Command {
         #[command(flatten)]
         plan: PlanArgs,
     },
-    /// Receding-horizon iLQG against the simulator from the task's start state, seeded by an
-    /// offline plan; optional pushes and sensor noise. Writes config.toml, trajectory.json,
-    /// summary.json (cost, success, real-time factor), cost.svg / cost.png; prints `success:`
-    /// and `final_cost:` last.
+    /// MPC against the simulator from the task's start state: iLQG warm-started by an offline
+    /// plan (`--planner ilqg`, the default) or predictive sampling from scratch (`--planner
+    /// sampling`); optional pushes and sensor noise. Writes config.toml, trajectory.json,
+    /// summary.json (cost, success, real-time factor); prints `success:` and `final_cost:`
+    /// last.
     Mpc {
         /// Planning flags.
         #[command(flatten)]
@@ -276,6 +285,7 @@ impl PlanningConfig {
             ilqg: task.ilqg_settings(),
             mpc: MpcSettings {
                 ilqg: task.ilqg_settings(),
+                sampling: task.sampling_settings(),
                 warmup_iterations: 0,
                 ..MpcSettings::default()
             },
@@ -302,6 +312,9 @@ impl PlanningConfig {
         }
         if let Some(n) = p.iterations {
             self.ilqg.max_iterations = n;
+        }
+        if let Some(k) = p.planner {
+            self.mpc.planner = k;
         }
         if let Some(l) = command.learn_args() {
             run.expert = l.expert;
@@ -463,42 +476,47 @@ pub fn run<T: PlanningTask>(
         }
     }
     task.set_condition(config.run.condition)?;
-
-    // Offline plan (the `plan` result, and MPC's seed).
-    let bar = progress_bar(
-        (config.ilqg.max_iterations * task.stages().max(1)) as u64,
-        "iLQG",
-    );
+    let is_plan = matches!(command, Command::Plan { .. });
+    // Offline plan: the `plan` result, and iLQG-MPC's warm start.
     let mut all_stats: Vec<(usize, IterationStats)> = Vec::new();
-    let plan = plan_with_progress(
-        &mut task,
-        config.ilqg,
-        config.covariance_scale,
-        |stage, s| {
-            bar.inc(1);
-            bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
-            all_stats.push((stage, *s));
-        },
-    )?;
-    bar.finish_and_clear();
-    #[derive(Serialize)]
-    struct StatsLine<'a> {
-        stage: usize,
-        #[serde(flatten)]
-        stats: &'a IterationStats,
-    }
-    let lines: Vec<StatsLine<'_>> = all_stats
-        .iter()
-        .map(|(stage, stats)| StatsLine {
-            stage: *stage,
-            stats,
-        })
-        .collect();
-    run.write_jsonl("stats.jsonl", &lines)?;
+    let plan = if is_plan || config.mpc.planner == PlannerKind::Ilqg {
+        let bar = progress_bar(
+            (config.ilqg.max_iterations * task.stages().max(1)) as u64,
+            "iLQG",
+        );
+        let plan = plan_with_progress(
+            &mut task,
+            config.ilqg,
+            config.covariance_scale,
+            |stage, s| {
+                bar.inc(1);
+                bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
+                all_stats.push((stage, *s));
+            },
+        )?;
+        bar.finish_and_clear();
+        #[derive(Serialize)]
+        struct StatsLine<'a> {
+            stage: usize,
+            #[serde(flatten)]
+            stats: &'a IterationStats,
+        }
+        let lines: Vec<StatsLine<'_>> = all_stats
+            .iter()
+            .map(|(stage, stats)| StatsLine {
+                stage: *stage,
+                stats,
+            })
+            .collect();
+        run.write_jsonl("stats.jsonl", &lines)?;
+        Some(plan)
+    } else {
+        None
+    };
     let nu = task.model().nu();
 
-    let (success, final_cost, summary) = match command {
-        Command::Plan { .. } => {
+    let (success, final_cost, summary) = match (command, plan) {
+        (Command::Plan { .. }, Some(plan)) => {
             run.write_json(
                 "trajectory.json",
                 &trajectory_file(&plan.states, &plan.ctrls, nu),
@@ -519,16 +537,28 @@ pub fn run<T: PlanningTask>(
             println!("iterations: {}", plan.stats.len());
             (plan.success, plan.outcome.cost, summary)
         }
-        _ => {
+        (_, plan) => {
             let steps = if config.run.steps > 0 {
                 config.run.steps
             } else {
                 task.horizon() * 3 / 2
             };
-            let mut problem = task.problem()?;
-            problem.initial_ctrls.copy_from_slice(&plan.ctrls);
-            let mut mpc = Mpc::new(problem, config.mpc)?;
-            let Disturbances { pushes, mut noise } = Disturbances::new(
+            let planner = planner_for(task.problem()?, &config.mpc)?;
+            println!("planner: {}", planner.name());
+            let mut policy = MpcPolicy::new(
+                planner,
+                plan.map(|p| p.ctrls),
+                config.mpc.warmup(),
+                config.mpc.per_step(),
+            );
+            let mut env_task = task.clone();
+            env_task.set_horizon(steps);
+            env_task.set_reset_noise(ResetNoise {
+                qpos_std: 0.0,
+                qvel_std: 0.0,
+            })?;
+            let mut env = TaskEnv::new(env_task)?;
+            let mut disturbances = Disturbances::new(
                 config.run.seed,
                 steps,
                 task.model().nv(),
@@ -536,25 +566,17 @@ pub fn run<T: PlanningTask>(
                 config.run.noise,
             );
             let bar = progress_bar(steps as u64, "MPC");
-            let report = run_mpc(
-                task.model(),
-                &mut mpc,
-                steps,
-                |step, d| {
-                    bar.set_position(step as u64);
-                    pushes.apply(step, d);
-                },
-                |_, state| noise.apply(state),
+            let report = run_disturbed(
+                &mut env,
+                &mut policy,
+                config.run.seed,
+                config.run.condition,
+                &mut disturbances,
+                |step| bar.set_position(step as u64),
             )?;
             bar.finish_and_clear();
             let nq = task.model().nq();
-            let mut final_state = task.initial_state();
-            final_state
-                .qpos
-                .copy_from_slice(&report.qpos[steps * nq..(steps + 1) * nq]);
-            final_state.qvel.copy_from_slice(&report.final_qvel);
-            let success = task.success(&final_state);
-            let measures = task.measures(&final_state);
+            let measures = task.measures(&report.final_state);
             #[derive(Serialize)]
             struct Executed<'a> {
                 qpos: Vec<&'a [f64]>,
@@ -571,35 +593,40 @@ pub fn run<T: PlanningTask>(
                 println!("{k}: {v:.6}");
             }
             println!("realtime_factor: {:.3}", report.realtime_factor);
+            let cost = -report.episode_return;
             let summary = serde_json::json!({
                 "task": name,
                 "command": "mpc",
+                "planner": config.mpc.planner.name(),
                 "steps": steps,
-                "final_cost": report.cost,
-                "success": success,
+                "final_cost": cost,
+                "success": report.success,
                 "realtime_factor": report.realtime_factor,
                 "push": config.run.push,
                 "noise": config.run.noise,
+                "measures": measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
             });
-            (success, report.cost, summary)
+            (report.success, cost, summary)
         }
     };
     run.write_json("summary.json", &summary)?;
-    let points: Vec<(f64, f64)> = all_stats
-        .iter()
-        .enumerate()
-        .map(|(i, (_, s))| ((i + 1) as f64, s.cost))
-        .collect();
-    line_plot(
-        &run.file("cost"),
-        &format!("{name}: iLQG cost per iteration"),
-        "iteration",
-        "cost",
-        &[Series {
-            label: "cost",
-            points: &points,
-        }],
-    )?;
+    if !all_stats.is_empty() {
+        let points: Vec<(f64, f64)> = all_stats
+            .iter()
+            .enumerate()
+            .map(|(i, (_, s))| ((i + 1) as f64, s.cost))
+            .collect();
+        line_plot(
+            &run.file("cost"),
+            &format!("{name}: iLQG cost per iteration"),
+            "iteration",
+            "cost",
+            &[Series {
+                label: "cost",
+                points: &points,
+            }],
+        )?;
+    }
     println!("run_dir: {}", run.path().display());
     println!("success: {}", u8::from(success));
     println!("final_cost: {final_cost:.6}");

@@ -1,115 +1,75 @@
-//! Receding-horizon control: iLQG re-planned from the current state at every control step,
-//! warm-started by shifting the previous plan and re-rolling its feedback policy.
-
-use std::time::Instant;
+//! MPC's settings (which planner, its budgets), the planner of an iLQG problem
+//! ([`planner_for`]), and the disturbance schedule (pushes and sensor noise) the binaries and
+//! the tests share. The receding-horizon loop itself is [`crate::learn::mpc::MpcPolicy`], over
+//! the one [`Planner`] interface.
 
 use super::cost::Residual;
-use super::ilqg::{Ilqg, IlqgSettings};
+use super::ilqg::{Ilqg, IlqgPlanner, IlqgSettings};
+use super::planner::{Budget, Planner, PlannerError, PlannerKind};
 use super::problem::Problem;
-use crate::sim::{Data, Model, SimResult, State};
+use super::sampling::{SamplingPlanner, SamplingSettings};
+use crate::sim::{Data, State};
 
-/// Settings of [`Mpc`]. In a config file, missing fields take their defaults.
+/// Settings of MPC. In a config file, missing fields take their defaults.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MpcSettings {
-    /// iLQG iterations per control step. Default 1 (MJPC's choice).
+    /// Which planner. Default `ilqg`.
+    pub planner: PlannerKind,
+    /// Planner iterations per control step (iLQG iterations, sampling replans). Default 1
+    /// (MJPC's choice).
     pub iterations_per_step: usize,
-    /// iLQG settings (its `max_iterations` is ignored; see `warmup_iterations`).
-    pub ilqg: IlqgSettings,
-    /// Iterations of the very first plan, from the initial guess. Default 20.
+    /// Iterations of an episode's first plan. Default 20.
     pub warmup_iterations: usize,
+    /// iLQG settings (its `max_iterations` is not used: the budgets above are).
+    pub ilqg: IlqgSettings,
+    /// Predictive-sampling settings (its `horizon` in control steps).
+    pub sampling: SamplingSettings,
 }
 
 impl Default for MpcSettings {
     fn default() -> Self {
         MpcSettings {
+            planner: PlannerKind::Ilqg,
             iterations_per_step: 1,
-            ilqg: IlqgSettings::default(),
             warmup_iterations: 20,
+            ilqg: IlqgSettings::default(),
+            sampling: SamplingSettings::default(),
         }
     }
 }
 
-/// An MPC agent around an iLQG solver.
-pub struct Mpc<'m, R: Residual, RT: Residual> {
-    solver: Ilqg<'m, R, RT>,
-    settings: MpcSettings,
-    steps: usize,
-}
-
-impl<'m, R: Residual, RT: Residual> Mpc<'m, R, RT> {
-    /// Makes the agent and its first plan (from the problem's start state and initial
-    /// controls, `warmup_iterations` iterations).
-    ///
-    /// Errors: [`crate::sim::SimError`] from the simulator.
-    pub fn new(problem: Problem<'m, R, RT>, settings: MpcSettings) -> SimResult<Self> {
-        let mut solver = Ilqg::new(problem, settings.ilqg)?;
-        for _ in 0..settings.warmup_iterations {
-            if solver.iterate()?.is_some() {
-                break;
-            }
-        }
-        Ok(Mpc {
-            solver,
-            settings,
-            steps: 0,
-        })
+impl MpcSettings {
+    /// The warm-up budget.
+    pub fn warmup(&self) -> Budget {
+        Budget::iterations(self.warmup_iterations)
     }
-
-    /// Re-plans from `state`: shift, re-roll, then `iterations_per_step` iterations.
-    /// Errors: [`crate::sim::SimError`] from the simulator.
-    pub fn plan(&mut self, state: &State) -> SimResult<()> {
-        self.solver.shift_and_reroll(state)?;
-        for _ in 0..self.settings.iterations_per_step {
-            if self.solver.iterate()?.is_some() {
-                break;
-            }
-        }
-        self.steps += 1;
-        Ok(())
-    }
-
-    /// Starts over from `state` with the nominal controls `ctrls` (T × nu): open-loop roll-out,
-    /// then `warmup_iterations` iterations (a new episode).
-    /// Errors: [`crate::sim::SimError`] from the simulator.
-    pub fn restart(&mut self, state: &State, ctrls: &[f64]) -> SimResult<()> {
-        self.solver.reset_start(state, ctrls)?;
-        for _ in 0..self.settings.warmup_iterations {
-            if self.solver.iterate()?.is_some() {
-                break;
-            }
-        }
-        self.steps = 0;
-        Ok(())
-    }
-
-    /// The control to apply now: the first control of the current plan.
-    pub fn action(&self) -> &[f64] {
-        let nu = self.solver.problem().model.nu();
-        &self.solver.nominal().ctrls[..nu]
-    }
-
-    /// The underlying solver (plan, gains, statistics).
-    pub fn solver(&self) -> &Ilqg<'m, R, RT> {
-        &self.solver
+    /// The per-step budget.
+    pub fn per_step(&self) -> Budget {
+        Budget::iterations(self.iterations_per_step)
     }
 }
 
-/// What [`run_mpc`] measured.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct MpcReport {
-    /// Control steps simulated.
-    pub steps: usize,
-    /// Sum of the running cost along the executed trajectory, plus the terminal cost at the end.
-    pub cost: f64,
-    /// Simulated seconds per wall-clock second (planning included).
-    pub realtime_factor: f64,
-    /// Executed states (qpos) at every control step, steps + 1 rows.
-    pub qpos: Vec<f64>,
-    /// Executed controls, steps rows.
-    pub ctrl: Vec<f64>,
-    /// The executed velocities at the end (nv).
-    pub final_qvel: Vec<f64>,
+/// The planner `settings.planner` names for `problem`: iLQG on the problem (its horizon), or
+/// predictive sampling on the problem's costs over every actuator (the sampling settings'
+/// horizon).
+///
+/// Errors: the planner's construction (a failed initial rollout, unbounded controls for
+/// sampling).
+pub fn planner_for<'m, R, RT>(
+    problem: Problem<'m, R, RT>,
+    settings: &MpcSettings,
+) -> Result<Box<dyn Planner + 'm>, PlannerError>
+where
+    R: Residual + Send + Sync + 'm,
+    RT: Residual + Send + Sync + 'm,
+{
+    Ok(match settings.planner {
+        PlannerKind::Ilqg => Box::new(IlqgPlanner::new(Ilqg::new(problem, settings.ilqg)?)),
+        PlannerKind::Sampling => {
+            Box::new(SamplingPlanner::for_problem(problem, settings.sampling)?)
+        }
+    })
 }
 
 /// The MPC disturbance schedule the binaries and the tests share: [`Pushes`] on the simulated
@@ -213,75 +173,10 @@ impl SensorNoise {
     }
 }
 
-/// Runs MPC against the simulator for `steps` control steps from the problem's start state.
-/// `disturb(step, data)` may push the simulated system (write `qfrc_applied` /
-/// `xfrc_applied`; they are cleared before each call); `observe(step, state)` may corrupt the
-/// planner's copy of the state (sensor noise) before planning.
-///
-/// Errors: [`crate::sim::SimError`] from the simulator or planner.
-pub fn run_mpc<R: Residual, RT: Residual>(
-    model: &Model,
-    mpc: &mut Mpc<'_, R, RT>,
-    steps: usize,
-    mut disturb: impl FnMut(usize, &mut Data),
-    mut observe: impl FnMut(usize, &mut State),
-) -> SimResult<MpcReport> {
-    let problem = mpc.solver.problem();
-    let substeps = problem.substeps;
-    let nr = problem.running_residual.dim();
-    let nrt = problem.terminal_residual.dim();
-    let mut sim = Data::new(model)?;
-    sim.restore_state(model, &problem.initial_state)?;
-    let mut residual = vec![0.0; nr];
-    let mut terminal_residual = vec![0.0; nrt];
-    let mut observed = sim.state();
-    let mut report = MpcReport {
-        steps,
-        cost: 0.0,
-        realtime_factor: 0.0,
-        qpos: Vec::with_capacity((steps + 1) * model.nq()),
-        ctrl: Vec::with_capacity(steps * model.nu()),
-        final_qvel: Vec::new(),
-    };
-    let start = Instant::now();
-    let sim_start = sim.time();
-    let mut ctrl = vec![0.0; model.nu()];
-    for step in 0..steps {
-        report.qpos.extend_from_slice(sim.qpos());
-        sim.save_state(&mut observed);
-        observe(step, &mut observed);
-        if step > 0 {
-            mpc.plan(&observed)?;
-        }
-        ctrl.copy_from_slice(mpc.action());
-        sim.qfrc_applied_mut().fill(0.0);
-        sim.xfrc_applied_mut().fill(0.0);
-        disturb(step, &mut sim);
-        let problem = mpc.solver.problem();
-        let (running, running_residual) = (&problem.running, &problem.running_residual);
-        let r = &mut residual;
-        sim.control_step_observed(model, &ctrl, substeps, |m, d| {
-            running_residual.eval(m, d, r)
-        })?;
-        report.cost += running.value(&residual);
-        report.ctrl.extend_from_slice(&ctrl);
-    }
-    report.qpos.extend_from_slice(sim.qpos());
-    report.final_qvel = sim.qvel().to_vec();
-    sim.forward(model)?;
-    let problem = mpc.solver.problem();
-    problem
-        .terminal_residual
-        .eval(model, &sim, &mut terminal_residual);
-    report.cost += problem.terminal.value(&terminal_residual);
-    let wall = start.elapsed().as_secs_f64();
-    report.realtime_factor = (sim.time() - sim_start) / wall.max(1e-12);
-    Ok(report)
-}
-
 impl crate::settings::Validate for MpcSettings {
     fn validate(&self) -> Result<(), crate::settings::SettingError> {
         crate::settings::at_least("iterations_per_step", self.iterations_per_step, 1)?;
-        self.ilqg.validate().map_err(|e| e.within("ilqg"))
+        self.ilqg.validate().map_err(|e| e.within("ilqg"))?;
+        self.sampling.validate().map_err(|e| e.within("sampling"))
     }
 }

@@ -230,6 +230,13 @@ impl<T: Task> TaskEnv<T> {
         &self.data
     }
 
+    /// The simulation data, mutably: for disturbances between steps (`qfrc_applied`,
+    /// `xfrc_applied`; [`crate::control::mpc::Pushes`]). Editing the state itself makes the
+    /// episode something other than the task's.
+    pub fn data_mut(&mut self) -> &mut Data {
+        &mut self.data
+    }
+
     /// Control steps taken in this episode.
     pub fn steps_taken(&self) -> usize {
         self.step

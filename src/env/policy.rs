@@ -50,6 +50,9 @@ pub enum PolicyError {
     /// The sampling planner failed.
     #[error(transparent)]
     Sampling(#[from] crate::control::sampling::SamplingError),
+    /// A planner failed (an MPC expert's).
+    #[error(transparent)]
+    Planner(#[from] crate::control::planner::PlannerError),
     /// The task refused something (a condition, reset parameters).
     #[error(transparent)]
     Task(#[from] crate::task::TaskError),

@@ -1,5 +1,5 @@
-//! The ADROIT expert: receding-horizon predictive sampling ([`PredictiveSampler`]) on the
-//! task's planning cost ([`crate::task::adroit::cost`]), replanning at every control step from
+//! The ADROIT expert: receding-horizon predictive sampling ([`SamplingPlanner`] under
+//! [`MpcPolicy`]) on the task's planning cost ([`crate::task::adroit::cost`]), replanning at every control step from
 //! the environment's true state. It plans on its own copy of the task model (the episode's
 //! reset parameters copied in at the start of every episode), optionally coarser in time than
 //! the true simulation (default: two 5 ms steps per control step instead of five 2 ms steps,
@@ -8,15 +8,14 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::mpc::MpcPolicy;
 use crate::control::cost::Terms;
-use crate::control::sampling::{
-    ControlSpace, PredictiveSampler, SamplingError, SamplingProblem, SamplingSettings,
-};
+use crate::control::planner::Budget;
+use crate::control::sampling::{SamplingError, SamplingPlanner, SamplingSettings};
 use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
-use crate::sim::hash_noise;
 use crate::task::Task;
 use crate::task::adroit::cost::{AdroitResidual, CostWeights};
-use crate::task::adroit::{ActionMap, Adroit, AdroitKind, FRAME_SKIP, synergy};
+use crate::task::adroit::{Adroit, AdroitKind, FRAME_SKIP, synergy};
 
 /// Settings of [`SamplingExpert`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -89,23 +88,16 @@ impl ExpertSettings {
     }
 }
 
-/// The sampling-MPC expert of an ADROIT task, a [`Policy`] (one per worker).
+/// The sampling-MPC expert of an ADROIT task, a [`Policy`] (one per worker): MPC
+/// ([`MpcPolicy`]) over a [`SamplingPlanner`] on a coarser copy of the task model, one replan
+/// per control step, the plan's controls mapped back to normalized actions.
 #[derive(Debug)]
 pub struct SamplingExpert {
     settings: ExpertSettings,
-    plan_task: Adroit,
-    residual: AdroitResidual,
-    running: Terms,
-    terminal: Terms,
-    sampler: PredictiveSampler,
-    space: ControlSpace,
-    action_map: ActionMap,
+    task: Adroit,
+    mpc: MpcPolicy<SamplingPlanner<AdroitResidual, AdroitResidual>>,
+    dim: usize,
     ctrl: Vec<f64>,
-    seed: u64,
-    /// Planning steps per control step of the true simulation.
-    shift: f64,
-    /// Sum of the chosen candidates' costs in the current episode (diagnostics).
-    pub episode_plan_cost: f64,
 }
 
 impl SamplingExpert {
@@ -120,8 +112,8 @@ impl SamplingExpert {
                 settings.plan_timestep, settings.plan_substeps
             )));
         }
-        let mut plan_task = task.clone();
-        plan_task.model_mut().set_timestep(settings.plan_timestep)?;
+        let mut plan_model = task.model().clone();
+        plan_model.set_timestep(settings.plan_timestep)?;
         let residual = AdroitResidual::new(task, settings.weights)?;
         let terms = residual.terms();
         let dim = crate::control::cost::Residual::dim(&residual);
@@ -132,27 +124,30 @@ impl SamplingExpert {
         } else {
             synergy::full_space(task)
         };
-        let mid = task.action_map().mid.clone();
-        let sampler = PredictiveSampler::new(
-            plan_task.model(),
-            settings.sampling,
-            &space,
-            &vec![0.0; space.dim],
-        )?;
         let control_dt = task.model().timestep() * FRAME_SKIP as f64;
-        Ok(SamplingExpert {
-            shift: control_dt / (settings.plan_timestep * settings.plan_substeps as f64),
-            settings,
-            residual,
+        let steps_per_action =
+            control_dt / (settings.plan_timestep * settings.plan_substeps as f64);
+        let nu = task.model().nu();
+        // The nominal of every episode: every joint's target at zero (straight, open fingers).
+        let planner = SamplingPlanner::new(
+            &plan_model,
+            settings.plan_substeps,
             running,
+            residual.clone(),
             terminal,
-            sampler,
+            residual,
             space,
-            ctrl: mid,
-            action_map: task.action_map().clone(),
-            seed: 0,
-            plan_task,
-            episode_plan_cost: 0.0,
+            settings.sampling,
+            steps_per_action,
+            &vec![0.0; nu],
+        )?;
+        let one = Budget::iterations(1);
+        Ok(SamplingExpert {
+            dim: planner.space().dim,
+            settings,
+            task: task.clone(),
+            mpc: MpcPolicy::new(planner, None, one, one),
+            ctrl: vec![0.0; nu],
         })
     }
 
@@ -167,7 +162,7 @@ impl SamplingExpert {
         format!(
             "predictive sampling over {} control parameters ({}): {} candidates, horizon {} × {} s, \
              {} knots, noise {}",
-            self.space.dim,
+            self.dim,
             if self.settings.synergies {
                 "hand synergies"
             } else {
@@ -175,7 +170,7 @@ impl SamplingExpert {
             },
             s.samples,
             s.horizon,
-            self.settings.plan_timestep,
+            self.settings.plan_timestep * self.settings.plan_substeps as f64,
             s.knots,
             s.noise
         )
@@ -188,14 +183,9 @@ impl Policy for SamplingExpert {
     }
 
     fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
-        self.plan_task.set_params(start.params)?;
-        // Start from the reset posture: every joint's target at zero (straight, open fingers).
-        let mut rest = vec![0.0; self.space.dim];
-        self.space.fit(&vec![0.0; self.ctrl.len()], &mut rest);
-        self.sampler.reset(&rest);
-        self.seed = start.seed;
-        self.episode_plan_cost = 0.0;
-        Ok(())
+        let model = self.mpc.planner_mut().model_mut();
+        self.task.write_params_into(model, start.params)?;
+        self.mpc.begin(start)
     }
 
     fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
@@ -206,24 +196,8 @@ impl Policy for SamplingExpert {
                 got: action.len(),
             });
         }
-        let step = input.step;
-        if step > 0 {
-            self.sampler.shift(self.shift);
-        }
-        let problem = SamplingProblem {
-            model: self.plan_task.model(),
-            substeps: self.settings.plan_substeps,
-            running: &self.running,
-            running_residual: &self.residual,
-            terminal: &self.terminal,
-            terminal_residual: &self.residual,
-            space: &self.space,
-        };
-        let seed = (hash_noise(self.seed, step as u64, 7, 11).to_bits()) ^ self.seed;
-        let stats = self.sampler.replan(&problem, input.state, seed)?;
-        self.episode_plan_cost += stats.best_cost;
-        self.sampler.ctrl(&self.space, 0.0, &mut self.ctrl);
-        self.action_map.to_action(&self.ctrl, action);
+        self.mpc.act(input, &mut self.ctrl)?;
+        self.task.action_map().to_action(&self.ctrl, action);
         Ok(())
     }
 }

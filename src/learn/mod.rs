@@ -3,6 +3,7 @@
 //!
 //! - [`policy`]: the neural policy and the planning tasks' experts (TVLG, MPC) as policies;
 //! - [`experts`]: planning those experts once per task condition;
+//! - [`mpc`]: MPC over any planner as a policy;
 //! - [`adroit_expert`]: the ADROIT sampling-MPC expert;
 //! - [`bc`]: behaviour cloning; [`dagger`]: DAgger (and BC at the same label budget);
 //! - [`evaluate`]: success rate and return of a policy over evaluation episodes.
@@ -12,6 +13,7 @@ pub mod bc;
 pub mod dagger;
 pub mod evaluate;
 pub mod experts;
+pub mod mpc;
 pub mod policy;
 
 /// Errors of the learning layer.

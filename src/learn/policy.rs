@@ -1,12 +1,14 @@
 //! The actors of the planning tasks and the learners, as [`Policy`]s: the neural Gaussian
 //! policy, the offline iLQG expert (one linear-Gaussian controller per task condition) and
-//! the MPC expert (receding-horizon iLQG from every visited state, warm-started from each
+//! the MPC expert (MPC with either planner from every visited state, warm-started from each
 //! condition's offline plan).
 
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::control::mpc::{Mpc, MpcSettings};
+use super::mpc::MpcPolicy;
+use crate::control::mpc::{MpcSettings, planner_for};
+use crate::control::planner::Planner;
 use crate::control::tvlg::LinearGaussianController;
 use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
 use crate::nn::{GaussianPolicy, PolicyWorkspace};
@@ -142,16 +144,15 @@ impl Policy for TvlgExpert {
     }
 }
 
-/// The MPC expert: receding-horizon iLQG on the planning task of the episode's condition. At
-/// step 0 it restarts from the state it is shown with that condition's offline plan and its
-/// warm-up iterations; at later steps it shifts, re-rolls and iterates from the state it is
-/// shown (so it must see the states of one episode in order). Sampling is deterministic.
-/// The per-condition MPC agents are built at their first episode.
+/// The MPC expert: MPC ([`MpcPolicy`]) with the planner `settings.planner` names on the
+/// planning task of the episode's condition, restarted at every episode from that condition's
+/// offline plan (it must see the states of one episode in order). Sampling is deterministic.
+/// The per-condition planners are built at their first episode.
 pub struct MpcExpert<'m, T: PlanningTask> {
     tasks: &'m [T],
     plans: &'m [Vec<f64>],
     settings: MpcSettings,
-    mpcs: Vec<Option<Mpc<'m, T::Running, T::Terminal>>>,
+    mpcs: Vec<Option<MpcPolicy<Box<dyn Planner + 'm>>>>,
     condition: usize,
 }
 
@@ -184,7 +185,10 @@ impl<'m, T: PlanningTask> MpcExpert<'m, T> {
 
 impl<T: PlanningTask> Policy for MpcExpert<'_, T> {
     fn name(&self) -> String {
-        "mpc (receding-horizon iLQG)".into()
+        format!(
+            "mpc ({} from the offline plan)",
+            self.settings.planner.name()
+        )
     }
     fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
         let c = start.condition;
@@ -195,42 +199,24 @@ impl<T: PlanningTask> Policy for MpcExpert<'_, T> {
             )));
         }
         if self.mpcs[c].is_none() {
-            let mut problem = self.tasks[c]
+            let problem = self.tasks[c]
                 .problem()
                 .map_err(|e| PolicyError::Unavailable(format!("MPC expert problem: {e}")))?;
-            let plan = &self.plans[c];
-            if plan.len() != problem.initial_ctrls.len() {
-                return Err(PolicyError::Dimension {
-                    what: "MPC expert plan controls",
-                    expected: problem.initial_ctrls.len(),
-                    got: plan.len(),
-                });
-            }
-            problem.initial_ctrls.copy_from_slice(plan);
-            self.mpcs[c] = Some(Mpc::new(problem, self.settings)?);
+            let planner = planner_for(problem, &self.settings)?;
+            self.mpcs[c] = Some(MpcPolicy::new(
+                planner,
+                Some(self.plans[c].clone()),
+                self.settings.warmup(),
+                self.settings.per_step(),
+            ));
         }
         self.condition = c;
-        Ok(())
+        self.mpcs[c].as_mut().expect("built above").begin(start)
     }
     fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
-        let c = self.condition;
-        let mpc = self.mpcs[c]
+        self.mpcs[self.condition]
             .as_mut()
-            .ok_or_else(|| PolicyError::Unavailable("MPC expert: begin was not called".into()))?;
-        if input.step == 0 {
-            mpc.restart(input.state, &self.plans[c])?;
-        } else {
-            mpc.plan(input.state)?;
-        }
-        let a = mpc.action();
-        if a.len() != action.len() {
-            return Err(PolicyError::Dimension {
-                what: "MPC action",
-                expected: action.len(),
-                got: a.len(),
-            });
-        }
-        action.copy_from_slice(a);
-        Ok(())
+            .ok_or_else(|| PolicyError::Unavailable("MPC expert: begin was not called".into()))?
+            .act(input, action)
     }
 }

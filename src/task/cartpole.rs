@@ -117,6 +117,17 @@ impl PlanningTask for Cartpole {
     fn set_horizon(&mut self, horizon: usize) {
         self.horizon = horizon;
     }
+    /// 256 candidates over 0.5 s (6 knots, noise 0.1 of the force range): swings up from
+    /// hanging and holds (`cartpole mpc --planner sampling`: 5 of seeds 0–5 end within the
+    /// success rule; the held pole chatters by a few hundredths of a radian).
+    fn sampling_settings(&self) -> crate::control::sampling::SamplingSettings {
+        crate::control::sampling::SamplingSettings {
+            samples: 256,
+            horizon: 50,
+            knots: 6,
+            noise: 0.1,
+        }
+    }
     fn initial_ctrls(&self) -> Vec<f64> {
         if self.start_upright {
             Vec::new()

@@ -49,6 +49,11 @@ pub trait PlanningTask: Task {
     fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
         crate::control::ilqg::IlqgSettings::default()
     }
+    /// The predictive-sampling settings this task's sampling MPC works best with (horizon in
+    /// control steps; defaults otherwise).
+    fn sampling_settings(&self) -> crate::control::sampling::SamplingSettings {
+        crate::control::sampling::SamplingSettings::default()
+    }
     /// Number of planning stages (continuation): stage 0 is the easiest version of the task,
     /// the last is the task itself; each stage starts from the previous stage's plan.
     /// Default 1.

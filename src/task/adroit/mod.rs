@@ -456,26 +456,14 @@ impl Adroit {
     }
 
     fn write_params(&mut self, params: &[f64]) -> Result<(), SimError> {
-        if params.len() != self.kind.params_len() {
-            return Err(SimError::Dimension {
-                what: "reset parameters",
-                expected: self.kind.params_len(),
-                got: params.len(),
-            });
-        }
-        let v3 = |at: usize| -> [f64; 3] { params[at..at + 3].try_into().expect("3") };
-        match &self.spec {
-            Spec::Door(d) => self.model.set_body_pos(d.frame, v3(0)),
-            Spec::Hammer(h) => self.model.set_body_pos(h.board, v3(0)),
-            Spec::Pen(p) => self
-                .model
-                .set_body_quat(p.target, params.try_into().expect("4")),
-            Spec::Relocate(r) => {
-                let (object, target) = (r.object, r.target);
-                self.model.set_body_pos(object, v3(0))?;
-                self.model.set_site_pos(target, v3(3))
-            }
-        }
+        write_params(self.kind, &self.spec, &mut self.model, params)
+    }
+
+    /// Writes reset parameters (see [`Task::params`]) into `model`, another copy of this
+    /// task's model (a planner's). Errors: [`SimError::Dimension`] for a wrong length, the
+    /// model's refusal of a non-finite value.
+    pub fn write_params_into(&self, model: &mut Model, params: &[f64]) -> Result<(), SimError> {
+        write_params(self.kind, &self.spec, model, params)
     }
 
     /// Draws reset parameters from the reset distribution without writing them.
@@ -524,4 +512,30 @@ pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// Euclidean norm.
 pub(crate) fn norm(values: &[f64]) -> f64 {
     values.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// Writes an ADROIT task's reset parameters into `model`.
+fn write_params(
+    kind: AdroitKind,
+    spec: &Spec,
+    model: &mut Model,
+    params: &[f64],
+) -> Result<(), SimError> {
+    if params.len() != kind.params_len() {
+        return Err(SimError::Dimension {
+            what: "reset parameters",
+            expected: kind.params_len(),
+            got: params.len(),
+        });
+    }
+    let v3 = |at: usize| -> [f64; 3] { params[at..at + 3].try_into().expect("3") };
+    match spec {
+        Spec::Door(d) => model.set_body_pos(d.frame, v3(0)),
+        Spec::Hammer(h) => model.set_body_pos(h.board, v3(0)),
+        Spec::Pen(p) => model.set_body_quat(p.target, params.try_into().expect("4")),
+        Spec::Relocate(r) => {
+            model.set_body_pos(r.object, v3(0))?;
+            model.set_site_pos(r.target, v3(3))
+        }
+    }
 }
