@@ -128,6 +128,22 @@ enum Command_ {
         #[arg(long, default_value = "../shared/peers")]
         peers: PathBuf,
     },
+    /// The ADROIT sampling expert: wall time per control step against its ideal (candidates ×
+    /// horizon × planning substeps physics steps at the raw FFI mj_step rate of the planning
+    /// model from the states the expert visits, over the threads), with the split of where the
+    /// time goes. Prints `expert_vs_ideal_<task>` and `expert_vs_ideal` (the lowest; target ≥
+    /// 0.7).
+    Expert {
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Control steps of one episode to time per task.
+        #[arg(long, default_value_t = 60)]
+        steps: usize,
+        /// Tasks (default: all four).
+        #[arg(long, value_delimiter = ',')]
+        tasks: Vec<String>,
+    },
     /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
     /// two engine builds in one run).
     #[command(hide = true)]
@@ -452,6 +468,11 @@ fn main() -> Result<()> {
             python,
             peers,
         } => bench_nn(*samples, *epochs, *torch_epochs, python.as_ref(), peers),
+        Command_::Expert {
+            threads,
+            steps,
+            tasks,
+        } => bench_expert(*threads, *steps, tasks),
         Command_::StepRate { model, steps } => {
             let (_, model) = load(model)?;
             println!("steps_per_s: {:.1}", own_rate(&model, *steps)?);
@@ -772,5 +793,50 @@ fn bench_env(
         (_, Some(note)) => println!("env_vs_gymnasium: {note}"),
         (None, None) => println!("env_vs_gymnasium: skipped"),
     }
+    Ok(())
+}
+
+fn bench_expert(threads: Option<usize>, steps: usize, tasks: &[String]) -> Result<()> {
+    use apprentice::learn::adroit_expert::ExpertSettings;
+    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings};
+    let threads =
+        threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let pool = pool(threads)?;
+    let kinds: Vec<AdroitKind> = if tasks.is_empty() {
+        AdroitKind::ALL.to_vec()
+    } else {
+        tasks
+            .iter()
+            .map(|t| {
+                AdroitKind::from_name(t).ok_or_else(|| {
+                    anyhow::anyhow!("unknown task {t:?} (relocate, door, hammer, pen)")
+                })
+            })
+            .collect::<Result<_>>()?
+    };
+    let mut lowest = f64::INFINITY;
+    for kind in kinds {
+        let task = Adroit::load(kind, AdroitSettings::default())?;
+        let t = pool.install(|| {
+            perf::expert::expert_timing(&task, ExpertSettings::for_task(kind), steps, 0)
+        })?;
+        let name = kind.name();
+        let ms = |s: f64| s * 1e3;
+        println!("{name}_steps: {}", t.steps);
+        println!("{name}_ms_per_step: {:.3}", ms(t.seconds_per_step));
+        println!("{name}_ms_candidates: {:.3}", ms(t.candidates));
+        println!("{name}_ms_rollouts: {:.3}", ms(t.rollouts));
+        println!("{name}_ms_select: {:.3}", ms(t.select));
+        println!(
+            "{name}_ms_other: {:.3}",
+            ms(t.seconds_per_step - t.candidates - t.rollouts - t.select)
+        );
+        println!("{name}_raw_steps_per_s: {:.0}", t.raw_steps_per_s);
+        println!("{name}_ms_ideal: {:.3}", ms(t.ideal()));
+        println!("expert_vs_ideal_{name}: {:.3}", t.ratio());
+        lowest = lowest.min(t.ratio());
+    }
+    println!("threads: {threads}");
+    println!("expert_vs_ideal: {lowest:.3}");
     Ok(())
 }

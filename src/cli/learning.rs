@@ -36,8 +36,9 @@ pub struct LearnArgs {
     /// sampling MPC).
     #[arg(long, value_enum, default_value_t = ExpertKind::Mpc)]
     pub expert: ExpertKind,
-    /// Standard deviation of the noise on the start state's qpos (rad or m; planning tasks).
-    #[arg(long)]
+    /// Standard deviation of the noise on the start state's qpos (rad or m; planning tasks);
+    /// overrides `[reset] qpos_std` (default 0.05).
+    #[arg(long, allow_negative_numbers = true)]
     pub init_noise: Option<f64>,
     /// Evaluation episodes (conditions cycle).
     #[arg(long)]

@@ -41,17 +41,27 @@ pub struct Common {
 }
 
 impl Common {
-    /// Sets up the global thread pool (`--threads`, else all cores). Errors: a pool that
-    /// cannot be built.
+    /// Sets up the global thread pool (`--threads`, else all cores) and returns its size. A
+    /// pool set up before (a second command in one process) is kept; asking it for another
+    /// size is an error.
     pub fn thread_pool(&self) -> anyhow::Result<usize> {
         let threads = self.threads.map_or_else(
             || std::thread::available_parallelism().map_or(1, |n| n.get()),
             |t| t as usize,
         );
-        rayon::ThreadPoolBuilder::new()
+        if rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build_global()
-            .map_err(|e| anyhow::anyhow!("setting up {threads} worker threads: {e}"))?;
+            .is_err()
+        {
+            let current = rayon::current_num_threads();
+            if self.threads.is_some() && current != threads {
+                anyhow::bail!(
+                    "--threads {threads}: this process already runs {current} worker threads"
+                );
+            }
+            return Ok(current);
+        }
         Ok(threads)
     }
 }

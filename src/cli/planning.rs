@@ -70,11 +70,11 @@ pub enum Command {
         steps: Option<usize>,
         /// Magnitude of random generalized-force pushes (N or N·m on a random dof, 5 control
         /// steps every 100; default 0).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         push: Option<f64>,
         /// Standard deviation of the sensor noise added to the planner's qpos and qvel
         /// (default 0).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         noise: Option<f64>,
     },
     /// Expert demonstrations to an .npz dataset (observations, expert actions, rewards,

@@ -198,9 +198,23 @@ pub struct ReplanStats {
     pub failed: usize,
 }
 
+/// Where the planner's time went, summed over replans (seconds of wall time).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReplanTimings {
+    /// Replans counted.
+    pub replans: u64,
+    /// Drawing the candidates.
+    pub candidates: f64,
+    /// The parallel rollouts (physics, costs, and waiting for the slowest chunk).
+    pub rollouts: f64,
+    /// Choosing the best and copying it.
+    pub select: f64,
+}
+
 /// The predictive-sampling planner. Allocates on construction only.
 #[derive(Debug)]
 pub struct PredictiveSampler {
+    timings: ReplanTimings,
     settings: SamplingSettings,
     /// Parameters per knot (the control space's dim).
     dim: usize,
@@ -268,6 +282,7 @@ impl PredictiveSampler {
             })
             .collect::<Result<_, SimError>>()?;
         let mut sampler = PredictiveSampler {
+            timings: ReplanTimings::default(),
             settings,
             dim,
             nominal: vec![0.0; settings.knots * dim],
@@ -284,6 +299,11 @@ impl PredictiveSampler {
     /// The settings.
     pub fn settings(&self) -> &SamplingSettings {
         &self.settings
+    }
+
+    /// Where the time of the replans so far went.
+    pub fn timings(&self) -> ReplanTimings {
+        self.timings
     }
 
     /// Makes the nominal constant at parameters `z` (dim).
@@ -364,6 +384,7 @@ impl PredictiveSampler {
         let space = problem.space;
         let spline_len = s.knots * dim;
         // Candidate 0: the nominal; the others: nominal + noise, clamped.
+        let t0 = std::time::Instant::now();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         for (c, candidate) in self.candidates.chunks_mut(spline_len).enumerate() {
             candidate.copy_from_slice(&self.nominal);
@@ -378,6 +399,7 @@ impl PredictiveSampler {
                 }
             }
         }
+        let t1 = std::time::Instant::now();
         let per_chunk = s.samples.div_ceil(self.workers.len());
         let mut workers = std::mem::take(&mut self.workers);
         let mut costs = std::mem::take(&mut self.costs);
@@ -397,6 +419,7 @@ impl PredictiveSampler {
             });
         self.workers = workers;
         self.costs = costs;
+        let t2 = std::time::Instant::now();
         let failed = self.costs.iter().filter(|c| !c.is_finite()).count();
         if failed == s.samples {
             return Err(SamplingError::AllFailed { time: state.time });
@@ -409,6 +432,11 @@ impl PredictiveSampler {
         }
         self.nominal
             .copy_from_slice(&self.candidates[best * spline_len..(best + 1) * spline_len]);
+        let t3 = std::time::Instant::now();
+        self.timings.replans += 1;
+        self.timings.candidates += (t1 - t0).as_secs_f64();
+        self.timings.rollouts += (t2 - t1).as_secs_f64();
+        self.timings.select += (t3 - t2).as_secs_f64();
         Ok(ReplanStats {
             best_cost: self.costs[best],
             nominal_cost: self.costs[0],
@@ -631,6 +659,21 @@ impl<R: Residual, TR: Residual> SamplingPlanner<R, TR> {
     /// The sampler's settings.
     pub fn settings(&self) -> &SamplingSettings {
         self.sampler.settings()
+    }
+
+    /// Where the time of the replans so far went.
+    pub fn timings(&self) -> ReplanTimings {
+        self.sampler.timings()
+    }
+
+    /// The planning model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Physics steps per planning step.
+    pub fn substeps(&self) -> usize {
+        self.substeps
     }
 }
 

@@ -156,6 +156,11 @@ impl SamplingExpert {
         &self.settings
     }
 
+    /// The planner (its model, timings).
+    pub fn planner(&self) -> &SamplingPlanner<AdroitResidual, AdroitResidual> {
+        self.mpc.planner()
+    }
+
     /// A one-line description of the planner, for reports.
     pub fn describe(&self) -> String {
         let s = &self.settings.sampling;

@@ -5,6 +5,7 @@
 //! machines drift by 10-30 % between minutes.
 
 pub mod env;
+pub mod expert;
 pub mod ilqg;
 pub mod nn;
 

@@ -1,0 +1,124 @@
+//! The ADROIT expert benchmark: the sampling expert's wall time per control step against its
+//! ideal — candidates × horizon × planning substeps physics steps at the raw FFI `mj_step`
+//! rate of the planning model from the states the expert visits, spread over the threads —
+//! with the split of where the time goes (the planner's candidate draws, its parallel
+//! rollouts, its selection, and everything else in the expert's step).
+
+use std::time::Instant;
+
+use crate::env::{Env, EpisodeStart, Policy, PolicyInput, TaskEnv};
+use crate::learn::adroit_expert::{ExpertSettings, SamplingExpert};
+use crate::sim::raw::raw_step_loop;
+use crate::sim::{Data, State, hash_noise};
+use crate::task::Task;
+use crate::task::adroit::Adroit;
+
+/// What [`expert_timing`] measured.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExpertTiming {
+    /// Control steps timed.
+    pub steps: usize,
+    /// Threads of the pool.
+    pub threads: usize,
+    /// Wall seconds per control step of the expert (its `act`).
+    pub seconds_per_step: f64,
+    /// Of which: drawing candidates.
+    pub candidates: f64,
+    /// Of which: the parallel rollouts.
+    pub rollouts: f64,
+    /// Of which: selecting the best.
+    pub select: f64,
+    /// Raw FFI `mj_step` rate of the planning model from the visited states (one thread).
+    pub raw_steps_per_s: f64,
+    /// Physics steps the planner takes per control step (candidates × horizon × substeps).
+    pub planned_steps: usize,
+}
+
+impl ExpertTiming {
+    /// The ideal seconds per control step: the planned steps at the raw rate over the threads.
+    pub fn ideal(&self) -> f64 {
+        self.planned_steps as f64 / (self.raw_steps_per_s * self.threads as f64)
+    }
+    /// ideal / actual (1 = no overhead at all).
+    pub fn ratio(&self) -> f64 {
+        self.ideal() / self.seconds_per_step
+    }
+}
+
+/// Runs the expert of `task` for `steps` control steps of one episode (reset seeded `seed`)
+/// on the current rayon pool, timing every step, then the raw rate of its planning model from
+/// every visited state (`horizon × substeps` raw steps from each, with testspeed-style noise
+/// controls). Errors: as the environment and the expert.
+pub fn expert_timing(
+    task: &Adroit,
+    settings: ExpertSettings,
+    steps: usize,
+    seed: u64,
+) -> anyhow::Result<ExpertTiming> {
+    let mut env = TaskEnv::new(task.clone())?;
+    env.reset(seed)?;
+    let mut expert = SamplingExpert::new(task, settings)?;
+    let mut state = env.data().state();
+    let params = env.task().params();
+    expert.begin(&EpisodeStart {
+        episode: 0,
+        seed,
+        condition: 0,
+        params: &params,
+        state: &state,
+    })?;
+    let before = expert.planner().timings();
+    let mut action = vec![0.0; env.action_dim()];
+    let mut visited: Vec<State> = Vec::with_capacity(steps);
+    let mut acting = 0.0;
+    for step in 0..steps {
+        if env.is_done() {
+            break;
+        }
+        env.data().save_state(&mut state);
+        visited.push(state.clone());
+        let start = Instant::now();
+        expert.act(
+            &PolicyInput {
+                step,
+                obs: env.observation(),
+                state: &state,
+            },
+            &mut action,
+        )?;
+        acting += start.elapsed().as_secs_f64();
+        env.step(&action)?;
+    }
+    let after = expert.planner().timings();
+    let n = visited.len().max(1) as f64;
+    // The raw rate of the planning model from the visited states.
+    let plan_model = expert.planner().model().clone();
+    let substeps = expert.planner().substeps();
+    let horizon = settings.sampling.horizon * substeps;
+    let ranges = plan_model.ctrl_ranges();
+    let mut data = Data::new(&plan_model)?;
+    let started = Instant::now();
+    let mut raw_steps = 0;
+    for (k, s) in visited.iter().enumerate() {
+        data.restore_state(&plan_model, s)?;
+        raw_step_loop(&plan_model, &mut data, horizon, |t, ctrl| {
+            for (j, c) in ctrl.iter_mut().enumerate() {
+                let (lo, hi) = ranges[j].unwrap_or((-1.0, 1.0));
+                let z = hash_noise(seed, k as u64, (t / substeps) as u64, j as u64);
+                *c = 0.5 * (lo + hi) + 0.15 * 0.5 * (hi - lo) * z;
+            }
+        })?;
+        raw_steps += horizon;
+    }
+    let raw_seconds = started.elapsed().as_secs_f64();
+    Ok(ExpertTiming {
+        steps: visited.len(),
+        threads: rayon::current_num_threads(),
+        seconds_per_step: acting / n,
+        candidates: (after.candidates - before.candidates) / n,
+        rollouts: (after.rollouts - before.rollouts) / n,
+        select: (after.select - before.select) / n,
+        raw_steps_per_s: raw_steps as f64 / raw_seconds,
+        planned_steps: settings.sampling.samples * horizon,
+    })
+}

@@ -1,0 +1,168 @@
+//! The one config loader: a nested partial table keeps every untouched default; unknown keys,
+//! non-finite and out-of-range values (in the file or from a flag) are refused with the
+//! setting's name; a run's `config.toml` passed back with `--config` reproduces its numbers.
+mod common;
+
+use std::path::Path;
+
+use apprentice::cli::config::merge_text;
+use apprentice::cli::planning::{Cli, PlanningConfig, load_config, run};
+use apprentice::task::peg::{Peg, PegKind};
+use apprentice::task::pendulum::Pendulum;
+use clap::Parser;
+
+fn peg2d() -> Peg {
+    Peg::new(PegKind::Planar, common::project_model("peg2d")).unwrap()
+}
+
+fn load(text: &str) -> Result<PlanningConfig, String> {
+    let defaults = PlanningConfig::defaults_for(&peg2d());
+    merge_text(&defaults, text, Path::new("test.toml")).map_err(|e| e.to_string())
+}
+
+#[test]
+fn a_nested_partial_table_keeps_every_untouched_default() {
+    let defaults = PlanningConfig::defaults_for(&peg2d());
+    assert!(
+        defaults.mpc.ilqg.fd_centered,
+        "peg plans with centered differences"
+    );
+    let c = load("[mpc.ilqg]\nmax_iterations = 7\n[learn.dagger.bc]\nepochs = 3\n").unwrap();
+    assert_eq!(c.mpc.ilqg.max_iterations, 7);
+    assert_eq!(c.learn.dagger.bc.epochs, 3);
+    let mut expected = defaults;
+    expected.mpc.ilqg.max_iterations = 7;
+    expected.learn.dagger.bc.epochs = 3;
+    assert_eq!(c, expected, "nothing else changed (fd_centered stays on)");
+}
+
+#[test]
+fn unknown_keys_are_refused_with_their_name_and_the_valid_ones() {
+    let e = load("[mpc]\niterations_per_stp = 2\n").unwrap_err();
+    assert!(e.contains("iterations_per_stp"), "{e}");
+    assert!(
+        e.contains("iterations_per_step"),
+        "lists the valid keys: {e}"
+    );
+    let e = load("[nonsense]\nx = 1\n").unwrap_err();
+    assert!(e.contains("nonsense"), "{e}");
+}
+
+#[test]
+fn non_finite_and_out_of_range_values_are_refused_with_the_setting_name() {
+    for (text, name) in [
+        ("covariance_scale = nan\n", "covariance_scale"),
+        ("[reset]\nqpos_std = inf\n", "reset.qpos_std"),
+        ("[reset]\nqpos_std = -0.1\n", "reset.qpos_std"),
+        ("[ilqg]\nmax_iterations = 0\n", "ilqg.max_iterations"),
+        ("[learn.dagger]\nbeta0 = 2.0\n", "learn.dagger.beta0"),
+        (
+            "[learn.dagger]\neval_episodes = 0\n",
+            "learn.dagger.eval_episodes",
+        ),
+        ("[learn.bc]\nhidden = [64, 0]\n", "learn.bc.hidden"),
+        ("[mpc.sampling]\nsamples = 0\n", "mpc.sampling.samples"),
+        ("[mpc.ilqg]\nfd_eps = -1e-6\n", "mpc.ilqg.fd_eps"),
+        (
+            "[learn.bc.adam]\nlearning_rate = 0.0\n",
+            "learn.bc.adam.learning_rate",
+        ),
+        ("[run]\nepisodes = 0\n", "run.episodes"),
+    ] {
+        let e = load(text).expect_err(text);
+        assert!(e.contains(name), "{text:?} → {e}");
+    }
+    // A wrong type names the key too.
+    let e = load("[ilqg]\nmax_iterations = \"many\"\n").unwrap_err();
+    assert!(e.contains("max_iterations"), "{e}");
+}
+
+#[test]
+fn flags_are_validated_like_the_file() {
+    let task = peg2d();
+    for (args, name) in [
+        (
+            vec!["peg2d", "demos", "--init-noise", "-1"],
+            "reset.qpos_std",
+        ),
+        (
+            vec!["peg2d", "demos", "--init-noise", "inf"],
+            "reset.qpos_std",
+        ),
+        (
+            vec!["peg2d", "dagger", "--eval-episodes", "0"],
+            "eval_episodes",
+        ),
+        (vec!["peg2d", "mpc", "--noise", "NaN"], "run.noise"),
+        (
+            vec!["peg2d", "mpc", "--iterations", "0"],
+            "ilqg.max_iterations",
+        ),
+    ] {
+        let cli = Cli::try_parse_from(&args).unwrap();
+        let e = load_config(&task, &cli.common, &cli.command)
+            .expect_err(&args.join(" "))
+            .to_string();
+        assert!(e.contains(name), "{args:?} → {e}");
+    }
+    assert!(Cli::try_parse_from(["peg2d", "plan", "--threads", "0"]).is_err());
+}
+
+#[test]
+fn a_runs_config_passed_back_reproduces_it() {
+    let dir = std::env::temp_dir().join(format!("apprentice-config-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let first = dir.join("first");
+    let second = dir.join("second");
+    let model = apprentice::models::path("pendulum");
+    let go = |args: &[&str]| {
+        let cli = Cli::try_parse_from(args).unwrap();
+        run(
+            "pendulum",
+            model.clone(),
+            |m| Ok(Pendulum::new(m)?),
+            &cli.common,
+            &cli.command,
+        )
+        .unwrap();
+    };
+    let first_s = first.to_str().unwrap();
+    go(&[
+        "pendulum",
+        "plan",
+        "--horizon",
+        "60",
+        "--iterations",
+        "4",
+        "--seed",
+        "9",
+        "--out",
+        first_s,
+    ]);
+    let config = first.join("config.toml");
+    let text = std::fs::read_to_string(&config).unwrap();
+    assert!(
+        text.contains("horizon = 60") && text.contains("seed = 9"),
+        "{text}"
+    );
+    go(&[
+        "pendulum",
+        "plan",
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        second.to_str().unwrap(),
+    ]);
+    let summary = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap()
+    };
+    let (a, b) = (summary(&first), summary(&second));
+    assert_eq!(a["final_cost"], b["final_cost"]);
+    assert_eq!(a["iterations"], b["iterations"]);
+    assert_eq!(
+        std::fs::read_to_string(second.join("config.toml")).unwrap(),
+        text,
+        "the same config"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
