@@ -10,7 +10,7 @@ use apprentice::sim::hash_noise;
 use apprentice::task::cartpole::Cartpole;
 use apprentice::task::peg::{Peg, PegKind};
 use apprentice::task::pendulum::Pendulum;
-use apprentice::task::{PlanningTask, ResetNoise, Task};
+use apprentice::task::{PlanningTask, ResetNoise};
 
 /// Controls for a rollout: the task's initial guess plus noise within the control ranges.
 fn ctrls_of<T: PlanningTask>(task: &T, scale: f64) -> Vec<f64> {
