@@ -306,6 +306,25 @@ impl PredictiveSampler {
         self.timings
     }
 
+    /// The controls of every candidate of the last replan, as its rollouts applied them:
+    /// samples × horizon × nu, written to `out` (for benchmarks: the same physics without the
+    /// planner around it).
+    pub fn candidate_ctrls(&self, space: &ControlSpace, out: &mut Vec<f64>) {
+        let s = self.settings;
+        let (dim, nu) = (self.dim, space.nu());
+        let spline_len = s.knots * dim;
+        out.clear();
+        out.resize(s.samples * s.horizon * nu, 0.0);
+        let mut z = vec![0.0; dim];
+        for (c, rows) in out.chunks_mut(s.horizon * nu).enumerate() {
+            let spline = &self.candidates[c * spline_len..(c + 1) * spline_len];
+            for (t, row) in rows.chunks_mut(nu).enumerate() {
+                interpolate(&s, dim, spline, t as f64, &mut z);
+                space.to_ctrl(&z, row);
+            }
+        }
+    }
+
     /// Makes the nominal constant at parameters `z` (dim).
     pub fn reset(&mut self, z: &[f64]) {
         for knot in self.nominal.chunks_mut(self.dim) {
@@ -664,6 +683,12 @@ impl<R: Residual, TR: Residual> SamplingPlanner<R, TR> {
     /// Where the time of the replans so far went.
     pub fn timings(&self) -> ReplanTimings {
         self.sampler.timings()
+    }
+
+    /// The controls of every candidate of the last replan (samples × horizon × nu planning
+    /// steps), as its rollouts applied them.
+    pub fn candidate_ctrls(&self, out: &mut Vec<f64>) {
+        self.sampler.candidate_ctrls(&self.space, out);
     }
 
     /// The planning model.

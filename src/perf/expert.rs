@@ -9,7 +9,7 @@ use std::time::Instant;
 use crate::env::{Env, EpisodeStart, Policy, PolicyInput, TaskEnv};
 use crate::learn::adroit_expert::{ExpertSettings, SamplingExpert};
 use crate::sim::raw::raw_step_loop;
-use crate::sim::{Data, State, hash_noise};
+use crate::sim::{Data, State};
 use crate::task::Task;
 use crate::task::adroit::Adroit;
 
@@ -47,8 +47,8 @@ impl ExpertTiming {
 
 /// Runs the expert of `task` for `steps` control steps of one episode (reset seeded `seed`)
 /// on the current rayon pool, timing every step, then the raw rate of its planning model from
-/// every visited state (`horizon × substeps` raw steps from each, with testspeed-style noise
-/// controls). Errors: as the environment and the expert.
+/// every visited state: every candidate of the replan there, replayed with raw `mj_step`
+/// (`horizon × substeps` steps each) — the same physics without the planner around it. Errors: as the environment and the expert.
 pub fn expert_timing(
     task: &Adroit,
     settings: ExpertSettings,
@@ -70,6 +70,7 @@ pub fn expert_timing(
     let before = expert.planner().timings();
     let mut action = vec![0.0; env.action_dim()];
     let mut visited: Vec<State> = Vec::with_capacity(steps);
+    let mut plans: Vec<Vec<f64>> = Vec::with_capacity(steps);
     let mut acting = 0.0;
     for step in 0..steps {
         if env.is_done() {
@@ -87,6 +88,9 @@ pub fn expert_timing(
             &mut action,
         )?;
         acting += start.elapsed().as_secs_f64();
+        let mut candidates = Vec::new();
+        expert.planner().candidate_ctrls(&mut candidates);
+        plans.push(candidates);
         env.step(&action)?;
     }
     let after = expert.planner().timings();
@@ -95,20 +99,20 @@ pub fn expert_timing(
     let plan_model = expert.planner().model().clone();
     let substeps = expert.planner().substeps();
     let horizon = settings.sampling.horizon * substeps;
-    let ranges = plan_model.ctrl_ranges();
+    let nu = plan_model.nu();
     let mut data = Data::new(&plan_model)?;
     let started = Instant::now();
     let mut raw_steps = 0;
-    for (k, s) in visited.iter().enumerate() {
-        data.restore_state(&plan_model, s)?;
-        raw_step_loop(&plan_model, &mut data, horizon, |t, ctrl| {
-            for (j, c) in ctrl.iter_mut().enumerate() {
-                let (lo, hi) = ranges[j].unwrap_or((-1.0, 1.0));
-                let z = hash_noise(seed, k as u64, (t / substeps) as u64, j as u64);
-                *c = 0.5 * (lo + hi) + 0.15 * 0.5 * (hi - lo) * z;
-            }
-        })?;
-        raw_steps += horizon;
+    let plan_steps = settings.sampling.horizon;
+    for (s, candidates) in visited.iter().zip(&plans) {
+        for plan in candidates.chunks(plan_steps * nu) {
+            data.restore_state(&plan_model, s)?;
+            raw_step_loop(&plan_model, &mut data, horizon, |t, ctrl| {
+                let k = t / substeps;
+                ctrl.copy_from_slice(&plan[k * nu..(k + 1) * nu]);
+            })?;
+            raw_steps += horizon;
+        }
     }
     let raw_seconds = started.elapsed().as_secs_f64();
     Ok(ExpertTiming {
