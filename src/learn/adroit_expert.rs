@@ -161,7 +161,6 @@ impl SamplingExpert {
         self.mpc.planner()
     }
 
-
     /// A one-line description of the planner, for reports.
     pub fn describe(&self) -> String {
         let s = &self.settings.sampling;
