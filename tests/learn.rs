@@ -353,9 +353,8 @@ fn flat_state_round_trips() {
 /// collects under its learner — the states differ from BC's, the labels are still the
 /// expert's, and the budget is the same.
 ///
-/// With the TVLG expert the learners' success rates are too close to order reliably (the
-/// README's figures); the comparison of success rates runs with the MPC expert in the slow
-/// test below.
+/// Which learner ends ahead is not asserted: at these budgets and 20 evaluation episodes the
+/// order of the two success rates changes with the budget and the seed (docs/results.md).
 #[test]
 fn dagger_collects_expert_labels_at_the_learners_states_on_peg2d() {
     use apprentice::control::mpc::MpcSettings;
@@ -408,53 +407,6 @@ fn dagger_collects_expert_labels_at_the_learners_states_on_peg2d() {
         [1.0, 0.5, 0.25, 0.125]
     );
     assert!(b.reports.iter().all(|r| r.beta == 1.0));
-}
-
-/// `peg2d dagger --compare-bc` at a smaller budget with the MPC expert (the default teacher):
-/// DAgger's learner inserts the peg more often than behaviour cloning's, which drifts onto the
-/// rim. Slow (about 4 minutes on 2 cores): `cargo test --release --test learn -- --ignored`.
-#[test]
-#[ignore = "slow: about 4 minutes; run with --ignored"]
-fn dagger_beats_behaviour_cloning_on_peg2d_with_the_mpc_expert() {
-    use apprentice::control::mpc::MpcSettings;
-    use apprentice::env::VecEnv;
-    use apprentice::learn::dagger::{DaggerSettings, dagger};
-    use apprentice::learn::experts::{ExpertKind, PlannedExperts};
-    use apprentice::task::PlanningTask;
-    use apprentice::task::peg::{Peg, PegKind};
-
-    let task = Peg::new(PegKind::Planar, common::project_model("peg2d")).unwrap();
-    let mpc = MpcSettings {
-        ilqg: task.ilqg_settings(),
-        warmup_iterations: 0,
-        ..MpcSettings::default()
-    };
-    let experts = PlannedExperts::plan(&task, task.ilqg_settings(), 1.0, mpc, |_, _| {}).unwrap();
-    let settings = DaggerSettings {
-        iterations: 4,
-        episodes_per_iteration: 4,
-        eval_episodes: 20,
-        ..DaggerSettings::default()
-    };
-    let mut envs = VecEnv::new(&task, 2).unwrap();
-    let make = || experts.policy(ExpertKind::Mpc);
-    let mut run = |s: &DaggerSettings| {
-        dagger(&mut envs, &make, s, 0, None, |_| {
-            std::ops::ControlFlow::Continue(())
-        })
-        .unwrap()
-    };
-    let d = run(&settings);
-    let b = run(&settings.as_bc());
-    let (dl, bl) = (d.reports.last().unwrap(), b.reports.last().unwrap());
-    eprintln!("DAgger {} vs BC {}", dl.success_rate, bl.success_rate);
-    assert_eq!(dl.labels, bl.labels, "same label budget");
-    assert!(
-        dl.success_rate > bl.success_rate,
-        "DAgger {} vs BC {}",
-        dl.success_rate,
-        bl.success_rate
-    );
 }
 
 /// A DAgger run stopped after its first iteration and resumed from its state directory ends

@@ -123,9 +123,9 @@ impl Terms {
                     reason: format!("weight {} must be finite and ≥ 0", t.weight),
                 });
             }
-            t.norm.validate().map_err(|reason| CostError::InvalidTerm {
+            t.norm.validate().map_err(|e| CostError::InvalidTerm {
                 name: t.name.clone(),
-                reason,
+                reason: e.to_string(),
             })?;
         }
         let max_dim = terms.iter().map(|t| t.dim).max().unwrap_or(0);

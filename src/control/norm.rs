@@ -44,8 +44,9 @@ pub enum Norm {
 }
 
 impl Norm {
-    /// Checks the parameters: α > 0 and finite; l1, l2 ≥ 0.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the parameters: α > 0 and finite; l1, l2 ≥ 0. Errors: a
+    /// [`crate::settings::SettingError`] naming the norm and its parameters.
+    pub fn validate(&self) -> Result<(), crate::settings::SettingError> {
         let ok = |alpha: f64| alpha.is_finite() && alpha > 0.0;
         let ok_weight = |w: f64| w.is_finite() && w >= 0.0;
         let valid = match *self {
@@ -58,7 +59,11 @@ impl Norm {
         if valid {
             Ok(())
         } else {
-            Err(format!("invalid norm parameters: {self:?}"))
+            Err(crate::settings::SettingError::new(
+                "norm",
+                format!("{self:?}"),
+                "needs α > 0 and finite, l1 and l2 finite and ≥ 0",
+            ))
         }
     }
 

@@ -135,8 +135,16 @@ impl ControlSpace {
         }
     }
 
-    /// Checks the lengths. Errors: a description of the first mismatch.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the lengths and bounds. Errors: a [`crate::settings::SettingError`] describing
+    /// the first mismatch.
+    pub fn validate(&self) -> Result<(), crate::settings::SettingError> {
+        let bad = |value: String, expected: &str| {
+            Err(crate::settings::SettingError::new(
+                "control space",
+                value,
+                expected,
+            ))
+        };
         let nu = self.nu();
         if self.basis.len() != nu * self.dim
             || self.lo.len() != self.dim
@@ -144,15 +152,18 @@ impl ControlSpace {
             || self.ctrl_lo.len() != nu
             || self.ctrl_hi.len() != nu
         {
-            return Err(format!(
-                "control space: dim {}, nu {nu}, basis {}, bounds {}/{}, ctrl bounds {}/{}",
-                self.dim,
-                self.basis.len(),
-                self.lo.len(),
-                self.hi.len(),
-                self.ctrl_lo.len(),
-                self.ctrl_hi.len()
-            ));
+            return bad(
+                format!(
+                    "dim {}, nu {nu}, basis {}, bounds {}/{}, ctrl bounds {}/{}",
+                    self.dim,
+                    self.basis.len(),
+                    self.lo.len(),
+                    self.hi.len(),
+                    self.ctrl_lo.len(),
+                    self.ctrl_hi.len()
+                ),
+                "lengths must agree: basis nu × dim, bounds dim, ctrl bounds nu",
+            );
         }
         if self
             .lo
@@ -160,7 +171,10 @@ impl ControlSpace {
             .zip(&self.hi)
             .any(|(l, h)| l.is_nan() || h.is_nan() || l > h)
         {
-            return Err("control space: a lower bound above its upper bound".into());
+            return bad(
+                format!("lo {:?}, hi {:?}", self.lo, self.hi),
+                "every lower bound must be at most its upper bound",
+            );
         }
         Ok(())
     }
@@ -250,7 +264,9 @@ impl PredictiveSampler {
                 settings.noise
             )));
         }
-        space.validate().map_err(SamplingError::Settings)?;
+        space
+            .validate()
+            .map_err(|e| SamplingError::Settings(e.to_string()))?;
         let nu = model.nu();
         if space.nu() != nu {
             return Err(SimError::Dimension {
@@ -597,7 +613,9 @@ impl<R: Residual, TR: Residual> SamplingPlanner<R, TR> {
                 "substeps {substeps} must be ≥ 1 and steps_per_action {steps_per_action} > 0"
             )));
         }
-        space.validate().map_err(SamplingError::Settings)?;
+        space
+            .validate()
+            .map_err(|e| SamplingError::Settings(e.to_string()))?;
         if rest_ctrl.len() != space.nu() {
             return Err(SimError::Dimension {
                 what: "rest controls",
