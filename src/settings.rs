@@ -59,6 +59,19 @@ pub fn at_least(setting: &str, value: usize, min: usize) -> Result<(), SettingEr
     }
 }
 
+/// A seed that a TOML file can hold (at most `i64::MAX`).
+pub fn toml_seed(setting: &str, value: u64) -> Result<(), SettingError> {
+    if value <= i64::MAX as u64 {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            setting,
+            value,
+            format!("must be at most {} (TOML integers)", i64::MAX),
+        ))
+    }
+}
+
 /// `value` finite.
 pub fn finite(setting: &str, value: f64) -> Result<(), SettingError> {
     if value.is_finite() {

@@ -264,13 +264,7 @@ impl AdroitConfig {
 
 impl Validate for AdroitConfig {
     fn validate(&self) -> Result<(), SettingError> {
-        if self.run.seed > i64::MAX as u64 {
-            return Err(SettingError::new(
-                "run.seed",
-                self.run.seed,
-                format!("must be at most {} (TOML integers)", i64::MAX),
-            ));
-        }
+        crate::settings::toml_seed("run.seed", self.run.seed)?;
         crate::settings::at_least("run.episodes", self.run.episodes, 1)?;
         self.expert.validate().map_err(|e| e.within("expert"))?;
         self.learn.validate().map_err(|e| e.within("learn"))

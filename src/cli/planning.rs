@@ -232,14 +232,8 @@ impl Default for RunSettings {
 
 impl Validate for RunSettings {
     fn validate(&self) -> Result<(), SettingError> {
-        use crate::settings::{at_least, finite, non_negative};
-        if self.seed > i64::MAX as u64 {
-            return Err(SettingError::new(
-                "seed",
-                self.seed,
-                format!("must be at most {} (TOML integers)", i64::MAX),
-            ));
-        }
+        use crate::settings::{at_least, finite, non_negative, toml_seed};
+        toml_seed("seed", self.seed)?;
         at_least("episodes", self.episodes, 1)?;
         finite("push", self.push)?;
         non_negative("noise", self.noise)
