@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release --example sampling_mpc_relocate`
 use apprentice::env::{Env, EpisodeStart, Policy, PolicyInput, TaskEnv};
-use apprentice::learn::adroit_expert::{ExpertSettings, SamplingExpert};
+use apprentice::learn::experts::{ExpertSettings, SamplingExpert};
 use apprentice::task::Task;
 use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings};
 

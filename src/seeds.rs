@@ -6,6 +6,10 @@
 //! what it is for — never on the thread that draws it or on what was drawn before — so runs
 //! give the same numbers on any thread count and a resumed run continues exactly.
 //!
+//! Where a generator per draw would cost too much (benchmark controls, one number per
+//! rollout, step and component), [`uniform`] hashes the indices directly: counter-based noise
+//! with the same property.
+//!
 //! The hash is SplitMix64's finalizer over the mixed triple. [`episode`] keeps the formula the
 //! episode resets have used since the first measurements (the ADROIT expert's figures were
 //! taken with it).
@@ -29,6 +33,9 @@ pub enum Stream {
     Planner,
     /// MPC disturbances: pushes and sensor noise (index: 0 pushes, 1 noise).
     Disturbance,
+    /// Parameter perturbations of a black-box estimator (finite differences, PoWER; index:
+    /// the rollouts used before the batch).
+    Perturbation,
 }
 
 impl Stream {
@@ -42,6 +49,7 @@ impl Stream {
             Stream::Evaluation => 6,
             Stream::Planner => 7,
             Stream::Disturbance => 8,
+            Stream::Perturbation => 9,
         }
     }
 }
@@ -69,6 +77,17 @@ pub fn episode(seed: u64, index: usize) -> u64 {
     ))
 }
 
+/// A deterministic pseudo-random number in [-1, 1) from a seed and three indices (say rollout,
+/// step, component): counter-based noise that depends only on its arguments, so rollouts are
+/// reproducible whatever thread runs them. 52 bits of resolution.
+pub fn uniform(seed: u64, a: u64, b: u64, c: u64) -> f64 {
+    let z = mix(seed
+        ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ c.wrapping_mul(0x1656_67B1_9E37_79F9));
+    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+}
+
 /// A ChaCha8 generator seeded by [`derive`].
 pub fn rng(seed: u64, stream: Stream, index: u64) -> rand_chacha::ChaCha8Rng {
     rand::SeedableRng::seed_from_u64(derive(seed, stream, index))
@@ -88,5 +107,21 @@ mod tests {
         }
         assert_ne!(derive(0, Stream::Init, 0), derive(1, Stream::Init, 0));
         assert_ne!(episode(0, 0), episode(0, 1));
+    }
+
+    #[test]
+    fn uniform_is_in_range_and_centred() {
+        let n = 20_000;
+        let mut sum = 0.0;
+        for i in 0..n {
+            let u = uniform(3, i, 1, 2);
+            assert!((-1.0..1.0).contains(&u));
+            sum += u;
+        }
+        // Mean of U(-1, 1) over 20 000 draws: standard error 0.0041.
+        assert!((sum / n as f64).abs() < 0.02);
+        assert_eq!(uniform(3, 5, 1, 2), uniform(3, 5, 1, 2));
+        assert_ne!(uniform(3, 0, 1, 2), uniform(3, 0, 2, 1));
+        assert_ne!(uniform(3, 5, 1, 2), uniform(4, 5, 1, 2));
     }
 }

@@ -3,7 +3,7 @@
 //! thread-count independence of the VecEnv, horizons and termination, and bad input.
 
 use apprentice::env::{Env, EnvError, EnvState, EpisodeOptions, FnPolicy, TaskEnv, VecEnv};
-use apprentice::sim::hash_noise;
+use apprentice::seeds::uniform;
 use apprentice::task::adroit::{
     Adroit, AdroitKind, AdroitSettings, HorizonMode, RewardKind, rotations,
 };
@@ -321,7 +321,7 @@ fn reset_parameters_follow_the_reset_distributions() {
 /// A deterministic exploratory action: noise hashed from the episode seed and the step.
 fn noise_action(seed: u64, step: usize, action: &mut [f64]) {
     for (k, a) in action.iter_mut().enumerate() {
-        *a = 0.8 * hash_noise(seed, step as u64, k as u64, 0);
+        *a = 0.8 * uniform(seed, step as u64, k as u64, 0);
     }
 }
 

@@ -520,3 +520,57 @@ fn every_method_improves_the_via_point_return_on_the_arm() {
         assert!(*curve.rollouts.last().unwrap() <= 300);
     }
 }
+
+#[test]
+fn the_reach_arm_is_an_environment_and_the_dmp_a_policy() {
+    use apprentice::env::{EpisodeOptions, VecEnv};
+    use apprentice::learn::dmp_policy::DmpPolicy;
+    use apprentice::task::Task;
+    let task = arm_task(Objective::ViaPoint);
+    assert_eq!(
+        (task.obs_dim(), task.action_dim(), task.horizon()),
+        (7, 2, 100)
+    );
+    // Weights that bend the path; the environment's return is the simulated rollout's.
+    let theta: Vec<f64> = (0..20).map(|i| 30.0 * ((i as f64) * 0.7).sin()).collect();
+    let direct = task.simulate(&theta, &[], None).unwrap();
+    let mut envs = VecEnv::new(&task, 2).unwrap();
+    let run = |envs: &mut VecEnv<_>, options: EpisodeOptions, sigma: f64| {
+        envs.run_episodes(
+            7,
+            options,
+            |_| DmpPolicy::new(&task, &theta, sigma),
+            &|_| {},
+        )
+        .unwrap()
+    };
+    let episodes = run(&mut envs, EpisodeOptions::new(1).recorded(), 0.0);
+    let record = episodes[0].record.as_ref().unwrap();
+    assert_eq!(record.rewards.len(), 100);
+    for (t, (a, b)) in record.rewards.iter().zip(&direct.rewards).enumerate() {
+        assert!(
+            (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+            "step {t}: {a} vs {b}"
+        );
+    }
+    // The zero-weight DMP reaches its goal (1, 1) at rest: a success on the final state.
+    let zero = vec![0.0; 20];
+    let reached = envs
+        .run_episodes(
+            0,
+            EpisodeOptions::new(1),
+            |_| DmpPolicy::new(&task, &zero, 0.0),
+            &|_| {},
+        )
+        .unwrap();
+    assert!(reached[0].success, "{:?}", reached[0]);
+    // Sampled DMPs explore: another return, the same one on a rerun with the seed.
+    let a = run(&mut envs, EpisodeOptions::new(4).sampled(), 5.0);
+    let b = run(&mut envs, EpisodeOptions::new(4).sampled(), 5.0);
+    assert_ne!(a[0].episode_return, episodes[0].episode_return);
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x.episode_return, y.episode_return);
+    }
+    assert!(DmpPolicy::new(&task, &theta, f64::NAN).is_err());
+    assert!(DmpPolicy::new(&task, &theta[..3], 0.0).is_err());
+}

@@ -1,9 +1,7 @@
 //! State round trips, bit-exact replays, and parallel rollouts.
 mod common;
 
-use apprentice::sim::{
-    Data, Model, RolloutSettings, SimError, State, hash_noise, rollout, rollout_sequential,
-};
+use apprentice::sim::{Data, Model, RolloutSettings, SimError, State, rollout, rollout_sequential};
 use common::{adroit_model, noisy_ctrl, project_model, settle};
 
 fn replay(model: &Model, data: &mut Data, steps: usize, substeps: usize) -> Vec<f64> {
@@ -88,7 +86,7 @@ fn random_law(seed: u64) -> impl Fn(usize, usize, &Model, &Data, &mut [f64]) + S
     move |rollout, step, model, _data, ctrl| {
         for (j, c) in ctrl.iter_mut().enumerate() {
             let (lo, hi) = model.ctrl_range(j).unwrap().unwrap_or((-1.0, 1.0));
-            let z = hash_noise(seed, rollout as u64, step as u64, j as u64);
+            let z = apprentice::seeds::uniform(seed, rollout as u64, step as u64, j as u64);
             *c = 0.5 * (lo + hi) + 0.5 * (hi - lo) * z;
         }
     }
@@ -155,16 +153,6 @@ fn a_failing_rollout_reports_its_error_and_the_others_go_on() {
         assert!(out[i].error.is_none());
         assert_eq!(out[i].steps_done, 10);
     }
-}
-
-#[test]
-fn hash_noise_is_uniformish_and_deterministic() {
-    let values: Vec<f64> = (0..10_000).map(|i| hash_noise(1, i, 2, 3)).collect();
-    assert!(values.iter().all(|v| (-1.0..1.0).contains(v)));
-    let mean = values.iter().sum::<f64>() / values.len() as f64;
-    assert!(mean.abs() < 0.03, "{mean}");
-    assert_eq!(hash_noise(1, 5, 2, 3), values[5]);
-    assert_ne!(hash_noise(2, 5, 2, 3), values[5]);
 }
 
 #[test]

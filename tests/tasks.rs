@@ -6,7 +6,7 @@ mod common;
 
 use apprentice::control::ilqg::{Ilqg, IlqgSettings};
 use apprentice::env::{EpisodeOptions, FnPolicy, VecEnv};
-use apprentice::sim::hash_noise;
+use apprentice::seeds::uniform;
 use apprentice::task::cartpole::Cartpole;
 use apprentice::task::peg::{Peg, PegKind};
 use apprentice::task::pendulum::Pendulum;
@@ -23,7 +23,7 @@ fn ctrls_of<T: PlanningTask>(task: &T, scale: f64) -> Vec<f64> {
         .enumerate()
         .map(|(i, u)| {
             let (lo, hi) = ranges[i % nu].unwrap();
-            (u + scale * (hi - lo) * hash_noise(5, i as u64, 0, 0)).clamp(lo, hi)
+            (u + scale * (hi - lo) * uniform(5, i as u64, 0, 0)).clamp(lo, hi)
         })
         .collect()
 }

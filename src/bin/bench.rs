@@ -797,7 +797,7 @@ fn bench_env(
 }
 
 fn bench_expert(threads: Option<usize>, steps: usize, tasks: &[String]) -> Result<()> {
-    use apprentice::learn::adroit_expert::ExpertSettings;
+    use apprentice::learn::experts::ExpertSettings;
     use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings};
     let threads =
         threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));

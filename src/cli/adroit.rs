@@ -15,7 +15,7 @@ use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
 use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
 use crate::io::run_dir::RunDir;
-use crate::learn::adroit_expert::{ExpertSettings, SamplingExpert};
+use crate::learn::experts::{ExpertSettings, SamplingExpert};
 use crate::settings::{SettingError, Validate};
 use crate::sim::Model;
 use crate::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode, RewardKind};

@@ -70,6 +70,9 @@ pub enum PlannerError {
     /// The simulator failed in a rollout, or a state does not fit the model.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// iLQG could not start or continue (a bad setting, a simulator failure).
+    #[error(transparent)]
+    Ilqg(#[from] super::ilqg::IlqgError),
     /// The sampling planner failed (every candidate's rollout failed, a bad setting).
     #[error(transparent)]
     Sampling(#[from] super::sampling::SamplingError),

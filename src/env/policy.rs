@@ -53,6 +53,9 @@ pub enum PolicyError {
     /// A planner failed (an MPC expert's).
     #[error(transparent)]
     Planner(#[from] crate::control::planner::PlannerError),
+    /// A movement primitive rejected its weights or could not step.
+    #[error(transparent)]
+    Dmp(#[from] crate::dmp::DmpError),
     /// The task refused something (a condition, reset parameters).
     #[error(transparent)]
     Task(#[from] crate::task::TaskError),

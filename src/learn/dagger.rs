@@ -184,25 +184,24 @@ fn save_progress(
     learner: &(NeuralPolicy, BcTrainer),
     dataset: &Dataset,
 ) -> Result<(), LearnError> {
-    let io =
-        |e: String| LearnError::Invalid(format!("saving DAgger state in {}: {e}", dir.display()));
-    std::fs::create_dir_all(dir).map_err(|e| io(e.to_string()))?;
+    std::fs::create_dir_all(dir).map_err(|source| LearnError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let (policy, trainer) = learner;
     crate::io::checkpoint::save_policy(
         &dir.join(POLICY_FILE),
         &policy.policy,
         None,
         serde_json::Value::Null,
-    )
-    .map_err(|e| io(e.to_string()))?;
+    )?;
     crate::io::checkpoint::save_vectors(
         &dir.join(ADAM_FILE),
         &[
             ("adam.m", trainer.adam.moments().0),
             ("adam.v", trainer.adam.moments().1),
         ],
-    )
-    .map_err(|e| io(e.to_string()))?;
+    )?;
     dataset.save(&dir.join(DATA_FILE))?;
     // The progress file goes last: it marks the iteration as complete.
     let progress = SavedProgress {
@@ -213,9 +212,12 @@ fn save_progress(
         reports: reports.to_vec(),
         adam_steps: trainer.adam.steps(),
     };
-    let json = serde_json::to_vec_pretty(&progress).map_err(|e| io(e.to_string()))?;
-    crate::io::run_dir::write_atomic(&dir.join(PROGRESS_FILE), &json)
-        .map_err(|e| io(e.to_string()))?;
+    let path = dir.join(PROGRESS_FILE);
+    let json = serde_json::to_vec_pretty(&progress).map_err(|e| LearnError::Corrupt {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
+    crate::io::run_dir::write_atomic(&path, &json)?;
     Ok(())
 }
 
@@ -231,31 +233,45 @@ fn load_progress(
     if !path.is_file() {
         return Ok(None);
     }
-    let bad = |e: String| LearnError::Invalid(format!("resuming from {}: {e}", dir.display()));
-    let text = std::fs::read(&path).map_err(|e| bad(e.to_string()))?;
-    let saved: SavedProgress = serde_json::from_slice(&text).map_err(|e| bad(e.to_string()))?;
+    let text = std::fs::read(&path).map_err(|source| LearnError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let saved: SavedProgress = serde_json::from_slice(&text).map_err(|e| LearnError::Corrupt {
+        path: path.clone(),
+        reason: e.to_string(),
+    })?;
     if saved.seed != seed
         || saved.settings != *settings
         || (saved.task.as_str(), saved.expert.as_str()) != identity
     {
-        return Err(bad(format!(
-            "the saved run is of task {} with expert {}, seed {} and its own settings; this run \
-             is of {} with {}, seed {seed}: resume with the same task, expert, seed and config, or \
-             use a new --out directory",
-            saved.task, saved.expert, saved.seed, identity.0, identity.1
-        )));
+        let differs = if saved.settings != *settings {
+            " (settings differ)"
+        } else {
+            ""
+        };
+        return Err(LearnError::ResumeMismatch {
+            dir: dir.to_path_buf(),
+            saved: format!(
+                "of task {} with expert {}, seed {}{differs}",
+                saved.task, saved.expert, saved.seed
+            ),
+            current: format!("of {} with {}, seed {seed}", identity.0, identity.1),
+        });
     }
-    let (policy, _) = crate::io::checkpoint::load_policy(&dir.join(POLICY_FILE))
-        .map_err(|e| bad(e.to_string()))?;
+    let (policy, _) = crate::io::checkpoint::load_policy(&dir.join(POLICY_FILE))?;
     let mut trainer = BcTrainer::new(&policy, settings.bc.loss, settings.bc.adam)?;
-    let vectors = crate::io::checkpoint::load_vectors(&dir.join(ADAM_FILE))
-        .map_err(|e| bad(e.to_string()))?;
+    let adam_path = dir.join(ADAM_FILE);
+    let vectors = crate::io::checkpoint::load_vectors(&adam_path)?;
     let get = |name: &str| {
         vectors
             .iter()
             .find(|(n, _)| n == name)
             .map(|(_, v)| v.clone())
-            .ok_or_else(|| bad(format!("{ADAM_FILE} has no {name}")))
+            .ok_or_else(|| LearnError::Corrupt {
+                path: adam_path.clone(),
+                reason: format!("no vector {name}"),
+            })
     };
     trainer
         .adam
@@ -279,8 +295,8 @@ fn load_progress(
 /// Episodes in which the learner drove the simulation unstable are dropped with their labels
 /// (a warning is logged); an expert that fails on its own is an error.
 ///
-/// Errors: [`LearnError::Invalid`] if a setting is out of range or a saved state does not
-/// match; [`LearnError::Policy`] if an expert cannot be made; [`LearnError::Episode`] if the
+/// Errors: [`LearnError::Setting`] if a setting is out of range;
+/// [`LearnError::ResumeMismatch`] if a saved state is of another run; [`LearnError::Policy`] if an expert cannot be made; [`LearnError::Episode`] if the
 /// expert alone fails an episode; training and file errors.
 pub fn dagger<'e, T: Task>(
     envs: &mut VecEnv<T>,
@@ -290,16 +306,7 @@ pub fn dagger<'e, T: Task>(
     state_dir: Option<&std::path::Path>,
     mut progress: impl FnMut(&IterationReport) -> std::ops::ControlFlow<()>,
 ) -> Result<DaggerResult, LearnError> {
-    if settings.iterations == 0 || settings.episodes_per_iteration == 0 {
-        return Err(LearnError::Invalid(
-            "DAgger needs at least one iteration and one episode per iteration".into(),
-        ));
-    }
-    if settings.eval_episodes == 0 {
-        return Err(LearnError::Invalid(
-            "DAgger needs at least one evaluation episode (eval_episodes)".into(),
-        ));
-    }
+    crate::settings::Validate::validate(settings)?;
     let task = envs.task();
     let (od, ad) = (task.obs_dim(), task.action_dim());
     let task_name = task.name().to_string();

@@ -1,16 +1,17 @@
 //! Experts label, learners fit, through the one [`crate::env::Policy`] interface and the one
 //! episode runner ([`crate::env::VecEnv`]):
 //!
-//! - [`policy`]: the neural policy and the planning tasks' experts (TVLG, MPC) as policies;
-//! - [`experts`]: planning those experts once per task condition;
+//! - [`policy`]: the neural policy;
+//! - [`experts`]: the experts as policies: the planning tasks' (TVLG, MPC, planned once per
+//!   task condition) and the ADROIT sampling-MPC expert;
 //! - [`mpc`]: MPC over any planner as a policy;
-//! - [`adroit_expert`]: the ADROIT sampling-MPC expert;
+//! - [`dmp_policy`]: a movement primitive as a policy on the reach arm;
 //! - [`bc`]: behaviour cloning; [`dagger`]: DAgger (and BC at the same label budget);
 //! - [`evaluate`]: success rate and return of a policy over evaluation episodes.
 
-pub mod adroit_expert;
 pub mod bc;
 pub mod dagger;
+pub mod dmp_policy;
 pub mod evaluate;
 pub mod experts;
 pub mod mpc;
@@ -53,7 +54,43 @@ pub enum LearnError {
     /// A dataset operation failed.
     #[error(transparent)]
     Dataset(#[from] crate::io::dataset::DatasetError),
-    /// Inconsistent inputs (dimensions, empty data, a saved state of another run).
-    #[error("{0}")]
-    Invalid(String),
+    /// A run-directory file could not be written.
+    #[error(transparent)]
+    RunDir(#[from] crate::io::run_dir::RunDirError),
+    /// A checkpoint could not be written or read.
+    #[error(transparent)]
+    Checkpoint(#[from] crate::io::checkpoint::CheckpointError),
+    /// A setting is out of range (it names the setting and the value).
+    #[error(transparent)]
+    Setting(#[from] crate::settings::SettingError),
+    /// A file of a saved run could not be written or read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// A saved run's file is unreadable (bad JSON, a missing entry).
+    #[error("{}: {reason}", path.display())]
+    Corrupt {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+    /// The saved run in `dir` was made by another command: resuming it would mix two runs.
+    #[error(
+        "{}: the saved run is {saved}; this run is {current}: resume with the same task, \
+         expert, seed and config, or use a new --out directory",
+        dir.display()
+    )]
+    ResumeMismatch {
+        /// The run's state directory.
+        dir: std::path::PathBuf,
+        /// What the saved run was (task, expert, seed).
+        saved: String,
+        /// What this run is.
+        current: String,
+    },
 }

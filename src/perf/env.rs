@@ -4,15 +4,16 @@
 use rayon::prelude::*;
 
 use crate::env::{EpisodeOptions, FnPolicy, VecEnv};
+use crate::seeds::uniform;
 use crate::sim::raw::raw_step_loop;
-use crate::sim::{Data, SimResult, hash_noise};
+use crate::sim::{Data, SimResult};
 use crate::task::Task;
 use crate::task::adroit::Adroit;
 
 /// Uniform random action in [−1, 1] per entry, hashed from (seed, step, entry).
 fn random_action(seed: u64, step: usize, action: &mut [f64]) {
     for (k, a) in action.iter_mut().enumerate() {
-        *a = hash_noise(seed, step as u64, k as u64, 1);
+        *a = uniform(seed, step as u64, k as u64, 1);
     }
 }
 

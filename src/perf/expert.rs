@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use crate::env::{Env, EpisodeStart, Policy, PolicyInput, TaskEnv};
-use crate::learn::adroit_expert::{ExpertSettings, SamplingExpert};
+use crate::learn::experts::{ExpertSettings, SamplingExpert};
 use crate::sim::raw::raw_step_loop;
 use crate::sim::{Data, State};
 use crate::task::Task;

@@ -8,7 +8,7 @@ use crate::control::cost::Term;
 use crate::control::norm::Norm;
 use crate::control::problem::{Problem, ProblemError};
 use crate::sim::linearize::FnResidual;
-use crate::sim::{Data, Model, SimResult};
+use crate::sim::{Data, Model};
 
 /// The closure type of the benchmark's residuals.
 pub type BenchResidual = FnResidual<Box<dyn Fn(&Model, &Data, &mut [f64]) + Sync>>;
@@ -99,7 +99,7 @@ pub fn time_iterations(
     problem: Problem<'_, BenchResidual, BenchResidual>,
     settings: crate::control::ilqg::IlqgSettings,
     iterations: usize,
-) -> SimResult<IterationTimes> {
+) -> Result<IterationTimes, crate::control::ilqg::IlqgError> {
     let mut solver = crate::control::ilqg::Ilqg::new(problem, settings)?;
     solver.iterate()?;
     let mut fd = Vec::new();

@@ -14,9 +14,7 @@ use std::time::Instant;
 use crate::sim::linearize::{
     FdSettings, Linearization, NoResidual, TrajectoryLinearizer, TransitionMatrices, transition_fd,
 };
-use crate::sim::{
-    Data, Model, RolloutSettings, SimResult, State, hash_noise, raw::raw_step_loop, rollout,
-};
+use crate::sim::{Data, Model, RolloutSettings, SimResult, State, raw::raw_step_loop, rollout};
 
 /// The control pattern of MuJoCo's `testspeed`: the centre of each actuator's range plus
 /// `scale` × half-range × noise, deterministic in (step, actuator).
@@ -33,7 +31,7 @@ pub fn noise_ctrl(
             Some((lo, hi)) => (0.5 * (lo + hi), 0.5 * (hi - lo)),
             None => (0.0, 1.0),
         };
-        *c = mid + scale * half * hash_noise(17, step as u64, j as u64, 0);
+        *c = mid + scale * half * crate::seeds::uniform(17, step as u64, j as u64, 0);
     }
 }
 
@@ -117,7 +115,7 @@ pub fn rollout_throughput(
     let law = |r: usize, t: usize, _: &Model, _: &Data, ctrl: &mut [f64]| {
         for (j, c) in ctrl.iter_mut().enumerate() {
             let (lo, hi) = ranges[j].unwrap_or((-1.0, 1.0));
-            let z = hash_noise(seed, r as u64, t as u64, j as u64);
+            let z = crate::seeds::uniform(seed, r as u64, t as u64, j as u64);
             *c = 0.5 * (lo + hi) + 0.5 * (hi - lo) * z;
         }
     };

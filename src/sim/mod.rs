@@ -32,9 +32,7 @@ pub use data::{Contact, Data};
 pub use error::{SimError, SimResult, Warning};
 pub use model::{Integrator, JointType, Model, Sizes};
 pub use names::ObjectKind;
-pub use rollout::{
-    ControlLaw, Rollout, RolloutSettings, hash_noise, replicate, rollout, rollout_sequential,
-};
+pub use rollout::{ControlLaw, Rollout, RolloutSettings, replicate, rollout, rollout_sequential};
 pub use state::State;
 
 /// The version of the MuJoCo library in use, e.g. `"2.2.2"`.

@@ -11,7 +11,7 @@ use super::state::State;
 ///
 /// It must be a pure function of its arguments (shared by all workers, `Sync`), so that a
 /// rollout's result does not depend on which thread runs it. Randomness, if any, should be
-/// derived from `(rollout, step)` (see [`hash_noise`]).
+/// derived from `(rollout, step)` (see [`crate::seeds::uniform`]).
 pub trait ControlLaw: Sync {
     /// Writes the control (nu) for control step `step` of rollout `rollout`, given the state in
     /// `data` (qpos, qvel, act and time are current; derived quantities such as xpos are those
@@ -203,20 +203,6 @@ fn run_one<L: ControlLaw + ?Sized>(
     }
     data.save_state(&mut r.final_state);
     r
-}
-
-/// A deterministic pseudo-random number in [-1, 1) from a seed and up to three indices
-/// (SplitMix64 hashing): noise that depends only on (seed, rollout, step, component), so that
-/// rollouts are reproducible whatever thread runs them.
-pub fn hash_noise(seed: u64, a: u64, b: u64, c: u64) -> f64 {
-    let mut z = seed
-        ^ a.wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ b.wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ c.wrapping_mul(0x1656_67B1_9E37_79F9);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^= z >> 31;
-    (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
 }
 
 /// Makes `count` copies of the state in `data` (for rollouts from one initial state).

@@ -137,6 +137,9 @@ pub enum PlanError {
     /// The simulator failed.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    /// iLQG could not start or continue.
+    #[error(transparent)]
+    Ilqg(#[from] crate::control::ilqg::IlqgError),
     /// The controller could not be formed.
     #[error(transparent)]
     Controller(#[from] crate::control::tvlg::ControllerError),

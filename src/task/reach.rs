@@ -4,11 +4,31 @@
 //! reward of Peters & Schaal's benchmarks ([`Objective`]: minimum motor command, via point) is
 //! computed on the simulated joint trajectory (positions, velocities, and accelerations from
 //! the velocity change per control step).
+//!
+//! The same task is an environment ([`Task`]), so that any policy runs on it and the DMP is one
+//! policy among others ([`crate::learn::dmp_policy::DmpPolicy`]):
+//! - **observation** (3·dofs + 1): joint positions (rad), joint velocities (rad/s), the DMP's
+//!   goal (rad), and the phase of the episode `t / steps` in [0, 1];
+//! - **action** (dofs): the controls — joint targets (rad) for position actuators, torques
+//!   (N·m) for [`Tracking::Pd`] (the tracking law is then the policy's) — clamped to the
+//!   control range;
+//! - **reward** per step: the [`Objective`] on the simulated joints (summed over joints) minus
+//!   `effort_weight · Σ u²`, the reward [`DmpArmTask::simulate`] returns;
+//! - **goal**: judged on the final step — every joint within [`GOAL_TOLERANCE`] rad of the
+//!   goal and slower than [`GOAL_SPEED`] rad/s;
+//! - **reset**: the joints at the DMP's start, at rest (one condition, no noise, no reset
+//!   parameters).
 
 use crate::dmp::DmpError;
 use crate::dmp::discrete::{DiscreteDmp, StepInput};
 use crate::dmp::episodic::{EpisodicTask, Objective};
 use crate::sim::{Data, Model, SimResult};
+use crate::task::{Task, TaskError, environment::StepEval, planning};
+
+/// Distance (rad) of every joint from its goal for the final state to count as reached.
+pub const GOAL_TOLERANCE: f64 = 0.05;
+/// Speed (rad/s) every joint must be under at the end for the goal to count.
+pub const GOAL_SPEED: f64 = 0.5;
 
 /// How the arm follows the DMP's output.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -103,9 +123,9 @@ impl DmpArmTask {
         })
     }
 
-    /// The model.
-    pub fn model(&self) -> &Model {
-        &self.model
+    /// The control period `tau / steps` (s).
+    pub fn control_period(&self) -> f64 {
+        self.dmp.tau() / self.steps.max(1) as f64
     }
 
     /// One rollout: the DMP's output and the simulated joints, each (steps + 1) × dofs, and the
@@ -234,5 +254,113 @@ impl EpisodicTask for DmpArmTask {
         let r = self.simulate(theta, noise, Some(features))?;
         rewards.copy_from_slice(&r.rewards);
         Ok(())
+    }
+}
+
+/// Between the steps of one episode: the step index (the phase) and the joint velocities
+/// before the step (for the accelerations of the reward).
+#[derive(Debug, Clone, Default)]
+pub struct ReachScratch {
+    step: usize,
+    qd: Vec<f64>,
+}
+
+impl Task for DmpArmTask {
+    type Scratch = ReachScratch;
+
+    fn name(&self) -> &'static str {
+        "reach"
+    }
+    fn model(&self) -> &Model {
+        &self.model
+    }
+    fn obs_dim(&self) -> usize {
+        3 * self.dmp.dofs() + 1
+    }
+    fn action_dim(&self) -> usize {
+        self.dmp.dofs()
+    }
+    fn frame_skip(&self) -> usize {
+        self.substeps
+    }
+    fn horizon(&self) -> usize {
+        self.steps
+    }
+    fn success_goal_steps(&self) -> usize {
+        1
+    }
+    fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
+        let ranges = self.model.ctrl_ranges();
+        for (d, (c, a)) in ctrl.iter_mut().zip(action).enumerate() {
+            *c = match ranges.get(d) {
+                Some(Some((lo, hi))) => a.clamp(*lo, *hi),
+                _ => *a,
+            };
+        }
+    }
+    fn reset(
+        &mut self,
+        condition: usize,
+        _rng: &mut dyn rand::RngCore,
+        data: &mut Data,
+    ) -> Result<(), TaskError> {
+        crate::task::environment::check_condition(self, condition)?;
+        data.reset(&self.model)?;
+        for (d, &adr) in self.joints_qpos.iter().enumerate() {
+            data.qpos_mut()[adr] = self.dmp.start()[d];
+        }
+        data.forward(&self.model)?;
+        Ok(())
+    }
+    fn observe(&self, data: &Data, obs: &mut [f64]) {
+        let dofs = self.dmp.dofs();
+        for d in 0..dofs {
+            obs[d] = data.qpos()[self.joints_qpos[d]];
+            obs[dofs + d] = data.qvel()[self.joints_dof[d]];
+            obs[2 * dofs + d] = self.dmp.goal()[d];
+        }
+        // The phase after the step just taken (the environment observes after each step).
+        let dt = self.control_period();
+        obs[3 * dofs] = (data.time() / (dt * self.steps.max(1) as f64)).clamp(0.0, 1.0);
+    }
+    fn step(
+        &self,
+        scratch: &mut ReachScratch,
+        data: &mut Data,
+        ctrl: &[f64],
+        last: bool,
+    ) -> Result<StepEval, TaskError> {
+        let dofs = self.dmp.dofs();
+        if scratch.qd.len() != dofs {
+            scratch.qd = self.joints_dof.iter().map(|&a| data.qvel()[a]).collect();
+        }
+        data.control_step(&self.model, ctrl, self.substeps)?;
+        let dt = self.control_period();
+        let goal = self.dmp.goal();
+        let mut reward = 0.0;
+        let mut reached = true;
+        for (d, &g) in goal.iter().enumerate() {
+            let q1 = data.qpos()[self.joints_qpos[d]];
+            let qd1 = data.qvel()[self.joints_dof[d]];
+            let qdd = (qd1 - scratch.qd[d]) / dt;
+            reward += self
+                .objective
+                .reward(scratch.step, self.steps, q1, qd1, qdd, g);
+            reached &= (q1 - g).abs() < GOAL_TOLERANCE && qd1.abs() < GOAL_SPEED;
+            scratch.qd[d] = qd1;
+        }
+        reward -= self.effort_weight * ctrl.iter().map(|u| u * u).sum::<f64>();
+        scratch.step += 1;
+        Ok(StepEval {
+            reward,
+            goal: last && reached,
+            terminated: false,
+        })
+    }
+    fn params(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        planning::no_params(self, params)
     }
 }

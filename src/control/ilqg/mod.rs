@@ -8,104 +8,38 @@
 //! update from the ratio of actual to expected improvement.
 //!
 //! All buffers are allocated by [`Ilqg::new`]; iterations reuse them.
+//!
+//! Files: `settings` (the settings and their validation), `sweep` (linearization with the
+//! backward pass alongside), `backward` (the per-knot box QP), `line_search`, `rollout`
+//! (the nominal trajectory and the rollouts), `planner` (the [`crate::control::planner`]
+//! interface), `error`.
 
 mod backward;
+mod error;
+mod line_search;
 mod planner;
 mod rollout;
+mod settings;
+mod sweep;
 
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-use rayon::prelude::*;
-
 pub use backward::Regularization;
+pub use error::IlqgError;
 pub use planner::IlqgPlanner;
 pub use rollout::Trajectory;
+pub use settings::{IlqgSettings, LineSearch};
 
-use backward::{Backward, BackwardFailure, Gains, SweepInputs};
-use rollout::{Policy, Rollout};
+use backward::Backward;
+use rollout::Rollout;
 
 use super::cost::Residual;
 use super::problem::{Problem, ctrl_bounds};
+use crate::settings::Validate;
+use crate::sim::SimResult;
 use crate::sim::linearize::{FdSettings, Linearization, Linearizer, TrajectoryLinearizer};
-use crate::sim::{SimError, SimResult};
-
-/// How the step size is chosen.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum LineSearch {
-    /// `steps` step sizes log-spaced from 1 down to `min_step`, rolled out in parallel; the
-    /// cheapest wins (ties go to the larger step). MJPC's choice; uses every core.
-    Parallel {
-        /// Number of step sizes. Default 10.
-        steps: usize,
-    },
-    /// Backtracking from α = 1 by `factor` until the actual improvement is at least `armijo`
-    /// times the expected one (one rollout at a time; cheap when α = 1 is usually accepted).
-    Armijo {
-        /// Backtracking factor in (0, 1). Default 0.5.
-        factor: f64,
-        /// Required fraction of the expected improvement. Default 0.1.
-        armijo: f64,
-    },
-}
-
-/// Settings of [`Ilqg`]; defaults after MJPC and Tassa's `iLQG.m`. In a config file, missing
-/// fields take their defaults and unknown fields are an error.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct IlqgSettings {
-    /// Maximum iterations. Default 100.
-    pub max_iterations: usize,
-    /// Converged when an accepted step improves the cost by less than this, relative. Default
-    /// 1e-7.
-    pub tolerance_cost: f64,
-    /// Converged when the mean over knots of `max_i |k_i| / (|ū_i| + 1)` is below this while
-    /// μ ≤ 10 · `regularization_min`. Default 1e-4.
-    pub tolerance_gradient: f64,
-    /// Line-search mode. Default parallel with 10 steps.
-    pub line_search: LineSearch,
-    /// Smallest step size. Default 1e-3.
-    pub min_step: f64,
-    /// Initial regularization μ. Default 1.
-    pub regularization_initial: f64,
-    /// Multiplicative change of μ. Default 2.
-    pub regularization_factor: f64,
-    /// Smallest non-zero μ (a decrease below it sets μ = 0). Default 1e-6.
-    pub regularization_min: f64,
-    /// Largest μ before giving up. Default 1e10.
-    pub regularization_max: f64,
-    /// Where μ enters. Default [`Regularization::Control`].
-    pub regularization: Regularization,
-    /// Finite-difference step (tangent units). Default 1e-6.
-    pub fd_eps: f64,
-    /// Centered finite differences. Default false.
-    pub fd_centered: bool,
-    /// Let kinematic trees that nothing couples at a knot share finite-difference runs
-    /// ([`FdSettings::separate_trees`]). Default true.
-    pub fd_separate_trees: bool,
-}
-
-impl Default for IlqgSettings {
-    fn default() -> Self {
-        IlqgSettings {
-            max_iterations: 100,
-            tolerance_cost: 1e-7,
-            tolerance_gradient: 1e-4,
-            line_search: LineSearch::Parallel { steps: 10 },
-            min_step: 1e-3,
-            regularization_initial: 1.0,
-            regularization_factor: 2.0,
-            regularization_min: 1e-6,
-            regularization_max: 1e10,
-            regularization: Regularization::Control,
-            fd_eps: 1e-6,
-            fd_centered: false,
-            fd_separate_trees: true,
-        }
-    }
-}
 
 /// How a solve ended (a status, not an error).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -197,8 +131,11 @@ pub struct Ilqg<'m, R: Residual, RT: Residual> {
 impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
     /// Allocates every workspace for `problem` and rolls out its initial controls.
     ///
-    /// Errors: [`SimError`] if a Data cannot be made or the initial rollout fails.
-    pub fn new(problem: Problem<'m, R, RT>, settings: IlqgSettings) -> SimResult<Self> {
+    /// Errors: [`IlqgError::Setting`] for an invalid setting (checked here: no solve starts
+    /// from settings that cannot work), [`IlqgError::Sim`] if a Data cannot be made or the
+    /// initial rollout fails.
+    pub fn new(problem: Problem<'m, R, RT>, settings: IlqgSettings) -> Result<Self, IlqgError> {
+        settings.validate()?;
         let model = problem.model;
         let s = model.sizes();
         let (nx, nu, horizon) = (s.nx(), s.nu, problem.horizon);
@@ -254,55 +191,10 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
         solver.roll(0, 0.0, true);
         let r = &solver.rollouts[0];
         if let Some(e) = &r.error {
-            return Err(e.clone());
+            return Err(e.clone().into());
         }
         solver.nominal.copy_from(&solver.rollouts[0].trajectory);
         Ok(solver)
-    }
-
-    fn set_alphas(&mut self) {
-        self.alphas.clear();
-        let n = self.rollouts.len();
-        let min = self.settings.min_step.clamp(1e-12, 1.0);
-        for i in 0..n {
-            let f = if n > 1 {
-                i as f64 / (n - 1) as f64
-            } else {
-                0.0
-            };
-            self.alphas.push(min.powf(f));
-        }
-    }
-
-    /// Rolls out rollout `i` with step `alpha`; `open_loop` ignores the gains.
-    fn roll(&mut self, i: usize, alpha: f64, open_loop: bool) {
-        let p = &self.problem;
-        let zero_gains;
-        let gains: &[f64] = if open_loop {
-            zero_gains = vec![0.0; self.gains.len()];
-            &zero_gains
-        } else {
-            &self.gains
-        };
-        let policy = Policy {
-            nominal: &self.nominal,
-            gains,
-            feedforward: &self.feedforward,
-            alpha,
-            lower: &self.lower,
-            upper: &self.upper,
-            constraints: p.ctrl_constraints.as_ref(),
-        };
-        self.rollouts[i].run(
-            p.model,
-            &p.initial_state,
-            p.substeps,
-            &p.running,
-            &p.running_residual,
-            &p.terminal,
-            &p.terminal_residual,
-            &policy,
-        );
     }
 
     /// The current nominal trajectory (the best found so far).
@@ -417,113 +309,6 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
         Ok(())
     }
 
-    /// Linearizes the nominal trajectory (the terminal residual, then the knots from the last
-    /// to the first) and runs the first backward pass at the current μ alongside: knot t
-    /// enters the sweep as soon as it and every later knot are linearized, on whichever worker
-    /// is free (the sweep is sequential and its numbers are those of [`Backward::run`]).
-    /// Returns that pass's outcome and its thread-seconds during the finite differences.
-    /// Errors: a finite-difference error.
-    fn linearize_and_backward(&mut self) -> SimResult<(Result<f64, BackwardFailure>, f64)> {
-        let p = &mut self.problem;
-        let horizon = p.horizon;
-        self.terminal_linearizer.residual_jacobian(
-            p.model,
-            &self.nominal.states[horizon],
-            &p.terminal_residual,
-            &mut self.terminal_rx,
-            &mut self.terminal_r,
-        )?;
-        for r in &self.ready {
-            r.store(false, Ordering::Relaxed);
-        }
-        let total = self
-            .backward
-            .begin(&mut p.terminal, &self.terminal_r, &self.terminal_rx);
-        let inputs = sweep_inputs(
-            &self.nominal.ctrls,
-            (&self.lower, &self.upper),
-            self.mu,
-            &self.settings,
-            p.ctrl_constraints.as_ref(),
-        );
-        let job = Mutex::new(SweepJob {
-            backward: &mut self.backward,
-            running: &mut p.running,
-            out: Gains {
-                gains: &mut self.gains,
-                feedforward: &mut self.feedforward,
-                quu: &mut self.quu,
-            },
-            remaining: horizon,
-            total,
-            failure: None,
-            seconds: 0.0,
-        });
-        let (lin, ready) = (&self.lin, &self.ready);
-        // Called by a worker that just finished a knot: advance the sweep as far as the
-        // finished knots allow, unless another worker is at it (then that one will).
-        let advance = || {
-            loop {
-                let Ok(mut sweep) = job.try_lock() else {
-                    return;
-                };
-                sweep.advance(lin, ready, &inputs);
-                let waiting = sweep.waiting_on();
-                drop(sweep);
-                // A knot that finished while this worker held the sweep: take it too.
-                match waiting {
-                    Some(t) if ready[t].load(Ordering::Acquire) => continue,
-                    _ => return,
-                }
-            }
-        };
-        self.linearizer.linearize_from_the_end(
-            p.model,
-            &self.nominal.states[..horizon],
-            &self.nominal.ctrls,
-            &p.running_residual,
-            lin,
-            |t| {
-                ready[t].store(true, Ordering::Release);
-                advance();
-            },
-        )?;
-        let mut sweep = job.into_inner().unwrap_or_else(|e| e.into_inner());
-        let overlapped = sweep.seconds;
-        // The knots no worker got to (all are finished now).
-        sweep.advance(lin, ready, &inputs);
-        let outcome = match sweep.failure {
-            Some(failure) => Err(failure),
-            None => Ok(sweep.total),
-        };
-        Ok((outcome, overlapped))
-    }
-
-    fn backward_pass(&mut self) -> Result<f64, BackwardFailure> {
-        let p = &mut self.problem;
-        let mut out = Gains {
-            gains: &mut self.gains,
-            feedforward: &mut self.feedforward,
-            quu: &mut self.quu,
-        };
-        let inputs = sweep_inputs(
-            &self.nominal.ctrls,
-            (&self.lower, &self.upper),
-            self.mu,
-            &self.settings,
-            p.ctrl_constraints.as_ref(),
-        );
-        self.backward.run(
-            &mut p.running,
-            &mut p.terminal,
-            &self.terminal_r,
-            &self.terminal_rx,
-            &self.lin,
-            &inputs,
-            &mut out,
-        )
-    }
-
     fn increase_mu(&mut self) {
         let s = &self.settings;
         self.mu = (self.mu * s.regularization_factor).max(s.regularization_min);
@@ -552,67 +337,10 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
         total / horizon as f64
     }
 
-    /// Line search: returns (index of the chosen rollout, step) or None.
-    fn line_search(&mut self) -> Option<(usize, f64)> {
-        let cost = self.nominal.cost;
-        match self.settings.line_search {
-            LineSearch::Parallel { .. } => {
-                let p = &self.problem;
-                let policy_parts = (&self.nominal, &self.gains, &self.feedforward);
-                let (lower, upper) = (&self.lower, &self.upper);
-                self.rollouts
-                    .par_iter_mut()
-                    .zip(self.alphas.par_iter())
-                    .for_each(|(r, &alpha)| {
-                        let policy = Policy {
-                            nominal: policy_parts.0,
-                            gains: policy_parts.1,
-                            feedforward: policy_parts.2,
-                            alpha,
-                            lower,
-                            upper,
-                            constraints: p.ctrl_constraints.as_ref(),
-                        };
-                        r.run(
-                            p.model,
-                            &p.initial_state,
-                            p.substeps,
-                            &p.running,
-                            &p.running_residual,
-                            &p.terminal,
-                            &p.terminal_residual,
-                            &policy,
-                        );
-                    });
-                let mut best: Option<(usize, f64)> = None;
-                for (i, r) in self.rollouts.iter().enumerate() {
-                    let c = r.trajectory.cost;
-                    if c < cost && best.is_none_or(|(_, b)| c < b) {
-                        best = Some((i, c));
-                    }
-                }
-                best.map(|(i, _)| (i, self.alphas[i]))
-            }
-            LineSearch::Armijo { factor, armijo } => {
-                let mut alpha = 1.0;
-                while alpha >= self.settings.min_step {
-                    self.roll(0, alpha, false);
-                    let new = self.rollouts[0].trajectory.cost;
-                    let expected =
-                        -(alpha * self.backward.dv[0] + alpha * alpha * self.backward.dv[1]);
-                    let actual = cost - new;
-                    if actual > 0.0 && (expected <= 0.0 || actual >= armijo * expected) {
-                        return Some((0, alpha));
-                    }
-                    alpha *= factor;
-                }
-                None
-            }
-        }
-    }
-
     /// One iteration. Returns the status if the solve should stop.
-    pub fn iterate(&mut self) -> SimResult<Option<IlqgStatus>> {
+    ///
+    /// Errors: as [`Ilqg::solve`].
+    pub fn iterate(&mut self) -> Result<Option<IlqgStatus>, IlqgError> {
         let iteration = self.stats.len() + 1;
         let start = Instant::now();
         let (first, overlapped) = self.linearize_and_backward()?;
@@ -757,7 +485,7 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
     pub fn solve_with_progress(
         &mut self,
         mut progress: impl FnMut(&IterationStats),
-    ) -> SimResult<IlqgOutcome> {
+    ) -> Result<IlqgOutcome, IlqgError> {
         let mut status = IlqgStatus::MaxIterations;
         let start = self.stats.len();
         for _ in 0..self.settings.max_iterations {
@@ -779,115 +507,11 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
 
     /// Iterates until convergence or `max_iterations`.
     ///
-    /// Errors: a [`SimError`] from the finite differences (an engine error or an unstable
-    /// nominal trajectory); line-search rollouts that fail only count as rejected steps.
-    pub fn solve(&mut self) -> SimResult<IlqgOutcome> {
+    /// Errors: [`IlqgError::Sim`] from the finite differences (an engine error or an
+    /// unstable nominal trajectory); line-search rollouts that fail only count as rejected
+    /// steps, and a backward pass that fails at every regularization ends the solve with
+    /// [`IlqgStatus::BackwardFailed`] (a status, not an error).
+    pub fn solve(&mut self) -> Result<IlqgOutcome, IlqgError> {
         self.solve_with_progress(|_| {})
-    }
-}
-
-impl From<backward::BackwardFailure> for SimError {
-    fn from(f: backward::BackwardFailure) -> Self {
-        SimError::InvalidArgument(format!("backward pass failed at knot {}", f.knot))
-    }
-}
-
-/// What a backward pass reads besides the knots, from the solver's parts (a function, not a
-/// method: the callers hold the problem's cost terms mutably at the same time).
-fn sweep_inputs<'a>(
-    ctrls: &'a [f64],
-    (lower, upper): (&'a [f64], &'a [f64]),
-    mu: f64,
-    settings: &IlqgSettings,
-    constraints: Option<&'a super::problem::CtrlConstraints>,
-) -> SweepInputs<'a> {
-    SweepInputs {
-        ctrls,
-        lower,
-        upper,
-        mu,
-        kind: settings.regularization,
-        constraints,
-    }
-}
-
-/// The first backward pass of an iteration while the finite differences run: the sweep's
-/// state, advanced knot by knot by whichever worker holds it.
-struct SweepJob<'a> {
-    backward: &'a mut Backward,
-    running: &'a mut super::cost::Terms,
-    out: Gains<'a>,
-    /// Knots not yet swept: the next is `remaining − 1`.
-    remaining: usize,
-    total: f64,
-    failure: Option<BackwardFailure>,
-    /// Seconds spent in `advance`.
-    seconds: f64,
-}
-
-impl SweepJob<'_> {
-    /// Sweeps every knot whose linearization (and every later one) is finished.
-    fn advance(
-        &mut self,
-        lin: &[Mutex<Linearization>],
-        ready: &[AtomicBool],
-        inputs: &SweepInputs<'_>,
-    ) {
-        let start = Instant::now();
-        while let Some(t) = self.waiting_on() {
-            if !ready[t].load(Ordering::Acquire) {
-                break;
-            }
-            let l = lin[t].lock().unwrap_or_else(|e| e.into_inner());
-            match self
-                .backward
-                .step(t, self.running, &l, inputs, &mut self.out)
-            {
-                Ok(cost) => self.total += cost,
-                Err(failure) => self.failure = Some(failure),
-            }
-            self.remaining -= 1;
-        }
-        self.seconds += start.elapsed().as_secs_f64();
-    }
-
-    /// The knot the sweep needs next, if it is not done or failed.
-    fn waiting_on(&self) -> Option<usize> {
-        (self.failure.is_none() && self.remaining > 0).then(|| self.remaining - 1)
-    }
-}
-
-impl crate::settings::Validate for IlqgSettings {
-    fn validate(&self) -> Result<(), crate::settings::SettingError> {
-        use crate::settings::{at_least, between, non_negative, positive};
-        at_least("max_iterations", self.max_iterations, 1)?;
-        non_negative("tolerance_cost", self.tolerance_cost)?;
-        non_negative("tolerance_gradient", self.tolerance_gradient)?;
-        match self.line_search {
-            LineSearch::Parallel { steps } => at_least("line_search.steps", steps, 1)?,
-            LineSearch::Armijo { factor, armijo } => {
-                between("line_search.factor", factor, 0.0, 1.0)?;
-                between("line_search.armijo", armijo, 0.0, 1.0)?;
-            }
-        }
-        between("min_step", self.min_step, 0.0, 1.0 + f64::EPSILON)?;
-        non_negative("regularization_initial", self.regularization_initial)?;
-        if !(self.regularization_factor.is_finite() && self.regularization_factor > 1.0) {
-            return Err(crate::settings::SettingError::new(
-                "regularization_factor",
-                self.regularization_factor,
-                "must be finite and > 1",
-            ));
-        }
-        positive("regularization_min", self.regularization_min)?;
-        positive("regularization_max", self.regularization_max)?;
-        if self.regularization_max < self.regularization_min {
-            return Err(crate::settings::SettingError::new(
-                "regularization_max",
-                self.regularization_max,
-                format!("must be ≥ regularization_min ({})", self.regularization_min),
-            ));
-        }
-        positive("fd_eps", self.fd_eps)
     }
 }

@@ -1,7 +1,22 @@
-//! The experts of the planning tasks, planned once per task condition: offline iLQG through
-//! the task's planning stages gives each condition a plan and its linear-Gaussian controller;
-//! [`PlannedExperts::policy`] makes a fresh expert of either kind (one per worker of the
-//! episode runner).
+//! The experts every learner imitates, as [`Policy`]s.
+//!
+//! - this file: the planning tasks' experts planned once per task condition (offline iLQG
+//!   through the task's planning stages gives each condition a plan and its linear-Gaussian
+//!   controller); [`PlannedExperts::policy`] makes a fresh expert of either kind (one per
+//!   worker of the episode runner);
+//! - [`planned`]: those experts as policies ([`TvlgExpert`], [`MpcExpert`]);
+//! - [`adroit`]: the ADROIT hand's sampling-MPC expert ([`SamplingExpert`]).
+//!
+//! The ADROIT expert lives here, beside the other experts, rather than beside its tasks in
+//! `task::adroit`: an expert is a [`Policy`] over MPC ([`super::mpc::MpcPolicy`]), both in
+//! layers above the tasks. Its task-specific parts (the planning cost, the hand synergies)
+//! are in `task::adroit`.
+
+pub mod adroit;
+pub mod planned;
+
+pub use adroit::{ExpertSettings, SamplingExpert};
+pub use planned::{MpcExpert, TvlgExpert};
 
 use crate::control::ilqg::IlqgSettings;
 use crate::control::mpc::MpcSettings;
@@ -10,7 +25,6 @@ use crate::env::{Policy, PolicyError};
 use crate::task::{PlanningTask, plan};
 
 use super::LearnError;
-use super::policy::{MpcExpert, TvlgExpert};
 
 /// Which expert labels.
 #[derive(

@@ -8,11 +8,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::mpc::MpcPolicy;
 use crate::control::cost::Terms;
 use crate::control::planner::Budget;
 use crate::control::sampling::{SamplingError, SamplingPlanner, SamplingSettings};
 use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
+use crate::learn::mpc::MpcPolicy;
 use crate::task::Task;
 use crate::task::adroit::cost::{AdroitResidual, CostWeights};
 use crate::task::adroit::{Adroit, AdroitKind, FRAME_SKIP, synergy};

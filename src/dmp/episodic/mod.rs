@@ -15,15 +15,29 @@
 //! - [`Method::Power`]: a reward-weighted black-box reference (parameter perturbations averaged
 //!   with exponentiated, normalized returns, PoWER/PI^BB style).
 //!
+//! Each estimator has its own file: `finite_difference`, `vanilla_pg` (both baselines),
+//! `enac`, `power`; this file holds the task interface, the batch sampler and the learning
+//! loop that steps along whichever direction the method estimates.
+//!
 //! Gradient methods step a fixed distance in the policy's Fisher metric,
 //! `Δθ = √(ε / (dᵀ F d)) d` with the exact Fisher `F = Σ_t φ_t φ_tᵀ / σ²` of the exploration
 //! (for eNAC, `dᵀ F d ≈ gᵀ w`: the usual `α = √(ε / gᵀw)`), so the methods differ only in the
 //! direction they estimate.
 
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
+
+mod enac;
+mod finite_difference;
+mod power;
+mod vanilla_pg;
+
+pub use enac::enac_gradient;
+pub use finite_difference::fd_gradient;
+pub use power::power_step;
+pub use vanilla_pg::{vpg_gradient, vpg_tv_gradient};
 
 use super::DmpError;
 use super::discrete::{DiscreteDmp, StepInput};
@@ -183,9 +197,9 @@ impl Batch {
     }
 }
 
-/// Seeds of rollout `index` in a run seeded `seed`.
+/// The exploration noise of rollout `index` in a run seeded `seed` ([`crate::seeds`]).
 fn rollout_rng(seed: u64, index: u64) -> ChaCha8Rng {
-    ChaCha8Rng::seed_from_u64(seed ^ index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15))
+    crate::seeds::rng(seed, crate::seeds::Stream::Exploration, index)
 }
 
 /// `count` noisy rollouts at `theta` (rollout indices `first..first + count` of the run
@@ -258,134 +272,6 @@ pub fn fisher_from_features(features: &[f64], params: usize, sigma: f64) -> Vec<
     f
 }
 
-/// Vanilla PG with the optimal constant baseline per parameter.
-pub fn vpg_gradient(batch: &Batch, params: usize) -> Vec<f64> {
-    let psi = batch.episode_scores(params);
-    let ret = batch.returns();
-    let m = batch.len() as f64;
-    (0..params)
-        .map(|h| {
-            let (mut num, mut den) = (0.0, 0.0);
-            for (p, r) in psi.iter().zip(&ret) {
-                num += p[h] * p[h] * r;
-                den += p[h] * p[h];
-            }
-            let b = if den > 0.0 { num / den } else { 0.0 };
-            psi.iter()
-                .zip(&ret)
-                .map(|(p, r)| p[h] * (r - b))
-                .sum::<f64>()
-                / m
-        })
-        .collect()
-}
-
-/// Vanilla PG in the policy-gradient-theorem form with the optimal time-variant baseline.
-pub fn vpg_tv_gradient(batch: &Batch, params: usize) -> Vec<f64> {
-    let h_steps = batch.rewards.first().map_or(0, Vec::len);
-    let m = batch.len() as f64;
-    let mut grad = vec![0.0; params];
-    // Cumulative scores Ψ_{k} per rollout.
-    let cumulative: Vec<Vec<f64>> = batch
-        .scores
-        .iter()
-        .map(|s| {
-            let mut c = s.clone();
-            for t in 1..h_steps {
-                for p in 0..params {
-                    c[t * params + p] += c[(t - 1) * params + p];
-                }
-            }
-            c
-        })
-        .collect();
-    for k in 0..h_steps {
-        for p in 0..params {
-            let (mut num, mut den) = (0.0, 0.0);
-            for (c, r) in cumulative.iter().zip(&batch.rewards) {
-                let psi = c[k * params + p];
-                num += psi * psi * r[k];
-                den += psi * psi;
-            }
-            let b = if den > 0.0 { num / den } else { 0.0 };
-            grad[p] += cumulative
-                .iter()
-                .zip(&batch.rewards)
-                .map(|(c, r)| c[k * params + p] * (r[k] - b))
-                .sum::<f64>()
-                / m;
-        }
-    }
-    grad
-}
-
-/// eNAC with an offset: least squares `[ψ_j 1] [w; J] ≈ R_j` (ridge `ridge × trace/n` on the
-/// w block). Returns `(w, J)`.
-///
-/// Errors: [`DmpError::Invalid`] if the regression is singular.
-pub fn enac_gradient(
-    batch: &Batch,
-    params: usize,
-    ridge: f64,
-) -> Result<(Vec<f64>, f64), DmpError> {
-    let psi = batch.episode_scores(params);
-    regression_with_offset(&psi, &batch.returns(), ridge)
-        .ok_or_else(|| DmpError::Invalid("eNAC regression is singular (too few rollouts?)".into()))
-}
-
-/// Least squares `[x_j 1] [w; c] ≈ y_j` with ridge `ridge × trace / n` on the w block (the
-/// regression of eNAC and of FD). Returns `(w, c)`, or None if the system is singular.
-fn regression_with_offset(
-    rows: &[Vec<f64>],
-    targets: &[f64],
-    ridge: f64,
-) -> Option<(Vec<f64>, f64)> {
-    let n = rows.first().map_or(0, Vec::len);
-    let k = n + 1;
-    let mut ata = nalgebra::DMatrix::<f64>::zeros(k, k);
-    let mut atb = nalgebra::DVector::<f64>::zeros(k);
-    for (x, y) in rows.iter().zip(targets) {
-        let row: Vec<f64> = x.iter().copied().chain(std::iter::once(1.0)).collect();
-        for a in 0..k {
-            atb[a] += row[a] * y;
-            for b in 0..k {
-                ata[(a, b)] += row[a] * row[b];
-            }
-        }
-    }
-    let trace: f64 = (0..n).map(|i| ata[(i, i)]).sum::<f64>() / n.max(1) as f64;
-    for i in 0..n {
-        ata[(i, i)] += ridge * trace;
-    }
-    let sol = ata.lu().solve(&atb)?;
-    Some((sol.as_slice()[..n].to_vec(), sol[n]))
-}
-
-/// The finite-difference gradient of the noiseless return at `theta` from the rollouts at
-/// `theta + Δθ_i` (one per perturbation, in parallel): least squares
-/// `[ΔΘ 1] [g; J_ref] ≈ J` (the offset column estimates the return at θ; ridge
-/// `ridge × trace / n` on the g block).
-///
-/// Errors: the task's; [`DmpError::Invalid`] if the regression is singular (fewer than n + 1
-/// independent perturbations).
-pub fn fd_gradient(
-    task: &dyn EpisodicTask,
-    theta: &[f64],
-    perturbations: &[Vec<f64>],
-    ridge: f64,
-) -> Result<Vec<f64>, DmpError> {
-    let returns: Vec<f64> = perturbations
-        .par_iter()
-        .map(|d| {
-            let th: Vec<f64> = theta.iter().zip(d).map(|(a, b)| a + b).collect();
-            noiseless_return(task, &th).map(|r| r.0)
-        })
-        .collect::<Result<_, _>>()?;
-    regression_with_offset(perturbations, &returns, ridge)
-        .map(|(g, _)| g)
-        .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))
-}
-
 /// A learning curve: the noiseless return after every update against the rollouts used.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Curve {
@@ -397,7 +283,10 @@ pub struct Curve {
     pub theta: Vec<f64>,
 }
 
-fn noiseless_return(task: &dyn EpisodicTask, theta: &[f64]) -> Result<(f64, Vec<f64>), DmpError> {
+pub(super) fn noiseless_return(
+    task: &dyn EpisodicTask,
+    theta: &[f64],
+) -> Result<(f64, Vec<f64>), DmpError> {
     let (h, n) = (task.steps(), task.params());
     let mut rewards = vec![0.0; h];
     let mut features = vec![0.0; h * n];
@@ -464,7 +353,8 @@ pub fn learn(
         theta: Vec::new(),
     };
     let mut used = 0usize;
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut rng = crate::seeds::rng(seed, crate::seeds::Stream::Perturbation, 0);
+    let normal = Normal::new(0.0, 1.0).map_err(|e| DmpError::Invalid(e.to_string()))?;
     let mut fisher = fisher_from_features(&features, n, settings.sigma);
     let mut fixed_rate: Option<f64> = None;
     let vanilla = |dir: &[f64], fisher: &[f64], fixed_rate: &mut Option<f64>| -> Vec<f64> {
@@ -514,7 +404,6 @@ pub fn learn(
                 vanilla(&g, &fisher, &mut fixed_rate)
             }
             Method::Power => {
-                let normal = Normal::new(0.0, 1.0).expect("unit normal");
                 let perturbations: Vec<Vec<f64>> = (0..batch)
                     .map(|_| {
                         (0..n)
@@ -522,34 +411,7 @@ pub fn learn(
                             .collect()
                     })
                     .collect();
-                let returns: Vec<f64> = perturbations
-                    .par_iter()
-                    .map(|d| {
-                        let th: Vec<f64> = theta.iter().zip(d).map(|(a, b)| a + b).collect();
-                        noiseless_return(task, &th).map(|r| r.0)
-                    })
-                    .collect::<Result<_, _>>()?;
-                let (lo, hi) = returns
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {
-                        (a.min(*r), b.max(*r))
-                    });
-                let span = (hi - lo).max(1e-300);
-                let weights: Vec<f64> = returns
-                    .iter()
-                    .map(|r| (settings.power_temperature * (r - hi) / span).exp())
-                    .collect();
-                let total: f64 = weights.iter().sum();
-                (0..n)
-                    .map(|i| {
-                        perturbations
-                            .iter()
-                            .zip(&weights)
-                            .map(|(d, w)| d[i] * w)
-                            .sum::<f64>()
-                            / total
-                    })
-                    .collect()
+                power_step(task, &theta, &perturbations, settings.power_temperature)?
             }
         };
         for (t, s) in theta.iter_mut().zip(&step) {

@@ -1,0 +1,177 @@
+//! The planning tasks' experts as [`Policy`]s: the offline iLQG expert (one linear-Gaussian
+//! controller per task condition) and the MPC expert (MPC with either planner from every
+//! visited state, warm-started from each condition's offline plan).
+
+use rand::RngCore;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::control::mpc::{MpcSettings, planner_for};
+use crate::control::planner::Planner;
+use crate::control::tvlg::LinearGaussianController;
+use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
+use crate::learn::mpc::MpcPolicy;
+use crate::sim::Model;
+use crate::task::PlanningTask;
+
+/// The offline iLQG expert: one linear-Gaussian controller per task condition, indexed by the
+/// step, acting on the state (`ū_t + K_t (x ⊖ x̄_t)`, clamped).
+#[derive(Debug, Clone)]
+pub struct TvlgExpert {
+    /// The controllers, one per condition.
+    pub controllers: Vec<LinearGaussianController>,
+    model: Model,
+    condition: usize,
+    noise: Vec<f64>,
+}
+
+impl TvlgExpert {
+    /// The expert with `controllers[c]` for condition `c`, on `model` (any condition's: the
+    /// conditions differ in positions, not in sizes).
+    ///
+    /// Errors: [`PolicyError::Controller`] if a controller does not fit the model,
+    /// [`PolicyError::Unavailable`] for no controllers.
+    pub fn new(
+        controllers: Vec<LinearGaussianController>,
+        model: &Model,
+    ) -> Result<Self, PolicyError> {
+        if controllers.is_empty() {
+            return Err(PolicyError::Unavailable(
+                "a TVLG expert needs at least one controller".into(),
+            ));
+        }
+        for c in &controllers {
+            c.check_model(model)?;
+        }
+        Ok(TvlgExpert {
+            noise: vec![0.0; controllers[0].nu],
+            controllers,
+            model: model.clone(),
+            condition: 0,
+        })
+    }
+}
+
+impl Policy for TvlgExpert {
+    fn name(&self) -> String {
+        "tvlg (offline iLQG)".into()
+    }
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        if start.condition >= self.controllers.len() {
+            return Err(PolicyError::Unavailable(format!(
+                "no TVLG controller for condition {} (there are {})",
+                start.condition,
+                self.controllers.len()
+            )));
+        }
+        self.condition = start.condition;
+        Ok(())
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        let s = input.state;
+        Ok(self.controllers[self.condition].act(
+            &self.model,
+            input.step,
+            &s.qpos,
+            &s.qvel,
+            &s.act,
+            action,
+        )?)
+    }
+    fn sample(
+        &mut self,
+        input: &PolicyInput<'_>,
+        rng: &mut dyn RngCore,
+        action: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        for n in &mut self.noise {
+            *n = StandardNormal.sample(rng);
+        }
+        let s = input.state;
+        Ok(self.controllers[self.condition].sample(
+            &self.model,
+            input.step,
+            &s.qpos,
+            &s.qvel,
+            &s.act,
+            &self.noise,
+            action,
+        )?)
+    }
+}
+
+/// The MPC expert: MPC ([`MpcPolicy`]) with the planner `settings.planner` names on the
+/// planning task of the episode's condition, restarted at every episode from that condition's
+/// offline plan (it must see the states of one episode in order). Sampling is deterministic.
+/// The per-condition planners are built at their first episode.
+pub struct MpcExpert<'m, T: PlanningTask> {
+    tasks: &'m [T],
+    plans: &'m [Vec<f64>],
+    settings: MpcSettings,
+    mpcs: Vec<Option<MpcPolicy<Box<dyn Planner + 'm>>>>,
+    condition: usize,
+}
+
+impl<'m, T: PlanningTask> MpcExpert<'m, T> {
+    /// The expert over `tasks[c]` (the planning task in condition `c`) warm-started with
+    /// `plans[c]` (T × nu controls).
+    ///
+    /// Errors: [`PolicyError::Dimension`] if there are not as many plans as tasks.
+    pub fn new(
+        tasks: &'m [T],
+        plans: &'m [Vec<f64>],
+        settings: MpcSettings,
+    ) -> Result<Self, PolicyError> {
+        if tasks.len() != plans.len() {
+            return Err(PolicyError::Dimension {
+                what: "MPC expert plans (one per condition)",
+                expected: tasks.len(),
+                got: plans.len(),
+            });
+        }
+        Ok(MpcExpert {
+            tasks,
+            plans,
+            settings,
+            mpcs: (0..tasks.len()).map(|_| None).collect(),
+            condition: 0,
+        })
+    }
+}
+
+impl<T: PlanningTask> Policy for MpcExpert<'_, T> {
+    fn name(&self) -> String {
+        format!(
+            "mpc ({} from the offline plan)",
+            self.settings.planner.name()
+        )
+    }
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        let c = start.condition;
+        if c >= self.tasks.len() {
+            return Err(PolicyError::Unavailable(format!(
+                "no MPC expert for condition {c} (there are {})",
+                self.tasks.len()
+            )));
+        }
+        if self.mpcs[c].is_none() {
+            let problem = self.tasks[c]
+                .problem()
+                .map_err(|e| PolicyError::Unavailable(format!("MPC expert problem: {e}")))?;
+            let planner = planner_for(problem, &self.settings)?;
+            self.mpcs[c] = Some(MpcPolicy::new(
+                planner,
+                Some(self.plans[c].clone()),
+                self.settings.warmup(),
+                self.settings.per_step(),
+            ));
+        }
+        self.condition = c;
+        self.mpcs[c].as_mut().expect("built above").begin(start)
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        self.mpcs[self.condition]
+            .as_mut()
+            .ok_or_else(|| PolicyError::Unavailable("MPC expert: begin was not called".into()))?
+            .act(input, action)
+    }
+}
