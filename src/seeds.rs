@@ -36,6 +36,9 @@ pub enum Stream {
     /// Parameter perturbations of a black-box estimator (finite differences, PoWER; index:
     /// the rollouts used before the batch).
     Perturbation,
+    /// The run seed of a policy-gradient iteration's sampled episodes (index: the iteration);
+    /// episode i of it is then seeded as every episode is ([`episode`]).
+    Sampling,
 }
 
 impl Stream {
@@ -50,6 +53,7 @@ impl Stream {
             Stream::Planner => 7,
             Stream::Disturbance => 8,
             Stream::Perturbation => 9,
+            Stream::Sampling => 10,
         }
     }
 }

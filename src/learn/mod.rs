@@ -6,6 +6,7 @@
 //!   task condition) and the ADROIT sampling-MPC expert;
 //! - [`mpc`]: MPC over any planner as a policy;
 //! - [`dmp_policy`]: a movement primitive as a policy on the reach arm;
+//! - [`pg`]: policy gradients (REINFORCE, NPG, DAPG, PPO) with baselines and GAE;
 //! - [`bc`]: behaviour cloning; [`dagger`]: DAgger (and BC at the same label budget);
 //! - [`evaluate`]: success rate and return of a policy over evaluation episodes.
 
@@ -15,6 +16,7 @@ pub mod dmp_policy;
 pub mod evaluate;
 pub mod experts;
 pub mod mpc;
+pub mod pg;
 pub mod policy;
 
 /// Errors of the learning layer.

@@ -28,6 +28,9 @@ pub struct Normalization {
 /// divided by this rather than by ~0 (mjrl's 1e-8 turns such a dimension into noise × 10⁸).
 pub const SCALE_FLOOR: f64 = 1e-2;
 
+/// ln(2π).
+const LN_2PI: f64 = 1.837_877_066_409_345_5;
+
 impl Normalization {
     /// The identity (shift 0, scale 1).
     pub fn identity(obs_dim: usize, act_dim: usize) -> Normalization {
@@ -414,6 +417,97 @@ impl<T: Real> GaussianPolicy<T> {
         }
         self.backward_d_out(obs_normalized, batch, ws, &mut grad[..n_net]);
         total
+    }
+
+    /// The log-likelihoods `log π(a_b | s_b)` of a batch (normalized observations, actions
+    /// in action units), written to `out` (batch).
+    ///
+    /// Panics on buffer lengths that do not match (internal use by the learners).
+    pub fn log_probs(
+        &self,
+        obs_normalized: &[T],
+        actions: &[T],
+        batch: usize,
+        ws: &mut PolicyWorkspace<T>,
+        out: &mut [f64],
+    ) {
+        let ad = self.act_dim();
+        assert_eq!(actions.len(), batch * ad, "action batch shape");
+        assert_eq!(out.len(), batch, "output length");
+        let log_std: Vec<f64> = self.log_std().iter().map(|l| l.as_f64()).collect();
+        let constant: f64 = log_std.iter().sum::<f64>() + 0.5 * ad as f64 * LN_2PI;
+        let inv_std: Vec<f64> = log_std.iter().map(|l| (-l).exp()).collect();
+        let mean = self.mean_normalized(obs_normalized, batch, ws);
+        for ((o, m), a) in out
+            .iter_mut()
+            .zip(mean.chunks_exact(ad))
+            .zip(actions.chunks_exact(ad))
+        {
+            let mut q = 0.0;
+            for j in 0..ad {
+                let z = (a[j].as_f64() - m[j].as_f64()) * inv_std[j];
+                q += z * z;
+            }
+            *o = -0.5 * q - constant;
+        }
+    }
+
+    /// Adds `scale × Σ_b w_b ∇_θ log π(a_b | s_b)` to `grad` (all parameters, log σ
+    /// included) and returns `scale × Σ_b w_b log π(a_b | s_b)`: the score-function gradient
+    /// every policy-gradient estimator is built from (REINFORCE, NPG's g, DAPG's demonstration
+    /// term, PPO's surrogate with `w_b = Â_b ρ_b` where unclipped). `∂ log π / ∂μ_j =
+    /// (a_j − μ_j) / σ_j²`, `∂ log π / ∂ log σ_j = z_j² − 1`.
+    ///
+    /// Panics on buffer lengths that do not match (internal use by the learners).
+    #[allow(clippy::too_many_arguments)]
+    pub fn weighted_log_prob_grad(
+        &self,
+        obs_normalized: &[T],
+        actions: &[T],
+        weights: &[f64],
+        batch: usize,
+        scale: f64,
+        ws: &mut PolicyWorkspace<T>,
+        grad: &mut [T],
+    ) -> f64 {
+        let ad = self.act_dim();
+        assert_eq!(actions.len(), batch * ad, "action batch shape");
+        assert_eq!(weights.len(), batch, "weights length");
+        assert_eq!(grad.len(), self.params.len(), "gradient length");
+        let n_net = self.mlp.num_params();
+        let log_std: Vec<f64> = self.log_std().iter().map(|l| l.as_f64()).collect();
+        let inv_var: Vec<f64> = log_std.iter().map(|l| (-2.0 * l).exp()).collect();
+        let constant: f64 = log_std.iter().sum::<f64>() + 0.5 * ad as f64 * LN_2PI;
+        self.mean_normalized(obs_normalized, batch, ws);
+        let mut total = 0.0;
+        let mut d_log_std = vec![0.0; ad];
+        // d_out holds μ; overwrite it with −∂(Σ w log π)/∂y (the backward pass adds the
+        // gradient of a loss, so the sign is flipped back below).
+        for ((row, a), &w) in ws
+            .d_out
+            .chunks_exact_mut(ad)
+            .zip(actions.chunks_exact(ad))
+            .zip(weights)
+        {
+            let mut q = 0.0;
+            for j in 0..ad {
+                let e = a[j].as_f64() - row[j].as_f64();
+                let z2 = e * e * inv_var[j];
+                q += z2;
+                d_log_std[j] += w * (z2 - 1.0);
+                row[j] = T::lit(-scale * w * e * inv_var[j] * self.out_scale[j].as_f64());
+            }
+            total += w * (-0.5 * q - constant);
+        }
+        let mut net = vec![T::zero(); n_net];
+        self.backward_d_out(obs_normalized, batch, ws, &mut net);
+        for (g, d) in grad[..n_net].iter_mut().zip(&net) {
+            *g -= *d;
+        }
+        for (g, d) in grad[n_net..].iter_mut().zip(&d_log_std) {
+            *g += T::lit(scale * d);
+        }
+        scale * total
     }
 
     /// Adds `scale × Σ_b Jᵀ Σ⁻¹ J v` (the mean part of the Fisher-vector product, summed over

@@ -99,6 +99,63 @@ impl ValueFunction {
         batch_size: usize,
         rng: &mut impl Rng,
     ) -> Result<f64, NnError> {
+        self.fit_inner(features, targets, None, epochs, batch_size, rng)
+    }
+
+    /// [`ValueFunction::fit`] with PPO's value clipping: the loss of a row is
+    /// `max((V − R)², (V_old + clip(V − V_old, ±clip) − R)²)`, `old` the predictions before
+    /// the fit (rows), so a prediction moved more than `clip` from `V_old` gets no gradient
+    /// from the clipped branch.
+    ///
+    /// Errors: as [`ValueFunction::fit`]; [`NnError::Dimension`] if `old` has another length
+    /// than `targets`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fit_clipped(
+        &mut self,
+        features: &[f32],
+        targets: &[f32],
+        old: &[f32],
+        clip: f32,
+        epochs: usize,
+        batch_size: usize,
+        rng: &mut impl Rng,
+    ) -> Result<f64, NnError> {
+        if old.len() != targets.len() {
+            return Err(NnError::Dimension(format!(
+                "{} old predictions for {} targets",
+                old.len(),
+                targets.len()
+            )));
+        }
+        self.fit_inner(
+            features,
+            targets,
+            Some((old, clip)),
+            epochs,
+            batch_size,
+            rng,
+        )
+    }
+
+    /// The optimizer (its moments and step count are part of a resumable run's state).
+    pub fn adam(&self) -> &Adam<f32> {
+        &self.adam
+    }
+
+    /// The optimizer, mutable (to restore a saved state).
+    pub fn adam_mut(&mut self) -> &mut Adam<f32> {
+        &mut self.adam
+    }
+
+    fn fit_inner(
+        &mut self,
+        features: &[f32],
+        targets: &[f32],
+        clipping: Option<(&[f32], f32)>,
+        epochs: usize,
+        batch_size: usize,
+        rng: &mut impl Rng,
+    ) -> Result<f64, NnError> {
         let d = self.mlp.input_dim();
         let rows = targets.len();
         if features.len() != rows * d || rows == 0 {
@@ -132,7 +189,23 @@ impl ValueFunction {
                 let n = idx.len();
                 let pred = self.mlp.forward(&self.params, &bx, n, &mut self.ws);
                 dy.clear();
-                dy.extend(pred.iter().zip(&by).map(|(p, t)| 2.0 * (p - t) / n as f32));
+                match clipping {
+                    None => dy.extend(pred.iter().zip(&by).map(|(p, t)| 2.0 * (p - t) / n as f32)),
+                    Some((old, clip)) => {
+                        dy.extend(pred.iter().zip(&by).zip(idx).map(|((p, t), &i)| {
+                            let v_old = old[i];
+                            let clipped = v_old + (p - v_old).clamp(-clip, clip);
+                            let (e, ec) = (p - t, clipped - t);
+                            // The larger loss is the one differentiated; the clipped branch
+                            // is constant in V once |V − V_old| > clip.
+                            if e * e >= ec * ec || (p - v_old).abs() <= clip {
+                                2.0 * e / n as f32
+                            } else {
+                                0.0
+                            }
+                        }))
+                    }
+                }
                 self.grad.fill(0.0);
                 self.mlp
                     .backward(&self.params, &bx, &mut self.ws, &dy, &mut self.grad, None);
