@@ -1,19 +1,73 @@
-//! The main job. For now: load ADROIT relocate (or any MJCF), roll out random actions on all
-//! cores, and print the throughput against raw MuJoCo on one core.
+//! The main job: the whole pipeline on an ADROIT task (default relocate): 25 demonstrations by
+//! the sampling-MPC expert → behaviour cloning → DAPG until 90 % sampled success (or its
+//! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
+//! last. `throughput` keeps the physics-throughput check.
 //!
-//! `cargo run --release --bin apprentice -- throughput`
+//! `cargo run --release --bin apprentice` · `… -- --task door` · `… -- throughput`
+use std::path::PathBuf;
+
 use anyhow::Result;
+use apprentice::cli::Common;
+use apprentice::cli::adroit::{AdroitArgs, Command};
+use apprentice::cli::learning::LearnArgs;
+use apprentice::cli::pg::PgArgs;
+use apprentice::learn::experts::ExpertKind;
 use apprentice::perf;
 use apprentice::sim::Model;
-use clap::{Parser, Subcommand};
+use apprentice::task::adroit::AdroitKind;
+use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
 #[command(
-    about = "apprentice: optimal-control experts teach neural-network policies (MuJoCo 2.2.2)"
+    about = "apprentice: optimal-control experts teach neural-network policies (MuJoCo 2.2.2)",
+    long_about = "apprentice: optimal-control experts teach neural-network policies.\n\n\
+        With no subcommand, runs the whole pipeline on an ADROIT task: demonstrations by the \
+        sampling-MPC expert, behaviour cloning, DAPG until 90 % success or the iteration \
+        budget, and the final policy over 100 episodes (success_rate printed last). The run \
+        directory (default runs/apprentice/<task>-seed<seed>) keeps the demonstrations and \
+        the learner after every iteration: rerunning the same command resumes.",
+    args_conflicts_with_subcommands = true
 )]
 struct Cli {
     #[command(subcommand)]
-    command: Job,
+    command: Option<Job>,
+    #[command(flatten)]
+    pipeline: Pipeline,
+}
+
+/// `--task` values.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum TaskArg {
+    Relocate,
+    Door,
+    Hammer,
+    Pen,
+}
+
+#[derive(Args, Debug)]
+struct Pipeline {
+    /// The ADROIT task.
+    #[arg(long, value_enum, default_value = "relocate")]
+    task: TaskArg,
+    /// DAPG iterations at most (the default keeps the whole job within about 25 minutes on
+    /// 2 cores on relocate: ~6 min of demonstrations, ~14 s per iteration).
+    #[arg(long = "pg-iterations", default_value_t = 70)]
+    iterations: usize,
+    /// Expert demonstrations.
+    #[arg(long, default_value_t = 25)]
+    demo_episodes: usize,
+    /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Seed of everything random.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    threads: Option<u64>,
+    /// A TOML config merged over the task's defaults (the run's config.toml reproduces it).
+    #[arg(long, value_name = "FILE.toml")]
+    config: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -46,9 +100,47 @@ enum Job {
     },
 }
 
+fn pipeline(p: Pipeline) -> Result<()> {
+    let kind = match p.task {
+        TaskArg::Relocate => AdroitKind::Relocate,
+        TaskArg::Door => AdroitKind::Door,
+        TaskArg::Hammer => AdroitKind::Hammer,
+        TaskArg::Pen => AdroitKind::Pen,
+    };
+    let out = p.out.unwrap_or_else(|| {
+        PathBuf::from("runs/apprentice").join(format!("{}-seed{}", kind.name(), p.seed))
+    });
+    let common = Common {
+        model: None,
+        config: p.config,
+        out: Some(out),
+        seed: Some(p.seed),
+        threads: p.threads,
+    };
+    let command = Command::Dapg {
+        task: AdroitArgs::default(),
+        pg: PgArgs {
+            iterations: Some(p.iterations),
+            demo_episodes: Some(p.demo_episodes),
+            ..PgArgs::default()
+        },
+        learn: LearnArgs {
+            expert: ExpertKind::Mpc,
+            init_noise: None,
+            eval_episodes: None,
+            loss: None,
+        },
+    };
+    apprentice::cli::adroit::run(kind, &common, &command)
+}
+
 fn main() -> Result<()> {
     apprentice::cli::init_logging();
-    match Cli::parse().command {
+    let cli = Cli::parse();
+    let Some(command) = cli.command else {
+        return pipeline(cli.pipeline);
+    };
+    match command {
         Job::Throughput {
             model,
             threads,

@@ -13,9 +13,11 @@ use serde::{Deserialize, Serialize};
 use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
+use super::pg::{PgArgs, PgConfig};
 use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
 use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertSettings, SamplingExpert};
+use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
 use crate::sim::Model;
 use crate::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode, RewardKind};
@@ -114,6 +116,63 @@ pub enum Command {
         #[arg(long, value_name = "FILE.safetensors")]
         checkpoint: PathBuf,
     },
+    /// REINFORCE (returns-to-go minus a baseline, Adam) on the 32 × 32 policy from scratch;
+    /// files and output as `npg`.
+    Reinforce {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
+    /// Natural policy gradient from scratch (mjrl's NPG: 200 trajectories, value baseline,
+    /// GAE, δ 0.05). Saves the learner after every iteration (rerun on the same --out to
+    /// resume); writes metrics.jsonl, learning_curve.svg / .png, policy.safetensors,
+    /// summary.json; prints iterations_to_90 and, last, success_rate (100 episodes).
+    Npg {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
+    /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
+    /// episodes of the sampling expert recorded into the run directory, reused on a rerun),
+    /// then NPG on the demonstration-augmented gradient until 90 % sampled success (the
+    /// paper's rule) or the iteration budget. Prints bc_success_rate, iterations_to_90 and,
+    /// last, success_rate (100 episodes).
+    Dapg {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
+    /// PPO from scratch (clipped surrogate, minibatch Adam epochs, GAE); files and output as
+    /// `npg`.
+    Ppo {
+        /// Task flags.
+        #[command(flatten)]
+        task: AdroitArgs,
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
 }
 
 impl Command {
@@ -124,6 +183,10 @@ impl Command {
             Command::Bc { .. } => "bc",
             Command::Dagger { .. } => "dagger",
             Command::Eval { .. } => "eval",
+            Command::Reinforce { .. } => "reinforce",
+            Command::Npg { .. } => "npg",
+            Command::Dapg { .. } => "dapg",
+            Command::Ppo { .. } => "ppo",
         }
     }
     fn task_args(&self) -> &AdroitArgs {
@@ -132,7 +195,21 @@ impl Command {
             | Command::Demos { task, .. }
             | Command::Bc { task, .. }
             | Command::Dagger { task, .. }
-            | Command::Eval { task, .. } => task,
+            | Command::Eval { task, .. }
+            | Command::Reinforce { task, .. }
+            | Command::Npg { task, .. }
+            | Command::Dapg { task, .. }
+            | Command::Ppo { task, .. } => task,
+        }
+    }
+    /// The policy-gradient learner, its flags and the learning flags, for those commands.
+    pub fn pg(&self) -> Option<(Algorithm, &PgArgs, &LearnArgs)> {
+        match self {
+            Command::Reinforce { pg, learn, .. } => Some((Algorithm::Reinforce, pg, learn)),
+            Command::Npg { pg, learn, .. } => Some((Algorithm::Npg, pg, learn)),
+            Command::Dapg { pg, learn, .. } => Some((Algorithm::Dapg, pg, learn)),
+            Command::Ppo { pg, learn, .. } => Some((Algorithm::Ppo, pg, learn)),
+            _ => None,
         }
     }
 }
@@ -192,6 +269,8 @@ pub struct AdroitConfig {
     pub expert: ExpertSettings,
     /// Learning: DAgger, behaviour cloning, evaluation.
     pub learn: LearnConfig,
+    /// Policy gradients (`reinforce`, `npg`, `dapg`, `ppo`).
+    pub pg: PgConfig,
 }
 
 impl Default for AdroitConfig {
@@ -213,6 +292,7 @@ impl AdroitConfig {
             task: AdroitSettings::default(),
             expert: ExpertSettings::for_task(kind),
             learn,
+            pg: PgConfig::default(),
         }
     }
 
@@ -258,6 +338,15 @@ impl AdroitConfig {
             }
             Command::Eval { checkpoint, .. } => self.run.checkpoint = Some(checkpoint.clone()),
             Command::Mpc { .. } => {}
+            _ => {
+                if let Some((_, pg, learn)) = command.pg() {
+                    self.learn.apply(learn);
+                    if let Some(e) = learn.eval_episodes {
+                        self.pg.final_episodes = e;
+                    }
+                    self.pg.apply(pg);
+                }
+            }
         }
     }
 }
@@ -267,7 +356,8 @@ impl Validate for AdroitConfig {
         crate::settings::toml_seed("run.seed", self.run.seed)?;
         crate::settings::at_least("run.episodes", self.run.episodes, 1)?;
         self.expert.validate().map_err(|e| e.within("expert"))?;
-        self.learn.validate().map_err(|e| e.within("learn"))
+        self.learn.validate().map_err(|e| e.within("learn"))?;
+        self.pg.validate().map_err(|e| e.within("pg"))
     }
 }
 
@@ -278,7 +368,11 @@ pub fn load_config(
     common: &Common,
     command: &Command,
 ) -> Result<AdroitConfig, ConfigError> {
-    let mut config = config::load(&AdroitConfig::defaults_for(kind), common.config.as_deref())?;
+    let mut defaults = AdroitConfig::defaults_for(kind);
+    if let Some((algorithm, _, _)) = command.pg() {
+        defaults.pg = PgConfig::defaults_for(algorithm);
+    }
+    let mut config = config::load(&defaults, common.config.as_deref())?;
     config.apply(common, command);
     config.validate().map_err(|source| ConfigError::Setting {
         path: PathBuf::from("<flags>"),
@@ -373,6 +467,10 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
         }
         Command::Eval { checkpoint, .. } => {
             return learning::eval(&ctx, checkpoint, config.run.episodes);
+        }
+        _ => {
+            let (algorithm, _, _) = command.pg().context("a policy-gradient command")?;
+            return super::pg::run_pg(&ctx, algorithm, &config.pg, Some(&make_expert));
         }
     }
     // `mpc`: the expert over the episodes.

@@ -8,6 +8,7 @@
 pub mod adroit;
 pub mod config;
 pub mod learning;
+pub mod pg;
 pub mod planning;
 
 use std::path::PathBuf;

@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
+use super::pg::{PgArgs, PgConfig};
 use crate::control::ilqg::{IlqgSettings, IterationStats};
 use crate::control::mpc::{Disturbances, MpcSettings, planner_for};
 use crate::control::planner::PlannerKind;
@@ -20,6 +21,7 @@ use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertKind, PlannedExperts};
 use crate::learn::mpc::{MpcPolicy, run_disturbed};
+use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
 use crate::sim::{Model, State};
 use crate::task::{PlanningTask, ResetNoise, plan_with_progress};
@@ -136,6 +138,51 @@ pub enum Command {
         #[arg(long, value_name = "FILE.safetensors")]
         checkpoint: PathBuf,
     },
+    /// REINFORCE (returns-to-go minus a baseline, Adam) on the neural policy from scratch:
+    /// see `npg` for the files and what it prints.
+    Reinforce {
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
+    /// Natural policy gradient (mjrl's NPG: value baseline, GAE, CG on Fisher-vector
+    /// products, normalized step) on the neural policy from scratch. Saves the learner after
+    /// every iteration (rerun on the same --out to resume); writes metrics.jsonl,
+    /// learning_curve.svg / .png, policy.safetensors, summary.json; prints iterations_to_90
+    /// and, last, success_rate (the final policy's mean action over the final episodes).
+    Npg {
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
+    /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
+    /// episodes of --expert recorded into the run directory), then NPG on the gradient
+    /// augmented by the demonstrations, until 90 % sampled success or the iteration budget.
+    /// Files and output as `npg`, with bc_success_rate first.
+    Dapg {
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
+    /// PPO (clipped surrogate, minibatch Adam epochs, GAE) on the neural policy from scratch;
+    /// files and output as `npg`.
+    Ppo {
+        /// Policy-gradient flags.
+        #[command(flatten)]
+        pg: PgArgs,
+        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+        #[command(flatten)]
+        learn: LearnArgs,
+    },
 }
 
 impl Command {
@@ -147,16 +194,21 @@ impl Command {
             Command::Bc { .. } => "bc",
             Command::Dagger { .. } => "dagger",
             Command::Eval { .. } => "eval",
+            Command::Reinforce { .. } => "reinforce",
+            Command::Npg { .. } => "npg",
+            Command::Dapg { .. } => "dapg",
+            Command::Ppo { .. } => "ppo",
         }
     }
-    fn plan_args(&self) -> &PlanArgs {
+    fn plan_args(&self) -> Option<&PlanArgs> {
         match self {
             Command::Plan { plan }
             | Command::Mpc { plan, .. }
             | Command::Demos { plan, .. }
             | Command::Bc { plan, .. }
             | Command::Dagger { plan, .. }
-            | Command::Eval { plan, .. } => plan,
+            | Command::Eval { plan, .. } => Some(plan),
+            _ => None,
         }
     }
     fn learn_args(&self) -> Option<&LearnArgs> {
@@ -164,8 +216,22 @@ impl Command {
             Command::Demos { learn, .. }
             | Command::Bc { learn, .. }
             | Command::Dagger { learn, .. }
-            | Command::Eval { learn, .. } => Some(learn),
+            | Command::Eval { learn, .. }
+            | Command::Reinforce { learn, .. }
+            | Command::Npg { learn, .. }
+            | Command::Dapg { learn, .. }
+            | Command::Ppo { learn, .. } => Some(learn),
             Command::Plan { .. } | Command::Mpc { .. } => None,
+        }
+    }
+    /// The policy-gradient learner and its flags, for those commands.
+    pub fn pg(&self) -> Option<(Algorithm, &PgArgs)> {
+        match self {
+            Command::Reinforce { pg, .. } => Some((Algorithm::Reinforce, pg)),
+            Command::Npg { pg, .. } => Some((Algorithm::Npg, pg)),
+            Command::Dapg { pg, .. } => Some((Algorithm::Dapg, pg)),
+            Command::Ppo { pg, .. } => Some((Algorithm::Ppo, pg)),
+            _ => None,
         }
     }
 }
@@ -256,6 +322,8 @@ pub struct PlanningConfig {
     pub covariance_scale: f64,
     /// Learning: DAgger, behaviour cloning, evaluation.
     pub learn: LearnConfig,
+    /// Policy gradients (`reinforce`, `npg`, `dapg`, `ppo`).
+    pub pg: PgConfig,
 }
 
 impl Default for PlanningConfig {
@@ -267,6 +335,7 @@ impl Default for PlanningConfig {
             mpc: MpcSettings::default(),
             covariance_scale: 1.0,
             learn: LearnConfig::default(),
+            pg: PgConfig::default(),
         }
     }
 }
@@ -297,18 +366,19 @@ impl PlanningConfig {
         if let Some(m) = &common.model {
             run.model = Some(m.clone());
         }
-        let p = command.plan_args();
-        if let Some(c) = p.condition {
-            run.condition = c;
-        }
-        if let Some(h) = p.horizon {
-            run.horizon = h;
-        }
-        if let Some(n) = p.iterations {
-            self.ilqg.max_iterations = n;
-        }
-        if let Some(k) = p.planner {
-            self.mpc.planner = k;
+        if let Some(p) = command.plan_args() {
+            if let Some(c) = p.condition {
+                run.condition = c;
+            }
+            if let Some(h) = p.horizon {
+                run.horizon = h;
+            }
+            if let Some(n) = p.iterations {
+                self.ilqg.max_iterations = n;
+            }
+            if let Some(k) = p.planner {
+                self.mpc.planner = k;
+            }
         }
         if let Some(l) = command.learn_args() {
             run.expert = l.expert;
@@ -316,6 +386,12 @@ impl PlanningConfig {
                 self.reset.qpos_std = n;
             }
             self.learn.apply(l);
+            if let (Some(_), Some(e)) = (command.pg(), l.eval_episodes) {
+                self.pg.final_episodes = e;
+            }
+        }
+        if let Some((_, pg)) = command.pg() {
+            self.pg.apply(pg);
         }
         match command {
             Command::Mpc {
@@ -344,7 +420,7 @@ impl PlanningConfig {
             Command::Bc { dataset, .. } => run.dataset = Some(dataset.clone()),
             Command::Dagger { compare_bc, .. } => run.compare_bc |= *compare_bc,
             Command::Eval { checkpoint, .. } => run.checkpoint = Some(checkpoint.clone()),
-            Command::Plan { .. } => {}
+            _ => {}
         }
     }
 }
@@ -356,7 +432,8 @@ impl Validate for PlanningConfig {
         self.ilqg.validate().map_err(|e| e.within("ilqg"))?;
         self.mpc.validate().map_err(|e| e.within("mpc"))?;
         crate::settings::non_negative("covariance_scale", self.covariance_scale)?;
-        self.learn.validate().map_err(|e| e.within("learn"))
+        self.learn.validate().map_err(|e| e.within("learn"))?;
+        self.pg.validate().map_err(|e| e.within("pg"))
     }
 }
 
@@ -386,10 +463,11 @@ pub fn load_config<T: PlanningTask>(
     common: &Common,
     command: &Command,
 ) -> Result<PlanningConfig, ConfigError> {
-    let mut config = config::load(
-        &PlanningConfig::defaults_for(task),
-        common.config.as_deref(),
-    )?;
+    let mut defaults = PlanningConfig::defaults_for(task);
+    if let Some((algorithm, _)) = command.pg() {
+        defaults.pg = PgConfig::defaults_for(algorithm);
+    }
+    let mut config = config::load(&defaults, common.config.as_deref())?;
     config.apply(common, command);
     config.validate().map_err(|source| ConfigError::Setting {
         path: PathBuf::from("<flags>"),
@@ -448,6 +526,32 @@ pub fn run<T: PlanningTask>(
         }
         Command::Eval { checkpoint, .. } => {
             return learning::eval(&ctx, checkpoint, config.learn.eval_episodes);
+        }
+        Command::Reinforce { .. } | Command::Npg { .. } | Command::Ppo { .. } => {
+            let (algorithm, _) = command.pg().context("a policy-gradient command")?;
+            return super::pg::run_pg(&ctx, algorithm, &config.pg, None);
+        }
+        Command::Dapg { .. } => {
+            // The expert is planned only if the demonstrations must be recorded.
+            let needs_expert = config.pg.demos.is_none() && !run.file("demos.npz").is_file();
+            let experts = if needs_expert {
+                Some(plan_experts(&task, &config)?)
+            } else {
+                None
+            };
+            let kind = config.run.expert;
+            let make_expert = || match &experts {
+                Some(e) => e.policy(kind),
+                None => Err(crate::env::PolicyError::Unavailable(
+                    "no expert was planned".into(),
+                )),
+            };
+            return super::pg::run_pg(
+                &ctx,
+                Algorithm::Dapg,
+                &config.pg,
+                needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
+            );
         }
         Command::Demos { .. } | Command::Dagger { .. } => {
             let experts = plan_experts(&task, &config)?;

@@ -1,0 +1,417 @@
+//! The policy-gradient subcommands every task binary has: `reinforce`, `npg`, `dapg`, `ppo`
+//! ([`crate::learn::pg`]). Each trains from scratch with a fixed seed (DAPG from behaviour
+//! cloning on demonstrations: `--demos FILE.npz`, or `demo_episodes` episodes of the task's
+//! expert recorded into the run directory's `demos.npz` and reused on a rerun), saves the
+//! learner after every iteration in `state/` (rerunning the same command on the same `--out`
+//! resumes), writes `metrics.jsonl`, `learning_curve.svg`/`.png`, `policy.safetensors` and
+//! `summary.json`, evaluates the final policy, and prints `iterations_to_90:` and, last,
+//! `success_rate:`.
+
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use serde::{Deserialize, Serialize};
+
+use super::learning::{ExpertFactory, RunContext, progress_bar};
+use crate::env::VecEnv;
+use crate::io::checkpoint::save_policy;
+use crate::io::dataset::Dataset;
+use crate::io::plot::{Series, line_plot};
+use crate::learn::bc::{BcSettings, fit};
+use crate::learn::evaluate::evaluate;
+use crate::learn::pg::{self, Algorithm, BaselineKind, DapgVariant, Demos, PgSettings};
+use crate::learn::policy::NeuralPolicy;
+use crate::nn::{AdamSettings, BcLoss};
+use crate::seeds::{self, Stream};
+use crate::settings::{SettingError, Validate};
+use crate::task::Task;
+
+/// Flags of the policy-gradient subcommands (each overrides its `[pg]` entry).
+#[derive(Args, Debug, Clone, Default)]
+pub struct PgArgs {
+    /// Iterations at most (`[pg.learner] iterations`; default 100).
+    #[arg(long = "pg-iterations", value_name = "N")]
+    pub iterations: Option<usize>,
+    /// Trajectories sampled per iteration (default 200).
+    #[arg(long)]
+    pub trajectories: Option<usize>,
+    /// The baseline (default value: a learned value MLP with GAE).
+    #[arg(long, value_enum)]
+    pub baseline: Option<BaselineArg>,
+    /// NPG/DAPG normalized step δ (twice the KL aimed at; default 0.05).
+    #[arg(long)]
+    pub step_size: Option<f64>,
+    /// DAPG's λ0 (default 0.01; 0 turns DAPG into BC followed by NPG).
+    #[arg(long)]
+    pub lambda0: Option<f64>,
+    /// DAPG's λ1 (default 0.95).
+    #[arg(long)]
+    pub lambda1: Option<f64>,
+    /// DAPG's demonstration weight: the released code's λ0 λ1^k or the paper's
+    /// λ0 λ1^k max Â (default code).
+    #[arg(long, value_enum)]
+    pub variant: Option<VariantArg>,
+    /// DAPG: the demonstrations (an .npz dataset from `demos`). Default: `demo_episodes`
+    /// episodes of the task's expert recorded into the run directory (reused on a rerun).
+    #[arg(long, value_name = "FILE.npz")]
+    pub demos: Option<PathBuf>,
+    /// DAPG: expert episodes to record when no `--demos` is given (default 25).
+    #[arg(long)]
+    pub demo_episodes: Option<usize>,
+    /// Stop once the sampled success rate reaches this (default: 0.9 for dapg, never for the
+    /// others).
+    #[arg(long)]
+    pub until_success: Option<f64>,
+}
+
+/// `--baseline` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum BaselineArg {
+    /// None.
+    None,
+    /// The batch's mean return-to-go.
+    Constant,
+    /// The mean return-to-go per step index.
+    TimeVarying,
+    /// A learned value MLP (GAE advantages).
+    Value,
+}
+
+/// `--variant` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum VariantArg {
+    /// λ0 λ1^k (hand_dapg's code).
+    Code,
+    /// λ0 λ1^k max Â (the paper).
+    Paper,
+}
+
+/// The `[pg]` table of a config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PgConfig {
+    /// The learner's settings.
+    pub learner: PgSettings,
+    /// DAPG's demonstrations (none: recorded into the run directory).
+    pub demos: Option<PathBuf>,
+    /// Expert episodes recorded for DAPG when no file is given. Default 25.
+    pub demo_episodes: usize,
+    /// Episodes of the final evaluation. Default 100.
+    pub final_episodes: usize,
+}
+
+impl Default for PgConfig {
+    fn default() -> Self {
+        PgConfig {
+            learner: PgSettings::default(),
+            demos: None,
+            demo_episodes: 25,
+            final_episodes: 100,
+        }
+    }
+}
+
+impl PgConfig {
+    /// The defaults of a command: DAPG stops at 90 % sampled success (the DAPG table's rule).
+    pub fn defaults_for(algorithm: Algorithm) -> PgConfig {
+        let mut c = PgConfig::default();
+        if algorithm == Algorithm::Dapg {
+            c.learner.stop_at_success = Some(0.9);
+        }
+        c
+    }
+
+    /// Applies the flags.
+    pub fn apply(&mut self, args: &PgArgs) {
+        let l = &mut self.learner;
+        if let Some(n) = args.iterations {
+            l.iterations = n;
+        }
+        if let Some(n) = args.trajectories {
+            l.trajectories = n;
+        }
+        if let Some(b) = args.baseline {
+            l.baseline = match b {
+                BaselineArg::None => BaselineKind::None,
+                BaselineArg::Constant => BaselineKind::Constant,
+                BaselineArg::TimeVarying => BaselineKind::TimeVarying,
+                BaselineArg::Value => BaselineKind::Value,
+            };
+        }
+        if let Some(s) = args.step_size {
+            l.npg.step_size = s;
+        }
+        if let Some(v) = args.lambda0 {
+            l.dapg.lambda0 = v;
+        }
+        if let Some(v) = args.lambda1 {
+            l.dapg.lambda1 = v;
+        }
+        if let Some(v) = args.variant {
+            l.dapg.variant = match v {
+                VariantArg::Code => DapgVariant::Code,
+                VariantArg::Paper => DapgVariant::Paper,
+            };
+        }
+        if let Some(s) = args.until_success {
+            l.stop_at_success = Some(s);
+        }
+        if let Some(d) = &args.demos {
+            self.demos = Some(d.clone());
+        }
+        if let Some(n) = args.demo_episodes {
+            self.demo_episodes = n;
+        }
+    }
+}
+
+impl Validate for PgConfig {
+    fn validate(&self) -> Result<(), SettingError> {
+        use crate::settings::at_least;
+        self.learner.validate().map_err(|e| e.within("learner"))?;
+        at_least("demo_episodes", self.demo_episodes, 1)?;
+        at_least("final_episodes", self.final_episodes, 1)
+    }
+}
+
+/// Behaviour cloning of DAPG's pre-training (mjrl: MSE, Adam at the configured rate, the
+/// configured epochs and batch, the policy's architecture).
+fn pretraining(settings: &PgSettings) -> BcSettings {
+    BcSettings {
+        hidden: settings.policy.hidden.clone(),
+        activation: settings.policy.activation,
+        loss: BcLoss::Mse,
+        epochs: settings.dapg.bc_epochs,
+        batch_size: settings.dapg.bc_batch_size,
+        adam: AdamSettings {
+            learning_rate: settings.dapg.bc_learning_rate,
+            ..AdamSettings::default()
+        },
+        ..BcSettings::default()
+    }
+}
+
+/// The demonstrations of a DAPG run: the given file, or the run directory's `demos.npz`
+/// (recorded by the expert on the first run, reused after).
+fn demonstrations<T: Task>(
+    ctx: &RunContext<'_, T>,
+    config: &PgConfig,
+    make_expert: Option<&ExpertFactory<'_>>,
+) -> Result<(Dataset, PathBuf)> {
+    let path = match &config.demos {
+        Some(p) => p.clone(),
+        None => {
+            let p = ctx.run.file("demos.npz");
+            if !p.is_file() {
+                let Some(make) = make_expert else {
+                    bail!("{} has no expert: give --demos FILE.npz", ctx.task.name());
+                };
+                super::learning::demos(ctx, make, config.demo_episodes, Some(&p))?;
+            } else {
+                eprintln!("reusing the demonstrations in {}", p.display());
+            }
+            p
+        }
+    };
+    let data = Dataset::load(&path).with_context(|| format!("loading {}", path.display()))?;
+    if (data.obs_dim, data.act_dim) != (ctx.task.obs_dim(), ctx.task.action_dim()) {
+        bail!(
+            "{} has obs_dim {} / act_dim {}, the {} task needs {} / {}",
+            path.display(),
+            data.obs_dim,
+            data.act_dim,
+            ctx.task.name(),
+            ctx.task.obs_dim(),
+            ctx.task.action_dim()
+        );
+    }
+    if data.steps() == 0 {
+        bail!("{} holds no samples", path.display());
+    }
+    Ok((data, path))
+}
+
+/// Runs `algorithm` with `config` in the run directory of `ctx`; `make_expert` records DAPG's
+/// demonstrations when no file is given.
+pub fn run_pg<T: Task>(
+    ctx: &RunContext<'_, T>,
+    algorithm: Algorithm,
+    config: &PgConfig,
+    make_expert: Option<&ExpertFactory<'_>>,
+) -> Result<()> {
+    let name = ctx.task.name();
+    let settings = &config.learner;
+    let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;
+    let (initial, demos) = if algorithm == Algorithm::Dapg {
+        let (data, path) = demonstrations(ctx, config, make_expert)?;
+        let (obs, act) = data.flat();
+        let mut rng = seeds::rng(ctx.seed, Stream::Init, 0);
+        let (policy, _) = fit(
+            &obs,
+            &act,
+            data.obs_dim,
+            data.act_dim,
+            &pretraining(settings),
+            &mut rng,
+        )?;
+        let bc = evaluate(
+            &mut envs,
+            &NeuralPolicy::new(policy.clone()),
+            config.final_episodes,
+            ctx.seed,
+        )?;
+        save_policy(
+            &ctx.run.file("bc_policy.safetensors"),
+            &policy,
+            Some(name),
+            serde_json::json!({"algorithm": "bc", "demos": path}),
+        )?;
+        println!(
+            "demonstrations: {} ({} samples)",
+            data.episodes().len(),
+            data.steps()
+        );
+        println!("bc_mean_return: {:.4}", bc.mean_return);
+        println!("bc_success_rate: {:.3}", bc.success_rate);
+        (
+            policy,
+            Some(Demos {
+                observations: obs,
+                actions: act,
+            }),
+        )
+    } else {
+        (pg::new_policy(ctx.task, settings, ctx.seed)?, None)
+    };
+    let per = settings.trajectories as u64;
+    let bar = progress_bar(
+        settings.iterations as u64 * per,
+        &format!("{name} {}", algorithm.name()),
+    );
+    let state = ctx.run.file("state");
+    let done = std::sync::atomic::AtomicU64::new(0);
+    let result = pg::train(
+        &mut envs,
+        algorithm,
+        settings,
+        initial,
+        demos.as_ref(),
+        ctx.seed,
+        Some(&state),
+        &|n| bar.set_position(done.load(std::sync::atomic::Ordering::Relaxed) + n as u64),
+        |m| {
+            done.store(
+                m.iteration as u64 * per,
+                std::sync::atomic::Ordering::Relaxed,
+            );
+            bar.set_position(m.iteration as u64 * per);
+            bar.set_message(format!(
+                "iteration {}: return {:.1}, success {:.2}",
+                m.iteration, m.return_mean, m.success_stochastic
+            ));
+            ControlFlow::Continue(())
+        },
+    )
+    .with_context(|| format!("{name} {}", algorithm.name()))?;
+    bar.finish_and_clear();
+    if result.resumed_iterations > 0 {
+        eprintln!(
+            "resumed after {} saved iterations in {}",
+            result.resumed_iterations,
+            state.display()
+        );
+    }
+    ctx.run.write_jsonl("metrics.jsonl", &result.history)?;
+    let ckpt = ctx.run.file("policy.safetensors");
+    save_policy(
+        &ckpt,
+        &result.policy,
+        Some(name),
+        serde_json::json!({"algorithm": algorithm.name(), "iterations": result.history.len()}),
+    )?;
+    let final_eval = evaluate(
+        &mut envs,
+        &NeuralPolicy::new(result.policy.clone()),
+        config.final_episodes,
+        ctx.seed,
+    )?;
+    let iterations = result.history.len();
+    let to_target = result
+        .iterations_to_target
+        .map_or_else(|| format!(">{iterations}"), |k| k.to_string());
+    ctx.run.write_json(
+        "summary.json",
+        &serde_json::json!({
+            "task": name,
+            "algorithm": algorithm.name(),
+            "iterations": iterations,
+            "iterations_to_90": to_target,
+            "samples": result.history.last().map_or(0, |m| m.samples),
+            "final": final_eval,
+        }),
+    )?;
+    // Plots last: a plotting error loses nothing.
+    let stochastic: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .map(|m| (m.iteration as f64, m.success_stochastic))
+        .collect();
+    let deterministic: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .filter_map(|m| m.success_deterministic.map(|s| (m.iteration as f64, s)))
+        .collect();
+    let returns: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .map(|m| (m.iteration as f64, m.return_mean))
+        .collect();
+    let plots = [
+        (
+            "learning_curve",
+            "success rate",
+            vec![
+                Series {
+                    label: "sampled",
+                    points: &stochastic,
+                },
+                Series {
+                    label: "mean action",
+                    points: &deterministic,
+                },
+            ],
+        ),
+        (
+            "return_curve",
+            "mean return",
+            vec![Series {
+                label: "sampled",
+                points: &returns,
+            }],
+        ),
+    ];
+    for (stem, y, series) in &plots {
+        if let Err(e) = line_plot(
+            &ctx.run.file(stem),
+            &format!("{name} {}", algorithm.name()),
+            "iteration",
+            y,
+            series,
+        ) {
+            eprintln!("warning: {e}");
+        }
+    }
+    if let Some(m) = result.history.last() {
+        println!("final_sampled_success: {:.3}", m.success_stochastic);
+        println!("samples: {}", m.samples);
+    }
+    println!("checkpoint: {}", ckpt.display());
+    println!("iterations: {iterations}");
+    println!("iterations_to_90: {to_target}");
+    println!("final_episodes: {}", config.final_episodes);
+    println!("mean_return: {:.4}", final_eval.mean_return);
+    println!("success_rate: {:.3}", final_eval.success_rate);
+    Ok(())
+}
