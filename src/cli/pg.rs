@@ -64,6 +64,11 @@ pub struct PgArgs {
     /// others).
     #[arg(long)]
     pub until_success: Option<f64>,
+    /// `reinforce` only: train once per baseline (none, constant, time-varying, value) with
+    /// the same seed and unstandardized advantages, and print each one's final return and the
+    /// mean variance of its gradient estimate.
+    #[arg(long)]
+    pub compare_baselines: bool,
 }
 
 /// `--baseline` values.
@@ -100,6 +105,8 @@ pub struct PgConfig {
     pub demo_episodes: usize,
     /// Episodes of the final evaluation. Default 100.
     pub final_episodes: usize,
+    /// `reinforce`: compare the baselines. Default false.
+    pub compare_baselines: bool,
 }
 
 impl Default for PgConfig {
@@ -109,6 +116,7 @@ impl Default for PgConfig {
             demos: None,
             demo_episodes: 25,
             final_episodes: 100,
+            compare_baselines: false,
         }
     }
 }
@@ -164,6 +172,7 @@ impl PgConfig {
         if let Some(n) = args.demo_episodes {
             self.demo_episodes = n;
         }
+        self.compare_baselines |= args.compare_baselines;
     }
 }
 
@@ -233,6 +242,75 @@ fn demonstrations<T: Task>(
     Ok((data, path))
 }
 
+/// `reinforce --compare-baselines`: REINFORCE once per baseline, same seed, advantages not
+/// standardized (standardizing subtracts the batch mean, which is the constant baseline);
+/// state per baseline in `state_<baseline>/`; prints `final_return_<baseline>:` (the
+/// mean-action return over the final episodes) and `gradient_variance_<baseline>:` (the mean
+/// over iterations of the estimate's variance).
+fn compare_baselines<T: Task>(ctx: &RunContext<'_, T>, config: &PgConfig) -> Result<()> {
+    let name = ctx.task.name();
+    let kinds = [
+        ("none", BaselineKind::None),
+        ("constant", BaselineKind::Constant),
+        ("time_varying", BaselineKind::TimeVarying),
+        ("value", BaselineKind::Value),
+    ];
+    let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;
+    let mut rows = Vec::new();
+    let bar = progress_bar(
+        (config.learner.iterations * kinds.len()) as u64,
+        &format!("{name} reinforce baselines"),
+    );
+    for (label, kind) in kinds {
+        let mut settings = config.learner.clone();
+        settings.baseline = kind;
+        settings.standardize = false;
+        let initial = pg::new_policy(ctx.task, &settings, ctx.seed)?;
+        let result = pg::train(
+            &mut envs,
+            Algorithm::Reinforce,
+            &settings,
+            initial,
+            None,
+            ctx.seed,
+            Some(&ctx.run.file(&format!("state_{label}"))),
+            &|_| {},
+            |m| {
+                bar.inc(1);
+                bar.set_message(format!(
+                    "{label}: iteration {} return {:.1}",
+                    m.iteration, m.return_mean
+                ));
+                ControlFlow::Continue(())
+            },
+        )?;
+        let e = evaluate(
+            &mut envs,
+            &NeuralPolicy::new(result.policy.clone()),
+            config.final_episodes,
+            ctx.seed,
+        )?;
+        let v: Vec<f64> = result
+            .history
+            .iter()
+            .filter_map(|m| m.gradient_variance)
+            .collect();
+        let variance = v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let last_sampled = result.history.last().map_or(f64::NAN, |m| m.return_mean);
+        rows.push(
+            serde_json::json!({"baseline": label, "final_return": e.mean_return,
+            "final_sampled_return": last_sampled, "gradient_variance": variance,
+            "history": result.history}),
+        );
+        println!("final_return_{label}: {:.4}", e.mean_return);
+        println!("final_sampled_return_{label}: {last_sampled:.4}");
+        println!("gradient_variance_{label}: {variance:.6e}");
+    }
+    bar.finish_and_clear();
+    ctx.run.write_json("summary.json", &rows)?;
+    Ok(())
+}
+
 /// Runs `algorithm` with `config` in the run directory of `ctx`; `make_expert` records DAPG's
 /// demonstrations when no file is given.
 pub fn run_pg<T: Task>(
@@ -241,6 +319,12 @@ pub fn run_pg<T: Task>(
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
 ) -> Result<()> {
+    if config.compare_baselines {
+        if algorithm != Algorithm::Reinforce {
+            bail!("--compare-baselines is a reinforce option");
+        }
+        return compare_baselines(ctx, config);
+    }
     let name = ctx.task.name();
     let settings = &config.learner;
     let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;

@@ -215,6 +215,9 @@ pub struct IterationMetrics {
     pub value_error_after: Option<f64>,
     /// DAPG's demonstration weight (0 otherwise).
     pub demo_weight: f64,
+    /// REINFORCE: the variance of this batch's gradient estimate, `tr Cov(g_i) / N` over the
+    /// trajectories' gradients (none for the other learners).
+    pub gradient_variance: Option<f64>,
     /// Samples (control steps) so far.
     pub samples: usize,
     /// Episodes of this batch that stopped on an error.
@@ -588,6 +591,7 @@ pub fn train<T: Task>(
             values,
         } = advantages(&batch, settings, learner.value.as_mut())?;
         let mut demo_weight = 0.0;
+        let mut gradient_variance = None;
         let (kl, predicted_kl) = match algorithm {
             Algorithm::Npg | Algorithm::Dapg => {
                 let demo = match &demo_arrays {
@@ -612,6 +616,8 @@ pub fn train<T: Task>(
                 (step.kl, Some(step.predicted_kl))
             }
             Algorithm::Reinforce => {
+                gradient_variance =
+                    Some(reinforce::gradient_variance(&learner.policy, &batch, &adv));
                 let adam = learner.adam.as_mut().expect("REINFORCE has an optimizer");
                 let (kl, _) = reinforce::step(
                     &mut learner.policy,
@@ -688,6 +694,7 @@ pub fn train<T: Task>(
             value_error_before,
             value_error_after,
             demo_weight,
+            gradient_variance,
             samples,
             failed_episodes: batch.failed,
             time_sampling,

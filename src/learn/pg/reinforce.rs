@@ -2,11 +2,13 @@
 //! `g = (1/N) Σ_i Σ_t ∇ log π(a_t|s_t) Â_t` (N trajectories), followed by an Adam step
 //! (ascent). With standardized advantages the scale of g is immaterial to Adam.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::batch::Batch;
 use super::parallel::{mean_kl, score_gradient};
 use crate::learn::LearnError;
-use crate::nn::{Adam, AdamSettings, GaussianPolicy};
+use crate::nn::{Adam, AdamSettings, GaussianPolicy, PolicyWorkspace};
 
 /// Settings of REINFORCE.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -57,4 +59,48 @@ pub fn step(
     adam.step(&mut policy.params, &mut g)?;
     policy.clamp_log_std();
     Ok((mean_kl(&old, policy, obs_normalized), norm))
+}
+
+/// The variance of the REINFORCE estimate `ĝ = (1/N) Σ_i g_i` of a batch, from its spread over
+/// the trajectories: `tr Cov(g_i) / N`, with `g_i = Σ_t ∇ log π(a_t|s_t) Â_t` the gradient of
+/// trajectory i (the figure a baseline lowers).
+pub fn gradient_variance(policy: &GaussianPolicy<f32>, batch: &Batch, advantages: &[f64]) -> f64 {
+    let (od, ad) = (batch.obs_dim, batch.act_dim);
+    let n = batch.episodes.len();
+    if n < 2 {
+        return 0.0;
+    }
+    let per: Vec<Vec<f32>> = batch
+        .episodes
+        .par_iter()
+        .map_init(PolicyWorkspace::default, |ws, r| {
+            let mut g = vec![0.0f32; policy.num_params()];
+            if !r.is_empty() {
+                policy.weighted_log_prob_grad(
+                    &batch.obs_normalized[r.start * od..r.end * od],
+                    &batch.actions[r.start * ad..r.end * ad],
+                    &advantages[r.clone()],
+                    r.len(),
+                    1.0,
+                    ws,
+                    &mut g,
+                );
+            }
+            g
+        })
+        .collect();
+    let dim = policy.num_params();
+    let mut mean = vec![0.0f64; dim];
+    for g in &per {
+        for (m, v) in mean.iter_mut().zip(g) {
+            *m += *v as f64 / n as f64;
+        }
+    }
+    let mut trace = 0.0;
+    for g in &per {
+        for (m, v) in mean.iter().zip(g) {
+            trace += (*v as f64 - m).powi(2);
+        }
+    }
+    trace / (n - 1) as f64 / n as f64
 }
