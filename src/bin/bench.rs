@@ -144,6 +144,31 @@ enum Command_ {
         #[arg(long, value_delimiter = ',')]
         tasks: Vec<String>,
     },
+    /// One NPG iteration on ADROIT relocate (200 trajectories × 200 steps, the value baseline,
+    /// GAE, CG on Fisher-vector products; the policy 32 × 32 tanh from scratch) split into
+    /// sampling / value / update, against ../shared/peers/torch_npg_iter.py (the same iteration
+    /// in PyTorch on gymnasium-robotics, one process) in the same run. Prints
+    /// `sampling_vs_raw` (our sampling's physics steps/s against a raw FFI mj_step loop on
+    /// every thread; target ≥ 0.9) and `npg_iter_vs_torch` (the peer's iteration time over
+    /// ours; targets ≥ 1.8 on MuJoCo 2.2.2, ≥ 3.5 on 4.0.1), when the peer is set up
+    /// (`bash ../shared/peers/setup.sh torch`).
+    Pg {
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Trajectories per iteration.
+        #[arg(long, default_value_t = 200)]
+        trajectories: usize,
+        /// Interleaved rounds (ours, the raw loop, the peer); the best of each is kept.
+        #[arg(long, default_value_t = 2)]
+        rounds: usize,
+        /// Python interpreter of the peers' environment (default as for `sim`).
+        #[arg(long)]
+        python: Option<PathBuf>,
+        /// Directory of the peer scripts.
+        #[arg(long, default_value = "../shared/peers")]
+        peers: PathBuf,
+    },
     /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
     /// two engine builds in one run).
     #[command(hide = true)]
@@ -473,6 +498,13 @@ fn main() -> Result<()> {
             steps,
             tasks,
         } => bench_expert(*threads, *steps, tasks),
+        Command_::Pg {
+            threads,
+            trajectories,
+            rounds,
+            python,
+            peers,
+        } => bench_pg(*threads, *trajectories, *rounds, python.as_ref(), peers),
         Command_::StepRate { model, steps } => {
             let (_, model) = load(model)?;
             println!("steps_per_s: {:.1}", own_rate(&model, *steps)?);
@@ -792,6 +824,101 @@ fn bench_env(
         (Some(w), None) => println!("env_vs_gymnasium: {w:.3}"),
         (_, Some(note)) => println!("env_vs_gymnasium: {note}"),
         (None, None) => println!("env_vs_gymnasium: skipped"),
+    }
+    Ok(())
+}
+
+fn bench_pg(
+    threads: Option<usize>,
+    trajectories: usize,
+    rounds: usize,
+    python: Option<&PathBuf>,
+    peers: &std::path::Path,
+) -> Result<()> {
+    use apprentice::env::VecEnv;
+    use apprentice::learn::pg::{self, Algorithm, PgSettings, PolicySettings};
+    use apprentice::task::Task;
+    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
+    let threads = threads.unwrap_or_else(rayon::current_num_threads);
+    let pool = pool(threads)?;
+    let python = peer_python(python);
+    println!("engine: MuJoCo {}", if ENGINE4 { "4.0.1" } else { "2.2.2" });
+    println!("threads: {threads}");
+    let task = Adroit::load(
+        AdroitKind::Relocate,
+        AdroitSettings {
+            horizon: HorizonMode::Gymnasium,
+            ..Default::default()
+        },
+    )?;
+    let settings = PgSettings {
+        iterations: 1,
+        trajectories,
+        eval_episodes: 0,
+        policy: PolicySettings {
+            init_log_std: -0.5,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (mut best, mut raw, mut peer): (Option<pg::IterationMetrics>, f64, Option<f64>) =
+        (None, 0.0, None);
+    let mut peer_note = None;
+    for round in 0..rounds.max(1) {
+        let m = pool.install(|| -> Result<pg::IterationMetrics> {
+            let mut envs = VecEnv::new(&task, threads)?;
+            let init = pg::new_policy(&task, &settings, round as u64)?;
+            let r = pg::train(
+                &mut envs,
+                Algorithm::Npg,
+                &settings,
+                init,
+                None,
+                round as u64,
+                None,
+                &|_| {},
+                |_| std::ops::ControlFlow::Continue(()),
+            )?;
+            r.history.last().cloned().context("no iteration")
+        })?;
+        let total = |m: &pg::IterationMetrics| m.time_sampling + m.time_value + m.time_update;
+        if best.as_ref().is_none_or(|b| total(&m) < total(b)) {
+            best = Some(m);
+        }
+        raw = raw.max(pool.install(|| apprentice::perf::env::raw_rate(&task, 2, round as u64))?);
+        let args = [
+            "AdroitHandRelocate-v1",
+            "--trajectories",
+            &trajectories.to_string(),
+            "--horizon",
+            "200",
+        ];
+        match run_peer(&python, &peers.join("torch_npg_iter.py"), &args) {
+            Ok(Some(s)) => peer = Some(peer.map_or(s, |p: f64| p.min(s))),
+            Ok(None) => peer_note = Some("skipped (bash ../shared/peers/setup.sh torch)".into()),
+            Err(e) => peer_note = Some(format!("skipped ({e:#})")),
+        }
+    }
+    let m = best.context("no round")?;
+    let ours = m.time_sampling + m.time_value + m.time_update;
+    let physics_rate = (m.samples * task.frame_skip()) as f64 / m.time_sampling;
+    println!("samples: {}", m.samples);
+    println!("sampling_s: {:.3}", m.time_sampling);
+    println!("value_s: {:.3}", m.time_value);
+    println!("update_s: {:.3}", m.time_update);
+    println!("npg_iteration_s: {ours:.3}");
+    println!("raw_physics_steps_per_s_all_threads: {raw:.0}");
+    println!("sampling_physics_steps_per_s: {physics_rate:.0}");
+    println!("sampling_vs_raw: {:.3}", physics_rate / raw);
+    match (peer, peer_note) {
+        (Some(p), _) => {
+            println!("torch_npg_iteration_s: {p:.3}");
+            println!("npg_iter_vs_torch: {:.3}", p / ours);
+        }
+        (None, note) => println!(
+            "npg_iter_vs_torch: {}",
+            note.unwrap_or_else(|| "skipped".into())
+        ),
     }
     Ok(())
 }
