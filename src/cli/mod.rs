@@ -1,6 +1,7 @@
 //! What the binaries share, as library code (tested like the rest): the shared flags
 //! ([`Common`]), the one config loader ([`config`]), logging, `--model` resolution, and the
 //! subcommands themselves — [`learning`] (`demos`, `bc`, `dagger`, `eval` on every task),
+//! [`pg`] (`reinforce`, `npg`, `dapg`, `ppo` on every task),
 //! [`planning`] (the planning tasks' binaries: `plan`, `mpc` and the learning commands) and
 //! [`adroit`] (the ADROIT binaries: `mpc` with the sampling expert and the learning
 //! commands). A task binary is a few lines that call [`planning::main`] or [`adroit::main`].
@@ -12,6 +13,8 @@ pub mod pg;
 pub mod planning;
 
 use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Args;
 
@@ -90,4 +93,29 @@ pub fn resolve_model(arg: &str) -> Result<(String, PathBuf), ModelPathError> {
         .file_stem()
         .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
     Ok((name, path))
+}
+
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+static HANDLER: OnceLock<bool> = OnceLock::new();
+
+/// Installs the Ctrl-C handler (once per process): the first Ctrl-C sets the flag
+/// [`interrupted`] reads (a long command finishes its current iteration, saves and exits with a
+/// message that says how to resume); a second one exits at once (status 130). Returns whether
+/// the handler is installed (false if another handler holds the signal).
+pub fn install_interrupt_handler() -> bool {
+    *HANDLER.get_or_init(|| {
+        ctrlc::set_handler(|| {
+            if INTERRUPTED.swap(true, Ordering::SeqCst) {
+                eprintln!("\ninterrupted twice: exiting without saving the current iteration");
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupted: finishing the current iteration, then saving (Ctrl-C again to exit now)");
+        })
+        .is_ok()
+    })
+}
+
+/// Whether Ctrl-C was pressed since [`install_interrupt_handler`].
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(Ordering::SeqCst)
 }

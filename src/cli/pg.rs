@@ -369,6 +369,7 @@ pub fn run_pg<T: Task>(
     } else {
         (pg::new_policy(ctx.task, settings, ctx.seed)?, None)
     };
+    super::install_interrupt_handler();
     let per = settings.trajectories as u64;
     let bar = progress_bar(
         settings.iterations as u64 * per,
@@ -395,11 +396,25 @@ pub fn run_pg<T: Task>(
                 "iteration {}: return {:.1}, success {:.2}",
                 m.iteration, m.return_mean, m.success_stochastic
             ));
-            ControlFlow::Continue(())
+            if super::interrupted() {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
         },
     )
     .with_context(|| format!("{name} {}", algorithm.name()))?;
     bar.finish_and_clear();
+    if super::interrupted() {
+        ctx.run.write_jsonl("metrics.jsonl", &result.history)?;
+        bail!(
+            "interrupted after iteration {} (saved in {}): rerun the same command with --out {} \
+             to resume",
+            result.history.len(),
+            state.display(),
+            ctx.run.path().display()
+        );
+    }
     if result.resumed_iterations > 0 {
         eprintln!(
             "resumed after {} saved iterations in {}",
