@@ -370,6 +370,16 @@ fn an_interrupted_run_resumes_to_the_numbers_of_an_uninterrupted_one_on_any_thre
         assert_eq!(resumed.history.len(), 3);
         assert!(same(&whole.history, &resumed.history), "{algorithm:?}");
         assert_eq!(whole.policy.params, resumed.policy.params, "{algorithm:?}");
+        // A run with a budget of 2 extended to 3 on the same directory is the same run.
+        let dir2 = dir.with_extension("budget");
+        let _ = std::fs::remove_dir_all(&dir2);
+        let mut two = settings.clone();
+        two.iterations = 2;
+        run(algorithm, &two, None, Some(&dir2), None, 1);
+        let extended = run(algorithm, &settings, None, Some(&dir2), None, 1);
+        assert_eq!(extended.resumed_iterations, 2);
+        assert_eq!(whole.policy.params, extended.policy.params, "{algorithm:?}");
+        let _ = std::fs::remove_dir_all(&dir2);
         // Another seed or settings on the same directory are refused.
         let mut other = settings.clone();
         other.trajectories = 7;

@@ -14,7 +14,8 @@
 //! (policy, value function, optimizer moments, metrics; `progress.json` written last marks
 //! the iteration complete), and a run started on a directory with a saved state of the same
 //! run continues after its last complete iteration with the numbers an uninterrupted run
-//! gives.
+//! gives. The iteration budget and the success to stop at may differ on the rerun (a larger
+//! budget extends the run); every other setting must match.
 //!
 //! Files: `batch` (samples, returns, GAE), `baseline`, `parallel` (batch sums in fixed
 //! chunks), one per learner.
@@ -431,9 +432,13 @@ fn load(
         path: path.clone(),
         reason: e.to_string(),
     })?;
-    if (saved.task.as_str(), saved.algorithm, saved.seed) != identity || saved.settings != *settings
-    {
-        let differs = if saved.settings != *settings {
+    // The budget (iterations, the success to stop at) may grow on a rerun: the iterations
+    // already run do not depend on it.
+    let mut comparable = saved.settings.clone();
+    comparable.iterations = settings.iterations;
+    comparable.stop_at_success = settings.stop_at_success;
+    if (saved.task.as_str(), saved.algorithm, saved.seed) != identity || comparable != *settings {
+        let differs = if comparable != *settings {
             " (settings differ)"
         } else {
             ""
