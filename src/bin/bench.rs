@@ -896,6 +896,12 @@ fn bench_pg(
         match run_peer(&python, &peers.join("torch_npg_iter.py"), &args) {
             Ok(Some(s)) => peer = Some(peer.map_or(s, |p: f64| p.min(s))),
             Ok(None) => peer_note = Some("skipped (bash ../shared/peers/setup.sh torch)".into()),
+            Err(e) if format!("{e:#}").contains("No module named 'torch'") => {
+                peer_note = Some(
+                    "skipped (PyTorch is not installed: bash ../shared/peers/setup.sh torch)"
+                        .into(),
+                )
+            }
             Err(e) => peer_note = Some(format!("skipped ({e:#})")),
         }
     }
