@@ -212,13 +212,7 @@ fn save_progress(
         reports: reports.to_vec(),
         adam_steps: trainer.adam.steps(),
     };
-    let path = dir.join(PROGRESS_FILE);
-    let json = serde_json::to_vec_pretty(&progress).map_err(|e| LearnError::Corrupt {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
-    crate::io::run_dir::write_atomic(&path, &json)?;
-    Ok(())
+    super::write_progress(&dir.join(PROGRESS_FILE), &progress)
 }
 
 type Resumed = (Vec<IterationReport>, (NeuralPolicy, BcTrainer), Dataset);
@@ -233,14 +227,7 @@ fn load_progress(
     if !path.is_file() {
         return Ok(None);
     }
-    let text = std::fs::read(&path).map_err(|source| LearnError::Io {
-        path: path.clone(),
-        source,
-    })?;
-    let saved: SavedProgress = serde_json::from_slice(&text).map_err(|e| LearnError::Corrupt {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
+    let saved: SavedProgress = super::read_progress(&path)?;
     if saved.seed != seed
         || saved.settings != *settings
         || (saved.task.as_str(), saved.expert.as_str()) != identity
@@ -263,16 +250,7 @@ fn load_progress(
     let mut trainer = BcTrainer::new(&policy, settings.bc.loss, settings.bc.adam)?;
     let adam_path = dir.join(ADAM_FILE);
     let vectors = crate::io::checkpoint::load_vectors(&adam_path)?;
-    let get = |name: &str| {
-        vectors
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, v)| v.clone())
-            .ok_or_else(|| LearnError::Corrupt {
-                path: adam_path.clone(),
-                reason: format!("no vector {name}"),
-            })
-    };
+    let get = |name: &str| super::saved_vector(&vectors, name, None, &adam_path);
     trainer
         .adam
         .restore(get("adam.m")?, get("adam.v")?, saved.adam_steps)?;

@@ -96,3 +96,57 @@ pub enum LearnError {
         current: String,
     },
 }
+
+/// Reads a saved run's JSON progress file. Errors: [`LearnError::Io`],
+/// [`LearnError::Corrupt`] (not JSON of the expected shape).
+pub(crate) fn read_progress<T: serde::de::DeserializeOwned>(
+    path: &std::path::Path,
+) -> Result<T, LearnError> {
+    let text = std::fs::read(path).map_err(|source| LearnError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    serde_json::from_slice(&text).map_err(|e| LearnError::Corrupt {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })
+}
+
+/// Writes a run's JSON progress file atomically (the commit point of a saved iteration).
+/// Errors: [`LearnError::Corrupt`] (unserializable), [`LearnError::RunDir`].
+pub(crate) fn write_progress<T: serde::Serialize>(
+    path: &std::path::Path,
+    progress: &T,
+) -> Result<(), LearnError> {
+    let json = serde_json::to_vec_pretty(progress).map_err(|e| LearnError::Corrupt {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    })?;
+    Ok(crate::io::run_dir::write_atomic(path, &json)?)
+}
+
+/// The vector `name` of a saved vectors file (from [`crate::io::checkpoint::load_vectors`]
+/// of `path`), checked to hold `len` values when given. Errors: [`LearnError::Corrupt`].
+pub(crate) fn saved_vector(
+    vectors: &[(String, Vec<f32>)],
+    name: &str,
+    len: Option<usize>,
+    path: &std::path::Path,
+) -> Result<Vec<f32>, LearnError> {
+    let corrupt = |reason: String| LearnError::Corrupt {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let v = vectors
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, v)| v.clone())
+        .ok_or_else(|| corrupt(format!("no vector {name}")))?;
+    match len {
+        Some(len) if v.len() != len => Err(corrupt(format!(
+            "{name} has {} values, {len} expected",
+            v.len()
+        ))),
+        _ => Ok(v),
+    }
+}

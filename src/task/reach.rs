@@ -64,6 +64,8 @@ pub struct DmpArmTask {
     pub objective: Objective,
     /// Weight of an effort term `−w Σ u²` per step (0: none).
     pub effort_weight: f64,
+    /// The control ranges, read once (the step clamps with them).
+    ranges: Vec<Option<(f64, f64)>>,
 }
 
 impl DmpArmTask {
@@ -111,6 +113,7 @@ impl DmpArmTask {
             )));
         }
         Ok(DmpArmTask {
+            ranges: model.ctrl_ranges(),
             substeps: ratio.round() as usize,
             model,
             dmp,
@@ -167,7 +170,7 @@ impl DmpArmTask {
         let mut features = features;
         let mut phi = vec![0.0; k];
         let mut ctrl = vec![0.0; dofs];
-        let ranges = self.model.ctrl_ranges();
+        let ranges = &self.ranges;
         for t in 0..self.steps {
             if let Some(f) = features.as_deref_mut() {
                 let row = &mut f[t * n..(t + 1) * n];
@@ -290,9 +293,8 @@ impl Task for DmpArmTask {
         1
     }
     fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
-        let ranges = self.model.ctrl_ranges();
         for (d, (c, a)) in ctrl.iter_mut().zip(action).enumerate() {
-            *c = match ranges.get(d) {
+            *c = match self.ranges.get(d) {
                 Some(Some((lo, hi))) => a.clamp(*lo, *hi),
                 _ => *a,
             };

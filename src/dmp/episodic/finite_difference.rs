@@ -1,10 +1,8 @@
 //! Finite-difference policy gradients (Peters & Schaal 2008 §3.1): noiseless rollouts at
 //! perturbed parameters, the gradient by least squares on the perturbations.
 
-use rayon::prelude::*;
-
 use super::enac::regression_with_offset;
-use super::{EpisodicTask, noiseless_return};
+use super::{EpisodicTask, perturbed_returns};
 use crate::dmp::DmpError;
 
 /// The finite-difference gradient of the noiseless return at `theta` from the rollouts at
@@ -20,13 +18,7 @@ pub fn fd_gradient(
     perturbations: &[Vec<f64>],
     ridge: f64,
 ) -> Result<Vec<f64>, DmpError> {
-    let returns: Vec<f64> = perturbations
-        .par_iter()
-        .map(|d| {
-            let th: Vec<f64> = theta.iter().zip(d).map(|(a, b)| a + b).collect();
-            noiseless_return(task, &th).map(|r| r.0)
-        })
-        .collect::<Result<_, _>>()?;
+    let returns = perturbed_returns(task, theta, perturbations)?;
     regression_with_offset(perturbations, &returns, ridge)
         .map(|(g, _)| g)
         .ok_or_else(|| DmpError::Invalid("FD regression is singular".into()))

@@ -283,6 +283,24 @@ pub struct Curve {
     pub theta: Vec<f64>,
 }
 
+/// The noiseless return at `theta + Δθ` for every perturbation Δθ, in parallel (the samples of
+/// the black-box estimators: finite differences and PoWER).
+///
+/// Errors: the task's.
+pub(super) fn perturbed_returns(
+    task: &dyn EpisodicTask,
+    theta: &[f64],
+    perturbations: &[Vec<f64>],
+) -> Result<Vec<f64>, DmpError> {
+    perturbations
+        .par_iter()
+        .map(|d| {
+            let th: Vec<f64> = theta.iter().zip(d).map(|(a, b)| a + b).collect();
+            noiseless_return(task, &th).map(|r| r.0)
+        })
+        .collect()
+}
+
 pub(super) fn noiseless_return(
     task: &dyn EpisodicTask,
     theta: &[f64],

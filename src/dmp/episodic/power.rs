@@ -2,9 +2,7 @@
 //! black-box reference. Parameter perturbations are rolled out without noise and averaged with
 //! weights `exp(h (R − R_max) / (R_max − R_min))`, h the temperature.
 
-use rayon::prelude::*;
-
-use super::{EpisodicTask, noiseless_return};
+use super::{EpisodicTask, perturbed_returns};
 use crate::dmp::DmpError;
 
 /// The reward-weighted average of `perturbations` (each a Δθ added to `theta`, rolled out
@@ -19,13 +17,7 @@ pub fn power_step(
     temperature: f64,
 ) -> Result<Vec<f64>, DmpError> {
     let n = theta.len();
-    let returns: Vec<f64> = perturbations
-        .par_iter()
-        .map(|d| {
-            let th: Vec<f64> = theta.iter().zip(d).map(|(a, b)| a + b).collect();
-            noiseless_return(task, &th).map(|r| r.0)
-        })
-        .collect::<Result<_, _>>()?;
+    let returns = perturbed_returns(task, theta, perturbations)?;
     let (lo, hi) = returns
         .iter()
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), r| {

@@ -403,13 +403,7 @@ fn save(
         value_adam_steps: learner.value.as_ref().map_or(0, |v| v.value.adam().steps()),
         policy_adam_steps: learner.adam.as_ref().map_or(0, |a| a.steps()),
     };
-    let path = dir.join(PROGRESS_FILE);
-    let json = serde_json::to_vec_pretty(&progress).map_err(|e| LearnError::Corrupt {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
-    crate::io::run_dir::write_atomic(&path, &json)?;
-    Ok(())
+    super::write_progress(&dir.join(PROGRESS_FILE), &progress)
 }
 
 /// Loads a saved learner into `learner` (whose value function and optimizer have the run's
@@ -424,14 +418,7 @@ fn load(
     if !path.is_file() {
         return Ok(false);
     }
-    let text = std::fs::read(&path).map_err(|source| LearnError::Io {
-        path: path.clone(),
-        source,
-    })?;
-    let saved: SavedProgress = serde_json::from_slice(&text).map_err(|e| LearnError::Corrupt {
-        path: path.clone(),
-        reason: e.to_string(),
-    })?;
+    let saved: SavedProgress = super::read_progress(&path)?;
     // The budget (iterations, the success to stop at) may grow on a rerun: the iterations
     // already run do not depend on it.
     let mut comparable = saved.settings.clone();
@@ -471,23 +458,7 @@ fn load(
     if learner.value.is_some() || learner.adam.is_some() {
         let vpath = dir.join(VECTORS_FILE);
         let vectors = crate::io::checkpoint::load_vectors(&vpath)?;
-        let get = |name: &str, len: usize| -> Result<Vec<f32>, LearnError> {
-            let v = vectors
-                .iter()
-                .find(|(n, _)| n == name)
-                .map(|(_, v)| v.clone())
-                .ok_or_else(|| LearnError::Corrupt {
-                    path: vpath.clone(),
-                    reason: format!("no vector {name}"),
-                })?;
-            if v.len() != len {
-                return Err(LearnError::Corrupt {
-                    path: vpath.clone(),
-                    reason: format!("{name} has {} values, {len} expected", v.len()),
-                });
-            }
-            Ok(v)
-        };
+        let get = |name: &str, len: usize| super::saved_vector(&vectors, name, Some(len), &vpath);
         if let Some(v) = &mut learner.value {
             let n = v.value.params.len();
             v.value.params = get("value.params", n)?;
