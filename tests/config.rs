@@ -166,3 +166,49 @@ fn a_runs_config_passed_back_reproduces_it() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_resume_with_other_settings_is_refused_naming_them_before_anything_is_overwritten() {
+    let dir = std::env::temp_dir().join(format!("apprentice-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap().to_string();
+    let model = apprentice::models::path("pendulum");
+    let go = |extra: &[&str]| {
+        let mut args = vec![
+            "pendulum",
+            "reinforce",
+            "--trajectories",
+            "4",
+            "--eval-episodes",
+            "2",
+            "--out",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        let cli = Cli::try_parse_from(&args).unwrap();
+        run(
+            "pendulum",
+            model.clone(),
+            |m| Ok(Pendulum::new(m)?),
+            &cli.common,
+            &cli.command,
+        )
+    };
+    go(&["--pg-iterations", "1"]).unwrap();
+    let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+    let e = go(&["--pg-iterations", "1", "--seed", "3", "--init-noise", "0.2"])
+        .expect_err("another seed and start noise")
+        .to_string();
+    assert!(e.contains("run.seed: saved 0, this run 3"), "{e}");
+    assert!(e.contains("reset.qpos_std"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("config.toml")).unwrap(),
+        config,
+        "the saved config is left as it was"
+    );
+    // A larger budget is the one change a resume accepts.
+    go(&["--pg-iterations", "2"]).unwrap();
+    let lines = std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap();
+    assert_eq!(lines.lines().count(), 2, "{lines}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -430,7 +430,7 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
     let probe = SamplingExpert::new(&task, expert)?;
     let cmd = command.name();
     let run = RunDir::create(common.out.as_deref(), kind.name(), cmd)?;
-    run.write_toml("config.toml", &config)?;
+    super::write_run_config(&run, &config, cmd)?;
     eprintln!(
         "{} {cmd}: run directory {}",
         kind.name(),

@@ -95,6 +95,53 @@ pub fn resolve_model(arg: &str) -> Result<(String, PathBuf), ModelPathError> {
     Ok((name, path))
 }
 
+/// The commands that resume a saved run when rerun on the same `--out`.
+pub const RESUMABLE: [&str; 5] = ["dagger", "reinforce", "npg", "dapg", "ppo"];
+
+/// The settings a resumed run may change: the iteration budget and the success to stop at
+/// (the iterations already run do not depend on them), and the size of the final evaluation.
+pub const RESUME_MAY_CHANGE: [&str; 3] = [
+    "pg.learner.iterations",
+    "pg.learner.stop_at_success",
+    "pg.final_episodes",
+];
+
+/// Writes the run's `config.toml`. For a resumable command ([`RESUMABLE`]) whose run
+/// directory already holds a `config.toml`, first compares the two and refuses, naming every
+/// setting that differs (apart from [`RESUME_MAY_CHANGE`]), before anything is overwritten.
+///
+/// Errors: the saved config is unreadable, a setting differs, the file cannot be written.
+pub fn write_run_config<C: serde::Serialize>(
+    run: &crate::io::run_dir::RunDir,
+    config: &C,
+    command: &str,
+) -> anyhow::Result<()> {
+    let path = run.file("config.toml");
+    let current = toml::Table::try_from(config)?;
+    if RESUMABLE.contains(&command) && path.is_file() {
+        let text = std::fs::read_to_string(&path)
+            .map_err(|e| anyhow::anyhow!("reading the saved {}: {e}", path.display()))?;
+        let saved: toml::Table = toml::from_str(&text).map_err(|e| {
+            anyhow::anyhow!(
+                "the saved {} is not valid TOML ({e}); use a new --out directory",
+                path.display()
+            )
+        })?;
+        let diff = config::differences(&saved, &current, &RESUME_MAY_CHANGE);
+        if !diff.is_empty() {
+            anyhow::bail!(
+                "{} holds a run with other settings; resuming it would mix two runs:\n  {}\n\
+                 rerun with the same flags and config (or `--config {}`), or use a new --out directory",
+                run.path().display(),
+                diff.join("\n  "),
+                path.display()
+            );
+        }
+    }
+    run.write_toml("config.toml", config)?;
+    Ok(())
+}
+
 static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 static HANDLER: OnceLock<bool> = OnceLock::new();
 

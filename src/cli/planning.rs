@@ -508,7 +508,7 @@ pub fn run<T: PlanningTask>(
     task.set_reset_noise(config.reset)?;
     let cmd = command.name();
     let run = RunDir::create(common.out.as_deref(), name, cmd)?;
-    run.write_toml("config.toml", &config)?;
+    super::write_run_config(&run, &config, cmd)?;
     eprintln!(
         "{name} {cmd}: model {}, run directory {}",
         model_path.display(),

@@ -329,9 +329,16 @@ impl LinearGaussianController {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, text).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        let tmp = crate::io::run_dir::temp_path(path);
+        let written = std::fs::File::create(&tmp).and_then(|mut f| {
+            std::io::Write::write_all(&mut f, text.as_bytes())?;
+            f.sync_all()
+        });
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(io(e));
+        }
+        crate::io::run_dir::commit_temp(&tmp, path).map_err(io)
     }
 
     /// Reads a controller written by [`LinearGaussianController::save`].

@@ -196,7 +196,7 @@ impl Dataset {
         })?;
         let n = self.steps() as u64;
         let e = self.episodes.len() as u64;
-        let tmp = path.with_extension(format!("npz.tmp{}", std::process::id()));
+        let tmp = super::run_dir::temp_path(path);
         let file = std::fs::File::create(&tmp).map_err(io)?;
         let mut npz = npyz::npz::NpzWriter::new(std::io::BufWriter::new(file));
         let opts = || {
@@ -296,7 +296,7 @@ impl Dataset {
             let _ = std::fs::remove_file(&tmp);
             return Err(io(err));
         }
-        std::fs::rename(&tmp, path).map_err(io)
+        super::run_dir::commit_temp(&tmp, path).map_err(io)
     }
 
     /// Reads a dataset written by [`Dataset::save`].

@@ -87,7 +87,23 @@ where
     root.present().map_err(|e| e.to_string())
 }
 
-/// Draws the series into `<stem>.svg` and `<stem>.png` (640 × 400).
+/// A unique temporary path beside `path` that keeps its extension (the PNG encoder picks the
+/// format from it).
+fn temp_with_extension(path: &Path) -> std::path::PathBuf {
+    let tmp = super::run_dir::temp_path(path);
+    match path.extension() {
+        Some(ext) => {
+            let mut name = tmp.file_name().unwrap_or_default().to_os_string();
+            name.push(".");
+            name.push(ext);
+            tmp.with_file_name(name)
+        }
+        None => tmp,
+    }
+}
+
+/// Draws the series into `<stem>.svg` and `<stem>.png` (640 × 400), each into a temporary
+/// file renamed into place, so an error or an interruption never leaves a half-drawn plot.
 pub fn line_plot(
     stem: &Path,
     title: &str,
@@ -101,20 +117,35 @@ pub fn line_plot(
         path: path.display().to_string(),
         message,
     };
-    draw(
-        SVGBackend::new(&svg, (640, 400)).into_drawing_area(),
+    let (svg_tmp, png_tmp) = (temp_with_extension(&svg), temp_with_extension(&png));
+    let drawn = draw(
+        SVGBackend::new(&svg_tmp, (640, 400)).into_drawing_area(),
         title,
         x_label,
         y_label,
         series,
     )
-    .map_err(|m| err(&svg, m))?;
-    draw(
-        BitMapBackend::new(&png, (640, 400)).into_drawing_area(),
+    .map_err(|m| err(&svg, m))
+    .and_then(|()| {
+        super::run_dir::commit_temp(&svg_tmp, &svg).map_err(|e| err(&svg, e.to_string()))
+    });
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&svg_tmp);
+    }
+    drawn?;
+    let drawn = draw(
+        BitMapBackend::new(&png_tmp, (640, 400)).into_drawing_area(),
         title,
         x_label,
         y_label,
         series,
     )
     .map_err(|m| err(&png, m))
+    .and_then(|()| {
+        super::run_dir::commit_temp(&png_tmp, &png).map_err(|e| err(&png, e.to_string()))
+    });
+    if drawn.is_err() {
+        let _ = std::fs::remove_file(&png_tmp);
+    }
+    drawn
 }

@@ -115,18 +115,59 @@ impl RunDir {
     }
 }
 
-/// Writes `bytes` to `path` through a temporary file in the same directory and a rename.
+/// A fresh temporary path beside `path`: `.<name>.tmp.<pid>.<n>` (`n` counts this process's
+/// temporary files), so two writers never share one.
+pub fn temp_path(path: &Path) -> PathBuf {
+    static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let mut name = std::ffi::OsString::from(".");
+    name.push(path.file_name().unwrap_or_default());
+    name.push(format!(".tmp.{}.{n}", std::process::id()));
+    path.with_file_name(name)
+}
+
+/// Flushes a directory's entries (a rename or a new file in it) to the disk.
+///
+/// Errors: the directory cannot be opened or synced.
+pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+    let dir = if dir.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        dir
+    };
+    std::fs::File::open(dir)?.sync_all()
+}
+
+/// Moves the finished temporary file `tmp` to `path` and flushes the directory; on error the
+/// temporary file is removed.
+pub fn commit_temp(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    let result = std::fs::rename(tmp, path)
+        .and_then(|()| sync_dir(path.parent().unwrap_or_else(|| Path::new("."))));
+    if result.is_err() {
+        let _ = std::fs::remove_file(tmp);
+    }
+    result
+}
+
+/// Writes `bytes` to `path` atomically: a uniquely named temporary file in the same directory
+/// ([`temp_path`]), synced, renamed over `path`, and the directory synced. A failure leaves
+/// `path` as it was and removes the temporary file.
+///
+/// Errors: [`RunDirError::Io`] naming `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), RunDirError> {
     let io = |source| RunDirError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let mut file = std::fs::File::create(&tmp).map_err(io)?;
-    file.write_all(bytes).map_err(io)?;
-    file.sync_all().map_err(io)?;
-    drop(file);
-    std::fs::rename(&tmp, path).map_err(io)
+    let tmp = temp_path(path);
+    let written = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()
+    })();
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(io(e));
+    }
+    commit_temp(&tmp, path).map_err(io)
 }

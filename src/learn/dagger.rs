@@ -184,26 +184,24 @@ fn save_progress(
     learner: &(NeuralPolicy, BcTrainer),
     dataset: &Dataset,
 ) -> Result<(), LearnError> {
-    std::fs::create_dir_all(dir).map_err(|source| LearnError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    let staging = crate::io::state_dir::StateDir::new(dir)
+        .begin(&format!("iteration-{:06}", reports.len()))?;
+    let snap = staging.path();
     let (policy, trainer) = learner;
     crate::io::checkpoint::save_policy(
-        &dir.join(POLICY_FILE),
+        &snap.join(POLICY_FILE),
         &policy.policy,
         None,
         serde_json::Value::Null,
     )?;
     crate::io::checkpoint::save_vectors(
-        &dir.join(ADAM_FILE),
+        &snap.join(ADAM_FILE),
         &[
             ("adam.m", trainer.adam.moments().0),
             ("adam.v", trainer.adam.moments().1),
         ],
     )?;
-    dataset.save(&dir.join(DATA_FILE))?;
-    // The progress file goes last: it marks the iteration as complete.
+    dataset.save(&snap.join(DATA_FILE))?;
     let progress = SavedProgress {
         seed,
         task: identity.0.to_string(),
@@ -212,7 +210,10 @@ fn save_progress(
         reports: reports.to_vec(),
         adam_steps: trainer.adam.steps(),
     };
-    super::write_progress(&dir.join(PROGRESS_FILE), &progress)
+    super::write_progress(&snap.join(PROGRESS_FILE), &progress)?;
+    // The commit point: the iteration is saved as a whole or not at all.
+    staging.commit()?;
+    Ok(())
 }
 
 type Resumed = (Vec<IterationReport>, (NeuralPolicy, BcTrainer), Dataset);
@@ -223,11 +224,10 @@ fn load_progress(
     identity: (&str, &str),
     settings: &DaggerSettings,
 ) -> Result<Option<Resumed>, LearnError> {
-    let path = dir.join(PROGRESS_FILE);
-    if !path.is_file() {
+    let Some(snap) = crate::io::state_dir::StateDir::new(dir).committed(PROGRESS_FILE)? else {
         return Ok(None);
-    }
-    let saved: SavedProgress = super::read_progress(&path)?;
+    };
+    let saved: SavedProgress = super::read_progress(&snap.join(PROGRESS_FILE))?;
     if saved.seed != seed
         || saved.settings != *settings
         || (saved.task.as_str(), saved.expert.as_str()) != identity
@@ -246,15 +246,15 @@ fn load_progress(
             current: format!("of {} with {}, seed {seed}", identity.0, identity.1),
         });
     }
-    let (policy, _) = crate::io::checkpoint::load_policy(&dir.join(POLICY_FILE))?;
+    let (policy, _) = crate::io::checkpoint::load_policy(&snap.join(POLICY_FILE))?;
     let mut trainer = BcTrainer::new(&policy, settings.bc.loss, settings.bc.adam)?;
-    let adam_path = dir.join(ADAM_FILE);
+    let adam_path = snap.join(ADAM_FILE);
     let vectors = crate::io::checkpoint::load_vectors(&adam_path)?;
     let get = |name: &str| super::saved_vector(&vectors, name, None, &adam_path);
     trainer
         .adam
         .restore(get("adam.m")?, get("adam.v")?, saved.adam_steps)?;
-    let dataset = Dataset::load(&dir.join(DATA_FILE))?;
+    let dataset = Dataset::load(&snap.join(DATA_FILE))?;
     Ok(Some((
         saved.reports,
         (NeuralPolicy::new(policy), trainer),

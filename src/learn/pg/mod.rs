@@ -371,12 +371,11 @@ fn save(
     settings: &PgSettings,
     learner: &Learner,
 ) -> Result<(), LearnError> {
-    std::fs::create_dir_all(dir).map_err(|source| LearnError::Io {
-        path: dir.to_path_buf(),
-        source,
-    })?;
+    let staging = crate::io::state_dir::StateDir::new(dir)
+        .begin(&format!("iteration-{:06}", learner.history.len()))?;
+    let snap = staging.path();
     crate::io::checkpoint::save_policy(
-        &dir.join(POLICY_FILE),
+        &snap.join(POLICY_FILE),
         &learner.policy,
         Some(identity.0),
         serde_json::Value::Null,
@@ -392,7 +391,7 @@ fn save(
         vectors.push(("policy.adam.v", a.moments().1));
     }
     if !vectors.is_empty() {
-        crate::io::checkpoint::save_vectors(&dir.join(VECTORS_FILE), &vectors)?;
+        crate::io::checkpoint::save_vectors(&snap.join(VECTORS_FILE), &vectors)?;
     }
     let progress = SavedProgress {
         task: identity.0.to_string(),
@@ -403,7 +402,10 @@ fn save(
         value_adam_steps: learner.value.as_ref().map_or(0, |v| v.value.adam().steps()),
         policy_adam_steps: learner.adam.as_ref().map_or(0, |a| a.steps()),
     };
-    super::write_progress(&dir.join(PROGRESS_FILE), &progress)
+    super::write_progress(&snap.join(PROGRESS_FILE), &progress)?;
+    // The commit point: the iteration is saved as a whole or not at all.
+    staging.commit()?;
+    Ok(())
 }
 
 /// Loads a saved learner into `learner` (whose value function and optimizer have the run's
@@ -414,11 +416,10 @@ fn load(
     settings: &PgSettings,
     learner: &mut Learner,
 ) -> Result<bool, LearnError> {
-    let path = dir.join(PROGRESS_FILE);
-    if !path.is_file() {
+    let Some(snap) = crate::io::state_dir::StateDir::new(dir).committed(PROGRESS_FILE)? else {
         return Ok(false);
-    }
-    let saved: SavedProgress = super::read_progress(&path)?;
+    };
+    let saved: SavedProgress = super::read_progress(&snap.join(PROGRESS_FILE))?;
     // The budget (iterations, the success to stop at) may grow on a rerun: the iterations
     // already run do not depend on it.
     let mut comparable = saved.settings.clone();
@@ -453,10 +454,10 @@ fn load(
         activation: learner.policy.mlp().activation(),
     };
     let (policy, _) =
-        crate::io::checkpoint::load_policy_expecting(&dir.join(POLICY_FILE), &expected)?;
+        crate::io::checkpoint::load_policy_expecting(&snap.join(POLICY_FILE), &expected)?;
     learner.policy = policy;
     if learner.value.is_some() || learner.adam.is_some() {
-        let vpath = dir.join(VECTORS_FILE);
+        let vpath = snap.join(VECTORS_FILE);
         let vectors = crate::io::checkpoint::load_vectors(&vpath)?;
         let get = |name: &str, len: usize| super::saved_vector(&vectors, name, Some(len), &vpath);
         if let Some(v) = &mut learner.value {
