@@ -59,6 +59,50 @@ pub fn at_least(setting: &str, value: usize, min: usize) -> Result<(), SettingEr
     }
 }
 
+/// `min` ≤ `value` ≤ `max` (counts and sizes: a bound keeps an absurd value from asking
+/// for more memory than the machine has).
+pub fn count_within(
+    setting: &str,
+    value: usize,
+    min: usize,
+    max: usize,
+) -> Result<(), SettingError> {
+    if (min..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            setting,
+            value,
+            format!("must be {min} to {max}"),
+        ))
+    }
+}
+
+/// The widest hidden layer a network setting accepts.
+pub const MAX_WIDTH: usize = 1 << 14;
+/// The most hidden layers a network setting accepts.
+pub const MAX_LAYERS: usize = 16;
+
+/// A network's hidden widths: at most [`MAX_LAYERS`] layers (at least one unless
+/// `allow_empty`) of 1 to [`MAX_WIDTH`] units.
+pub fn network(setting: &str, hidden: &[usize], allow_empty: bool) -> Result<(), SettingError> {
+    let ok = (allow_empty || !hidden.is_empty())
+        && hidden.len() <= MAX_LAYERS
+        && hidden.iter().all(|h| (1..=MAX_WIDTH).contains(h));
+    if ok {
+        Ok(())
+    } else {
+        Err(SettingError::new(
+            setting,
+            format!("{hidden:?}"),
+            format!(
+                "must list {} to {MAX_LAYERS} layers of 1 to {MAX_WIDTH} units",
+                if allow_empty { 0 } else { 1 }
+            ),
+        ))
+    }
+}
+
 /// A seed that a TOML file can hold (at most `i64::MAX`).
 pub fn toml_seed(setting: &str, value: u64) -> Result<(), SettingError> {
     if value <= i64::MAX as u64 {

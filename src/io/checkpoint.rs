@@ -218,6 +218,41 @@ pub fn load_policy(path: &Path) -> Result<(GaussianPolicy<f32>, CheckpointMeta),
             meta.format, meta.format_version
         )));
     }
+    // The metadata's sizes are checked against the tensors the file holds before anything
+    // is allocated from them (a 1 KB file must not ask for terabytes).
+    let mut sizes = vec![meta.obs_dim];
+    sizes.extend_from_slice(&meta.hidden);
+    sizes.push(meta.act_dim);
+    if sizes.len() > crate::settings::MAX_LAYERS + 2 {
+        return Err(corrupt(format!(
+            "the metadata lists {} hidden layers (at most {})",
+            meta.hidden.len(),
+            crate::settings::MAX_LAYERS
+        )));
+    }
+    for (layer, pair) in sizes.windows(2).enumerate() {
+        let (inputs, outputs) = (pair[0], pair[1]);
+        for (name, shape) in [
+            (format!("pi.l{layer}.weight"), vec![outputs, inputs]),
+            (format!("pi.l{layer}.bias"), vec![outputs]),
+        ] {
+            let t = tensors
+                .tensor(&name)
+                .map_err(|_| corrupt(format!("tensor {name} is missing")))?;
+            if t.shape() != shape.as_slice() {
+                return Err(corrupt(format!(
+                    "tensor {name} has shape {:?}, the metadata (obs_dim {}, hidden {:?}, act_dim {}) implies {shape:?}",
+                    t.shape(),
+                    meta.obs_dim,
+                    meta.hidden,
+                    meta.act_dim
+                )));
+            }
+        }
+    }
+    if sizes.contains(&0) {
+        return Err(corrupt(format!("a layer of width 0 in {sizes:?}")));
+    }
     // Every parameter is overwritten below; the initialization only fixes the shapes.
     let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(0);
     let mut policy = GaussianPolicy::<f32>::new(

@@ -326,6 +326,15 @@ impl Dataset {
                 .ok_or_else(|| corrupt(format!("metadata has no {key}")))
         };
         let (obs_dim, act_dim, state_dim) = (dim("obs_dim")?, dim("act_dim")?, dim("state_dim")?);
+        if [obs_dim, act_dim, state_dim]
+            .iter()
+            .any(|&d| d == 0 || d > MAX_DIM)
+        {
+            return Err(corrupt(format!(
+                "metadata dimensions obs_dim {obs_dim}, act_dim {act_dim}, state_dim {state_dim} \
+                 (each must be 1 to {MAX_DIM})"
+            )));
+        }
         let (obs_shape, observations) = read_array::<f64>(&mut npz, "observations", &corrupt)?;
         let (_, actions) = read_array::<f64>(&mut npz, "actions", &corrupt)?;
         let (_, rewards) = read_array::<f64>(&mut npz, "rewards", &corrupt)?;
@@ -358,7 +367,8 @@ impl Dataset {
         let mut expected_start = 0i64;
         for i in 0..e {
             let (s, l) = (starts[i], lengths[i]);
-            if s != expected_start || l <= 0 || (s + l) as usize > n {
+            if s != expected_start || l <= 0 || s.checked_add(l).is_none_or(|end| end as usize > n)
+            {
                 return Err(corrupt(format!("episode {i} has start {s} and length {l}")));
             }
             expected_start += l;
@@ -437,16 +447,41 @@ fn write_array<T: npyz::Serialize + npyz::AutoSerialize, W: std::io::Write + std
     writer.finish()
 }
 
+/// The largest observation, action or state dimension a dataset file may declare.
+pub const MAX_DIM: usize = 1 << 20;
+
 fn read_array<T: npyz::Deserialize>(
     npz: &mut npyz::npz::NpzArchive<std::io::BufReader<std::fs::File>>,
     name: &str,
     corrupt: &dyn Fn(String) -> DatasetError,
 ) -> Result<(Vec<u64>, Vec<T>), DatasetError> {
+    // What the archive holds for the array bounds what its header may ask for: a shape is
+    // checked against it before anything is allocated (deflate expands at most ~1032×).
+    let entry = npyz::npz::file_name_from_array_name(name);
+    let holds = match npz.zip_archive().by_name(&entry) {
+        Ok(f) => f.size().min(
+            f.compressed_size()
+                .saturating_mul(1100)
+                .saturating_add(4096),
+        ),
+        Err(zip::result::ZipError::FileNotFound) => {
+            return Err(corrupt(format!("array {name} is missing")));
+        }
+        Err(e) => return Err(corrupt(format!("{name}: {e}"))),
+    };
     let file = npz
         .by_name(name)
         .map_err(|e| corrupt(format!("{name}: {e}")))?
         .ok_or_else(|| corrupt(format!("array {name} is missing")))?;
     let shape = file.shape().to_vec();
+    let asks = shape
+        .iter()
+        .try_fold(std::mem::size_of::<T>() as u64, |a, &d| a.checked_mul(d));
+    if asks.is_none_or(|bytes| bytes > holds) {
+        return Err(corrupt(format!(
+            "{name}: the header's shape {shape:?} needs more bytes than the archive holds for it ({holds})"
+        )));
+    }
     let values = file
         .into_vec::<T>()
         .map_err(|e| corrupt(format!("{name}: {e}")))?;

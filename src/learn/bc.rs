@@ -145,16 +145,7 @@ pub fn fit(
 impl crate::settings::Validate for BcSettings {
     fn validate(&self) -> Result<(), crate::settings::SettingError> {
         use crate::settings::{SettingError, at_least, positive};
-        if self.hidden.is_empty()
-            || self.hidden.contains(&0)
-            || self.hidden.iter().any(|h| *h > 1 << 16)
-        {
-            return Err(SettingError::new(
-                "hidden",
-                format!("{:?}", self.hidden),
-                "must be 1 to 65536 units per layer, at least one layer",
-            ));
-        }
+        crate::settings::network("hidden", &self.hidden, false)?;
         at_least("epochs", self.epochs, 1)?;
         at_least("batch_size", self.batch_size, 1)?;
         positive("scale_floor", self.scale_floor)?;

@@ -203,10 +203,17 @@ impl Model {
     /// Compiles an MJCF model given as a string. Files it includes or meshes it names are looked
     /// up relative to the current directory.
     ///
-    /// Errors: [`SimError::Load`] with MuJoCo's message.
+    /// Errors: [`SimError::Load`] with MuJoCo's message, or for an empty string.
     pub fn from_xml_str(xml: &str) -> SimResult<Model> {
         engine::ensure_initialized()?;
         let source = "<xml string>".to_string();
+        if xml.trim().is_empty() {
+            // MuJoCo's virtual file system aborts the process on an empty file.
+            return Err(SimError::Load {
+                source_name: source,
+                message: "the XML string is empty".to_string(),
+            });
+        }
         let len = i32::try_from(xml.len()).map_err(|_| SimError::Load {
             source_name: source.clone(),
             message: "XML string too large".to_string(),

@@ -65,13 +65,7 @@ impl Default for ValueSettings {
 impl crate::settings::Validate for ValueSettings {
     fn validate(&self) -> Result<(), crate::settings::SettingError> {
         use crate::settings::{SettingError, at_least};
-        if self.hidden.is_empty() || self.hidden.contains(&0) {
-            return Err(SettingError::new(
-                "hidden",
-                format!("{:?}", self.hidden),
-                "must list positive widths",
-            ));
-        }
+        crate::settings::network("hidden", &self.hidden, false)?;
         at_least("epochs", self.epochs, 1)?;
         at_least("batch_size", self.batch_size, 1)?;
         self.adam

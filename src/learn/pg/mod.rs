@@ -156,21 +156,17 @@ impl Default for PgSettings {
 
 impl Validate for PgSettings {
     fn validate(&self) -> Result<(), SettingError> {
-        use crate::settings::{at_least, within};
-        at_least("iterations", self.iterations, 1)?;
-        at_least("trajectories", self.trajectories, 1)?;
+        use crate::settings::count_within;
+        use crate::settings::within;
+        count_within("iterations", self.iterations, 1, 1_000_000)?;
+        count_within("trajectories", self.trajectories, 1, 1_000_000)?;
+        count_within("eval_episodes", self.eval_episodes, 0, 1_000_000)?;
         within("gamma", self.gamma, 0.0, 1.0)?;
         within("gae_lambda", self.gae_lambda, 0.0, 1.0)?;
         if let Some(s) = self.stop_at_success {
             within("stop_at_success", s, 0.0, 1.0)?;
         }
-        if self.policy.hidden.contains(&0) {
-            return Err(SettingError::new(
-                "policy.hidden",
-                format!("{:?}", self.policy.hidden),
-                "must list positive widths",
-            ));
-        }
+        crate::settings::network("policy.hidden", &self.policy.hidden, true)?;
         crate::settings::finite("policy.init_log_std", self.policy.init_log_std)?;
         self.value.validate().map_err(|e| e.within("value"))?;
         self.reinforce
