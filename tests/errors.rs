@@ -123,6 +123,29 @@ fn wrong_length_and_nan_ctrl_are_rejected_before_stepping() {
 }
 
 #[test]
+fn every_instability_is_reported_with_the_time_before_the_engine_reset() {
+    let model = project_model("cartpole");
+    let mut data = Data::new(&model).unwrap();
+    let mut state = data.state();
+    for (round, time) in [(1, 0.75), (2, 1.5), (3, 2.25)] {
+        // On MuJoCo 2.2.2 the engine's own counter stays at 1 after the first reset; each
+        // instability is still reported.
+        state.time = time;
+        data.restore_state(&model, &state).unwrap();
+        data.qvel_mut()[0] = 1e300;
+        data.qvel_mut()[1] = f64::NAN;
+        match data.step_n(&model, 3) {
+            Err(SimError::Unstable { time: t, .. }) => assert_eq!(t, time, "round {round}"),
+            other => panic!("round {round}: {other:?}"),
+        }
+        assert_eq!(data.warning_count(Warning::BadQvel), round);
+    }
+    data.reset(&model).unwrap();
+    assert_eq!(data.warning_count(Warning::BadQvel), 0);
+    data.step(&model).unwrap();
+}
+
+#[test]
 fn nan_state_is_reported_as_unstable() {
     let model = project_model("cartpole");
     let mut data = Data::new(&model).unwrap();
@@ -139,7 +162,14 @@ fn nan_state_is_reported_as_unstable() {
         "{err:?}"
     );
     assert_eq!(data.warning_count(Warning::BadQvel), 1);
-    // MuJoCo reset the state; the Data is usable again.
+    // MuJoCo reset the state: stepping on would continue from another state, so the Data
+    // refuses until a state is restored (or it is reset).
+    assert!(matches!(
+        data.step(&model),
+        Err(SimError::NeedsReset { .. })
+    ));
+    let start = Data::new(&model).unwrap().state();
+    data.restore_state(&model, &start).unwrap();
     data.step(&model).unwrap();
     // Restoring a NaN state is refused outright.
     let mut state = data.state();

@@ -155,16 +155,25 @@ pub fn demos<T: Task>(
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
+    super::install_interrupt_handler();
     let path = dataset.map_or_else(|| ctx.run.file("demos.npz"), Path::to_path_buf);
     let name = make_expert()?.name();
     println!("expert: {name}");
+    // Appending continues the episode numbering, so a rerun adds new episodes, never the
+    // same ones twice.
+    let first = if path.exists() {
+        Dataset::load(&path)?.episodes().len()
+    } else {
+        0
+    };
     let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
     let mut envs = ctx.envs()?;
-    let summaries = envs.run_episodes(
+    let summaries = envs.run_episodes_until(
         ctx.seed,
-        EpisodeOptions::new(episodes).recorded(),
+        EpisodeOptions::new(episodes).starting_at(first).recorded(),
         |_| make_expert(),
         &|done| bar.set_position(done as u64),
+        &super::interrupted,
     )?;
     bar.finish_and_clear();
     let meta = serde_json::json!({
@@ -191,6 +200,17 @@ pub fn demos<T: Task>(
     let total = data.append_to_file(&path)?;
     let eval = Evaluation::of(&summaries);
     ctx.run.write_json("summary.json", &eval)?;
+    if summaries.len() < episodes {
+        bail!(
+            "interrupted after {} of {episodes} episodes: they are saved in {} ({} episodes in \
+             the file); rerun with --episodes {} --dataset {} to add the rest",
+            summaries.len(),
+            path.display(),
+            total.episodes().len(),
+            episodes - summaries.len(),
+            path.display()
+        );
+    }
     println!("dataset: {}", path.display());
     println!("episodes_in_file: {}", total.episodes().len());
     println!("failed_episodes: {}", eval.failed_episodes);
@@ -302,13 +322,15 @@ pub fn eval<T: Task>(ctx: &RunContext<'_, T>, checkpoint: &Path, episodes: usize
 /// `<method>_state/` (a rerun on the same `--out` resumes); writes `metrics.jsonl`,
 /// `learning_curve.svg`/`.png`, `<method>_policy.safetensors`, `<method>_data.npz`,
 /// `summary.json`; prints `<method>_labels`, `<method>_mean_return` and, last,
-/// `<method>_success_rate` for each.
+/// `<method>_success_rate` for each. The first Ctrl-C finishes the current iteration, saves it
+/// and exits with a message that says how to resume.
 pub fn run_dagger<T: Task>(
     ctx: &RunContext<'_, T>,
     make_expert: &ExpertFactory<'_>,
     settings: &DaggerSettings,
     compare_bc: bool,
 ) -> Result<()> {
+    super::install_interrupt_handler();
     let name = ctx.task.name();
     println!("expert: {}", make_expert()?.name());
     let total = settings.iterations as u64 * (1 + u64::from(compare_bc));
@@ -335,10 +357,24 @@ pub fn run_dagger<T: Task>(
                     "{label} iteration {}: success {:.2}",
                     r.iteration, r.success_rate
                 ));
-                std::ops::ControlFlow::Continue(())
+                if super::interrupted() {
+                    std::ops::ControlFlow::Break(())
+                } else {
+                    std::ops::ControlFlow::Continue(())
+                }
             },
         )
         .with_context(|| format!("{name} {label}"))?;
+        if !result.complete && super::interrupted() {
+            bar.finish_and_clear();
+            bail!(
+                "interrupted: {label} saved {} iterations in {}; rerun the same command with \
+                 --out {} to resume",
+                result.reports.len(),
+                state_dir.display(),
+                ctx.run.path().display()
+            );
+        }
         if result.resumed_iterations > 0 {
             bar.inc(result.resumed_iterations as u64);
             eprintln!(

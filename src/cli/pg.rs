@@ -217,7 +217,20 @@ fn demonstrations<T: Task>(
                 let Some(make) = make_expert else {
                     bail!("{} has no expert: give --demos FILE.npz", ctx.task.name());
                 };
-                super::learning::demos(ctx, make, config.demo_episodes, Some(&p))?;
+                // Recorded into demos.partial.npz (which keeps the episodes of an interrupted
+                // recording, continued on the rerun) and renamed once complete.
+                let partial = ctx.run.file("demos.partial.npz");
+                let have = if partial.is_file() {
+                    Dataset::load(&partial)?.episodes().len()
+                } else {
+                    0
+                };
+                if have < config.demo_episodes {
+                    super::learning::demos(ctx, make, config.demo_episodes - have, Some(&partial))?;
+                }
+                std::fs::rename(&partial, &p).with_context(|| {
+                    format!("renaming {} to {}", partial.display(), p.display())
+                })?;
             } else {
                 eprintln!("reusing the demonstrations in {}", p.display());
             }

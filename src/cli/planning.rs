@@ -93,7 +93,9 @@ pub enum Command {
         #[arg(long)]
         episodes: Option<usize>,
         /// Dataset file to append to (default: demos.npz in the run directory). An existing
-        /// file is extended; it is replaced only once the new file is complete.
+        /// file is extended (the episode numbering, and so the seeds, continue after its
+        /// episodes); it is replaced only once the new file is complete. Ctrl-C keeps the
+        /// episodes finished so far.
         #[arg(long, value_name = "FILE.npz")]
         dataset: Option<PathBuf>,
     },

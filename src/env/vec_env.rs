@@ -206,6 +206,26 @@ impl<T: Task> VecEnv<T> {
         P: Policy + Send,
         M: Fn(usize) -> Result<P, PolicyError> + Sync,
     {
+        self.run_episodes_until(seed, options, make_policy, progress, &|| false)
+    }
+
+    /// [`VecEnv::run_episodes`] that starts no new episode once `stop()` is true (Ctrl-C):
+    /// the episodes already begun finish, so the summaries returned are those of the first
+    /// `k ≤ count` episodes, in order, each exactly as an uninterrupted run has it.
+    ///
+    /// Errors: as [`VecEnv::run_episodes`].
+    pub fn run_episodes_until<P, M>(
+        &mut self,
+        seed: u64,
+        options: EpisodeOptions,
+        make_policy: M,
+        progress: &(dyn Fn(usize) + Sync),
+        stop: &(dyn Fn() -> bool + Sync),
+    ) -> Result<Vec<EpisodeSummary>, PolicyError>
+    where
+        P: Policy + Send,
+        M: Fn(usize) -> Result<P, PolicyError> + Sync,
+    {
         let episodes = options.count;
         let workers = self.envs.len().min(episodes.max(1));
         let mut policies = (0..workers)
@@ -220,6 +240,9 @@ impl<T: Task> VecEnv<T> {
             .for_each(|(env, policy)| {
                 let mut buffers = Buffers::new(env);
                 loop {
+                    if stop() {
+                        break;
+                    }
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     if k >= episodes {
                         break;
@@ -230,11 +253,12 @@ impl<T: Task> VecEnv<T> {
                     progress(finished.fetch_add(1, Ordering::Relaxed) + 1);
                 }
             });
+        // Every episode taken from the counter finished, so the ones that ran are a prefix.
         Ok(results
             .into_inner()
             .expect("no worker panicked")
             .into_iter()
-            .map(|s| s.expect("every episode ran"))
+            .map_while(|s| s)
             .collect())
     }
 

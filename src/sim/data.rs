@@ -22,7 +22,9 @@ use super::names::ObjectKind;
 /// - an engine error (`mju_error`, e.g. "Stack overflow") returns [`SimError::Engine`]; after it
 ///   the `Data` refuses further engine calls ([`SimError::NeedsReset`]) until [`Data::reset`];
 /// - a NaN / huge value in qpos, qvel, qacc or ctrl makes MuJoCo reset the state; the step returns
-///   [`SimError::Unstable`];
+///   [`SimError::Unstable`] (every time, whatever the engine's warning counter says, with the
+///   time at which the failing call began), and the `Data` refuses to step again
+///   ([`SimError::NeedsReset`]) until it is reset or a full state is restored;
 /// - a full contact or constraint buffer is counted in [`Data::warning_count`] (and logged through
 ///   `tracing` the first time); physics continues without the dropped contacts.
 pub struct Data {
@@ -30,6 +32,9 @@ pub struct Data {
     sizes: Sizes,
     warmstart_scratch: Vec<f64>,
     broken: Option<String>,
+    /// Set by a bad-state warning: the state was reset by the engine, so stepping on would
+    /// silently continue from another state. Cleared by a reset or a restored state.
+    unstable: Option<String>,
     warnings_seen: [i32; 8],
     shim_warnings: u64,
 }
@@ -153,6 +158,7 @@ impl Data {
             warmstart_scratch: vec![0.0; sizes.nv],
             sizes,
             broken: None,
+            unstable: None,
             warnings_seen: [0; 8],
             shim_warnings: engine::warning_count(),
         })
@@ -170,6 +176,7 @@ impl Data {
             "mj_copyData",
         )?;
         copy.broken = self.broken.clone();
+        copy.unstable = self.unstable.clone();
         copy.warnings_seen = self.warnings_seen;
         Ok(copy)
     }
@@ -220,12 +227,28 @@ impl Data {
     }
 
     fn ready(&self, model: &Model) -> SimResult<()> {
+        if let Some(message) = self.broken.as_ref().or(self.unstable.as_ref()) {
+            return Err(SimError::NeedsReset {
+                message: message.clone(),
+            });
+        }
+        self.check_model(model)
+    }
+
+    /// Whether a full state may be restored: after an engine error only a reset helps; after
+    /// an instability a restored state is a fresh start.
+    pub(crate) fn ensure_restorable(&self, model: &Model) -> SimResult<()> {
         if let Some(message) = &self.broken {
             return Err(SimError::NeedsReset {
                 message: message.clone(),
             });
         }
         self.check_model(model)
+    }
+
+    /// Forgets an instability (a full state was restored).
+    pub(crate) fn clear_unstable(&mut self) {
+        self.unstable = None;
     }
 
     /// Simulation time (s).
@@ -284,10 +307,15 @@ impl Data {
         Ok(&self.sensordata()[model.sensor_range(index)?])
     }
 
-    /// How many times the engine raised warning `kind` since the last reset.
+    /// How many times the engine raised warning `kind` since the last reset (for the
+    /// bad-state kinds: how many steps this `Data` reported as [`SimError::Unstable`]).
     pub fn warning_count(&self, kind: Warning) -> usize {
         let i = Warning::ALL.iter().position(|k| *k == kind).expect("known");
-        self.warning_numbers()[i].max(0) as usize
+        if kind.is_instability() {
+            self.warnings_seen[i].max(0) as usize
+        } else {
+            self.warning_numbers()[i].max(0) as usize
+        }
     }
 
     /// The engine's warning counters in [`Warning::ALL`] order (the shim maps the engines'
@@ -306,10 +334,16 @@ impl Data {
     }
 
     /// Engine errors and new warnings after an engine call.
+    ///
+    /// A bad-state warning (MuJoCo reset the state) is reported whatever its count, with
+    /// `time_before` (the simulation time when the call began: the engine's reset has zeroed the
+    /// time since); its counter is then cleared, so the next one is seen too, and the `Data`
+    /// refuses to step until it is reset or a state is restored.
     pub(crate) fn after_call(
         &mut self,
         code: std::os::raw::c_int,
         call: &'static str,
+        time_before: f64,
     ) -> SimResult<()> {
         if let Err(e) = engine::check(code, call) {
             if let SimError::Engine { message, .. } = &e {
@@ -321,10 +355,13 @@ impl Data {
         let numbers = self.warning_numbers();
         for (i, kind) in Warning::ALL.iter().enumerate() {
             let number = numbers[i];
-            if number != self.warnings_seen[i] {
-                if kind.is_instability() {
+            if kind.is_instability() {
+                if number != 0 {
                     unstable.get_or_insert(*kind);
-                } else if self.warnings_seen[i] == 0 {
+                    self.warnings_seen[i] = self.warnings_seen[i].saturating_add(1);
+                }
+            } else if number != self.warnings_seen[i] {
+                if self.warnings_seen[i] == 0 {
                     tracing::warn!(target: "mujoco", "{kind} at time {}", self.time());
                 }
                 self.warnings_seen[i] = number;
@@ -332,10 +369,16 @@ impl Data {
         }
         self.shim_warnings = engine::forward_warnings(self.shim_warnings);
         match unstable {
-            Some(warning) => Err(SimError::Unstable {
-                time: self.time(),
-                warning,
-            }),
+            Some(warning) => {
+                // SAFETY: the shim writes four counters of this Data's warning array.
+                unsafe { ffi::apx_data_clear_instability(self.ptr.as_ptr()) };
+                let error = SimError::Unstable {
+                    time: time_before,
+                    warning,
+                };
+                self.unstable = Some(error.to_string());
+                Err(error)
+            }
             None => Ok(()),
         }
     }
@@ -352,9 +395,10 @@ impl Data {
     pub fn step(&mut self, model: &Model) -> SimResult<()> {
         self.ready(model)?;
         self.check_ctrl_finite()?;
+        let time_before = self.time();
         // SAFETY: model and data are valid and of matching sizes (checked in ready()).
         let code = unsafe { ffi::apx_step(model.raw(), self.raw_mut()) };
-        self.after_call(code, "mj_step")
+        self.after_call(code, "mj_step", time_before)
     }
 
     /// Advances the simulation by `substeps` timesteps holding the current controls: one control
@@ -367,9 +411,10 @@ impl Data {
             .ok()
             .filter(|n| *n > 0)
             .ok_or_else(|| SimError::InvalidArgument(format!("substeps = {substeps}")))?;
+        let time_before = self.time();
         // SAFETY: as in step().
         let code = unsafe { ffi::apx_step_n(model.raw(), self.raw_mut(), n) };
-        self.after_call(code, "mj_step")
+        self.after_call(code, "mj_step", time_before)
     }
 
     /// One control step: writes `ctrl` (checked as in [`Data::set_ctrl`]) and advances
@@ -458,18 +503,20 @@ impl Data {
     /// [`Residual::kinematic`](crate::sim::linearize::Residual::kinematic) residuals. The
     /// caller has checked the model.
     pub(crate) fn kinematics_unchecked(&mut self, model: &Model) -> SimResult<()> {
+        let time_before = self.time();
         // SAFETY: as in step_begin().
         let code = unsafe { ffi::apx_kinematics(model.raw(), self.raw_mut()) };
-        self.after_call(code, "mj_kinematics")
+        self.after_call(code, "mj_kinematics", time_before)
     }
 
     /// First half of a step (`mj_step1`): position and velocity stages, before the controls
     /// are set. Only equivalent to [`Data::step`] with the Euler integrator. Errors: as `step`.
     pub fn step1(&mut self, model: &Model) -> SimResult<()> {
         self.ready(model)?;
+        let time_before = self.time();
         // SAFETY: as in step().
         let code = unsafe { ffi::apx_step1(model.raw(), self.raw_mut()) };
-        self.after_call(code, "mj_step1")
+        self.after_call(code, "mj_step1", time_before)
     }
 
     /// Second half of a step (`mj_step2`): actuation, acceleration, constraints, integration.
@@ -477,9 +524,10 @@ impl Data {
     pub fn step2(&mut self, model: &Model) -> SimResult<()> {
         self.ready(model)?;
         self.check_ctrl_finite()?;
+        let time_before = self.time();
         // SAFETY: as in step().
         let code = unsafe { ffi::apx_step2(model.raw(), self.raw_mut()) };
-        self.after_call(code, "mj_step2")
+        self.after_call(code, "mj_step2", time_before)
     }
 
     /// Forward dynamics without integrating (`mj_forward`): computes kinematics (xpos,
@@ -487,9 +535,10 @@ impl Data {
     pub fn forward(&mut self, model: &Model) -> SimResult<()> {
         self.ready(model)?;
         self.check_ctrl_finite()?;
+        let time_before = self.time();
         // SAFETY: as in step().
         let code = unsafe { ffi::apx_forward(model.raw(), self.raw_mut()) };
-        self.after_call(code, "mj_forward")
+        self.after_call(code, "mj_forward", time_before)
     }
 
     /// The first part of a step split at the point where the forward dynamics are complete
@@ -501,6 +550,7 @@ impl Data {
         skip_stage: u32,
         skip_sensors: bool,
     ) -> SimResult<()> {
+        let time_before = self.time();
         // SAFETY: callers in this module check ready() once per sweep; sizes match.
         let code = unsafe {
             ffi::apx_step_begin(
@@ -510,22 +560,24 @@ impl Data {
                 skip_sensors as i32,
             )
         };
-        self.after_call(code, "mj_step")
+        self.after_call(code, "mj_step", time_before)
     }
 
     /// See [`Data::step_begin`]: MuJoCo's acceleration check and the model's integrator.
     pub(crate) fn step_finish(&mut self, model: &Model) -> SimResult<()> {
+        let time_before = self.time();
         // SAFETY: as in step_begin().
         let code = unsafe { ffi::apx_step_finish(model.raw(), self.raw_mut()) };
-        self.after_call(code, "mj_step")
+        self.after_call(code, "mj_step", time_before)
     }
 
     /// Like [`Data::step_n`] without the per-call checks of the model and the controls; for the
     /// finite-difference sweep, which checks them once.
     pub(crate) fn step_n_unchecked(&mut self, model: &Model, substeps: i32) -> SimResult<()> {
+        let time_before = self.time();
         // SAFETY: as in step_begin().
         let code = unsafe { ffi::apx_step_n(model.raw(), self.raw_mut(), substeps) };
-        self.after_call(code, "mj_step")
+        self.after_call(code, "mj_step", time_before)
     }
 
     pub(crate) fn ensure_ready(&self, model: &Model) -> SimResult<()> {
@@ -537,12 +589,14 @@ impl Data {
     /// Errors: [`SimError::ModelMismatch`], [`SimError::Engine`].
     pub fn reset(&mut self, model: &Model) -> SimResult<()> {
         self.check_model(model)?;
+        let time_before = self.time();
         // SAFETY: sizes match (checked); mj_resetData also restores the stack mark that an
         // engine error may have left behind.
         let code = unsafe { ffi::apx_reset_data(model.raw(), self.raw_mut()) };
         self.broken = None;
+        self.unstable = None;
         self.warnings_seen = [0; 8];
-        self.after_call(code, "mj_resetData")
+        self.after_call(code, "mj_resetData", time_before)
     }
 
     /// Resets to keyframe `key` of the model (`mj_resetDataKeyframe`).
@@ -550,11 +604,13 @@ impl Data {
     pub fn reset_to_keyframe(&mut self, model: &Model, key: usize) -> SimResult<()> {
         self.check_model(model)?;
         model.check_index(ObjectKind::Keyframe, key)?;
+        let time_before = self.time();
         // SAFETY: sizes match and key < nkey.
         let code = unsafe { ffi::apx_reset_data_keyframe(model.raw(), self.raw_mut(), key as i32) };
         self.broken = None;
+        self.unstable = None;
         self.warnings_seen = [0; 8];
-        self.after_call(code, "mj_resetDataKeyframe")
+        self.after_call(code, "mj_resetDataKeyframe", time_before)
     }
 }
 
@@ -630,6 +686,7 @@ impl std::fmt::Debug for Data {
             .field("qvel", &self.qvel())
             .field("ctrl", &self.ctrl())
             .field("broken", &self.broken)
+            .field("unstable", &self.unstable)
             .finish()
     }
 }

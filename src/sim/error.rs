@@ -39,9 +39,10 @@ pub enum SimError {
         /// MuJoCo's message.
         message: String,
     },
-    /// A `Data` was used after an engine error without being reset.
+    /// A `Data` was stepped after an engine error without a reset, or after an instability
+    /// without a reset or a restored state.
     #[error(
-        "this Data hit an engine error earlier ({message}); call reset() before using it again"
+        "this Data failed earlier ({message}); reset it (or, after an instability, restore a saved state) before stepping again"
     )]
     NeedsReset {
         /// The message of the earlier error.

@@ -215,7 +215,7 @@ impl Data {
     /// for NaN entries (nothing is written then); [`SimError::NeedsReset`] after an engine
     /// error.
     pub fn restore_state(&mut self, model: &Model, state: &State) -> SimResult<()> {
-        self.ensure_ready(model)?;
+        self.ensure_restorable(model)?;
         state.check_sizes(self.sizes())?;
         state.check_finite()?;
         self.restore_state_unchecked(state);
@@ -239,6 +239,7 @@ impl Data {
 
     /// [`Data::restore_state`] without the checks, for hot loops that checked once.
     pub(crate) fn restore_state_unchecked(&mut self, state: &State) {
+        self.clear_unstable();
         self.set_time(state.time);
         self.qpos_mut().copy_from_slice(&state.qpos);
         self.qvel_mut().copy_from_slice(&state.qvel);

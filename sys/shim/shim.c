@@ -136,6 +136,13 @@ void apx_data_warnings(const mjData* d, int out[8]) {
   out[7] = d->warning[mjWARN_BADCTRL].number;
 }
 
+void apx_data_clear_instability(mjData* d) {
+  d->warning[mjWARN_BADQPOS].number = 0;
+  d->warning[mjWARN_BADQVEL].number = 0;
+  d->warning[mjWARN_BADQACC].number = 0;
+  d->warning[mjWARN_BADCTRL].number = 0;
+}
+
 int apx_step_split_supported(const mjModel* m) {
   switch (m->opt.integrator) {
     case mjINT_EULER:
@@ -178,10 +185,10 @@ static int apx_bad_count(const mjData* d) {
 }
 
 static void apx_step_n_body(const mjModel* m, mjData* d, int n) {
-  int bad = apx_bad_count(d);
+  apx_data_clear_instability(d);
   for (int i = 0; i < n; i++) {
     mj_step(m, d);
-    if (apx_bad_count(d) != bad) break;
+    if (apx_bad_count(d) != 0) break;
   }
 }
 

@@ -42,6 +42,12 @@ unsigned long long apx_model_layout(const mjModel* m);
 // constraint full, visual geoms full (always 0 on 4.x), bad qpos, bad qvel, bad qacc, bad ctrl.
 void apx_data_warnings(const mjData* d, int out[8]);
 
+// Sets the counters of the bad-state warnings (bad qpos, qvel, qacc, ctrl) to 0. MuJoCo 2.2.2
+// resets the data on a bad state and then sets the counter to 1, so a second instability
+// after a first one leaves the counter at 1: clearing it after each one keeps every later one
+// visible.
+void apx_data_clear_instability(mjData* d);
+
 // 1 if apx_step_begin + apx_step_finish reproduce mj_step for this model's integrator.
 int apx_step_split_supported(const mjModel* m);
 

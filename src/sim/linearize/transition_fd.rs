@@ -107,5 +107,5 @@ pub fn transition_fd(
         )
     };
     data.set_time(time);
-    data.after_call(code, "mjd_transitionFD")
+    data.after_call(code, "mjd_transitionFD", time)
 }

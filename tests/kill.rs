@@ -1,0 +1,160 @@
+//! Kill tests (slow, `#[ignore]`): a learning command killed with SIGKILL at random moments,
+//! rerun on the same `--out` after each kill until it finishes, must end with the numbers of
+//! an uninterrupted run: the same metrics (timings aside), summary and final weights.
+//!
+//! `cargo test --release --test kill -- --ignored --nocapture` (about 5 minutes on 2 cores).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("apprentice-kill-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn command(bin: &str, args: &[&str], out: &Path) -> Command {
+    let mut c = Command::new(bin);
+    c.args(args)
+        .arg("--out")
+        .arg(out)
+        .arg("--threads")
+        .arg("2")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+    c
+}
+
+/// Runs to completion without interruption; returns the wall time.
+fn uninterrupted(bin: &str, args: &[&str], out: &Path) -> Duration {
+    let start = Instant::now();
+    let status = command(bin, args, out).status().unwrap();
+    assert!(status.success(), "{bin} {args:?}: {status}");
+    start.elapsed()
+}
+
+/// Kills the command `kills` times at uniformly random moments within `full` of its start,
+/// rerunning it after each kill, then lets it finish. Returns how many kills hit a running
+/// process.
+fn with_kills(
+    bin: &str,
+    args: &[&str],
+    out: &Path,
+    kills: usize,
+    full: Duration,
+    seed: u64,
+) -> usize {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut landed = 0;
+    for _ in 0..kills {
+        let mut child = command(bin, args, out).spawn().unwrap();
+        let delay = full.mul_f64(rng.random_range(0.02..1.0));
+        let start = Instant::now();
+        loop {
+            if child.try_wait().unwrap().is_some() {
+                break;
+            }
+            if start.elapsed() >= delay {
+                child.kill().unwrap();
+                landed += 1;
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let _ = child.wait();
+    }
+    let status = command(bin, args, out).status().unwrap();
+    assert!(
+        status.success(),
+        "the final rerun of {bin} {args:?}: {status}"
+    );
+    landed
+}
+
+/// Removes the timing fields (`time*`, `seconds*`) at every depth.
+fn untimed(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(o) => {
+            o.retain(|k, _| !k.starts_with("time") && !k.starts_with("seconds"));
+            o.values_mut().for_each(untimed);
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(untimed),
+        _ => {}
+    }
+}
+
+/// Every JSON line of `name`, timings removed.
+fn metrics(dir: &Path, name: &str) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join(name)).unwrap();
+    text.lines()
+        .map(|l| {
+            let mut v: serde_json::Value = serde_json::from_str(l).unwrap();
+            untimed(&mut v);
+            v
+        })
+        .collect()
+}
+
+fn same_results(a: &Path, b: &Path, metrics_file: &str, checkpoints: &[&str]) {
+    assert_eq!(
+        metrics(a, metrics_file),
+        metrics(b, metrics_file),
+        "{metrics_file}"
+    );
+    let summary = |d: &Path| -> serde_json::Value {
+        let mut v = serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap())
+            .unwrap();
+        untimed(&mut v);
+        v
+    };
+    assert_eq!(summary(a), summary(b), "summary.json");
+    for ckpt in checkpoints {
+        let (pa, _) = apprentice::io::checkpoint::load_policy(&a.join(ckpt)).unwrap();
+        let (pb, _) = apprentice::io::checkpoint::load_policy(&b.join(ckpt)).unwrap();
+        assert_eq!(pa.params, pb.params, "{ckpt}");
+        assert_eq!(pa.log_std(), pb.log_std(), "{ckpt}");
+    }
+}
+
+#[test]
+#[ignore = "slow: about 2 minutes"]
+fn dagger_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
+    let bin = env!("CARGO_BIN_EXE_peg2d");
+    let args = ["dagger", "--expert", "tvlg"];
+    let (clean, killed) = (scratch("dagger-clean"), scratch("dagger-killed"));
+    let full = uninterrupted(bin, &args, &clean);
+    let landed = with_kills(bin, &args, &killed, 20, full, 1);
+    eprintln!("dagger: {landed} of 20 kills hit a running process (full run {full:.1?})");
+    assert!(landed >= 10, "most kills must land: {landed}");
+    same_results(
+        &clean,
+        &killed,
+        "metrics.jsonl",
+        &["dagger_policy.safetensors"],
+    );
+}
+
+#[test]
+#[ignore = "slow: about 3 minutes"]
+fn npg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
+    let bin = env!("CARGO_BIN_EXE_pendulum");
+    let args = [
+        "npg",
+        "--pg-iterations",
+        "12",
+        "--trajectories",
+        "40",
+        "--eval-episodes",
+        "10",
+    ];
+    let (clean, killed) = (scratch("npg-clean"), scratch("npg-killed"));
+    let full = uninterrupted(bin, &args, &clean);
+    let landed = with_kills(bin, &args, &killed, 20, full, 2);
+    eprintln!("npg: {landed} of 20 kills hit a running process (full run {full:.1?})");
+    assert!(landed >= 10, "most kills must land: {landed}");
+    same_results(&clean, &killed, "metrics.jsonl", &["policy.safetensors"]);
+}
