@@ -37,22 +37,23 @@ fn uninterrupted(bin: &str, args: &[&str], out: &Path) -> Duration {
     start.elapsed()
 }
 
-/// Kills the command `kills` times at uniformly random moments within `full` of its start,
-/// rerunning it after each kill, then lets it finish. Returns how many kills hit a running
-/// process.
+/// Kills the command `kills` times, each at a random moment `window` (fractions of `full`)
+/// after its start, rerunning it after each kill, then lets it finish. Returns how many kills
+/// hit a running process (a rerun that resumed near the end may finish first).
 fn with_kills(
     bin: &str,
     args: &[&str],
     out: &Path,
     kills: usize,
     full: Duration,
+    window: std::ops::Range<f64>,
     seed: u64,
 ) -> usize {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut landed = 0;
     for _ in 0..kills {
         let mut child = command(bin, args, out).spawn().unwrap();
-        let delay = full.mul_f64(rng.random_range(0.02..1.0));
+        let delay = full.mul_f64(rng.random_range(window.clone()));
         let start = Instant::now();
         loop {
             if child.try_wait().unwrap().is_some() {
@@ -127,7 +128,8 @@ fn dagger_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
     let args = ["dagger", "--expert", "tvlg"];
     let (clean, killed) = (scratch("dagger-clean"), scratch("dagger-killed"));
     let full = uninterrupted(bin, &args, &clean);
-    let landed = with_kills(bin, &args, &killed, 20, full, 1);
+    // DAgger plans its experts at every start: kills anywhere in the run.
+    let landed = with_kills(bin, &args, &killed, 20, full, 0.02..1.0, 1);
     eprintln!("dagger: {landed} of 20 kills hit a running process (full run {full:.1?})");
     assert!(landed >= 10, "most kills must land: {landed}");
     same_results(
@@ -145,7 +147,7 @@ fn npg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
     let args = [
         "npg",
         "--pg-iterations",
-        "12",
+        "60",
         "--trajectories",
         "40",
         "--eval-episodes",
@@ -153,8 +155,9 @@ fn npg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
     ];
     let (clean, killed) = (scratch("npg-clean"), scratch("npg-killed"));
     let full = uninterrupted(bin, &args, &clean);
-    let landed = with_kills(bin, &args, &killed, 20, full, 2);
+    // Short windows, so that 20 kills spread over the whole run (each rerun resumes).
+    let landed = with_kills(bin, &args, &killed, 20, full, 0.01..0.07, 2);
     eprintln!("npg: {landed} of 20 kills hit a running process (full run {full:.1?})");
-    assert!(landed >= 10, "most kills must land: {landed}");
+    assert!(landed >= 15, "most kills must land: {landed}");
     same_results(&clean, &killed, "metrics.jsonl", &["policy.safetensors"]);
 }
