@@ -169,6 +169,60 @@ pub fn between(setting: &str, value: f64, lo: f64, hi: f64) -> Result<(), Settin
     }
 }
 
+/// The settings that differ between `saved` and `current`, each as
+/// `name: saved <value>, this run <value>` by its dotted name (`learn.dagger.iterations`),
+/// leaving out the names in `allowed` (and everything under them).
+pub fn differences(saved: &toml::Table, current: &toml::Table, allowed: &[&str]) -> Vec<String> {
+    fn walk(
+        saved: Option<&toml::Value>,
+        current: Option<&toml::Value>,
+        name: String,
+        allowed: &[&str],
+        out: &mut Vec<String>,
+    ) {
+        if allowed.contains(&name.as_str()) {
+            return;
+        }
+        match (saved, current) {
+            (Some(toml::Value::Table(s)), Some(toml::Value::Table(c))) => {
+                let mut keys: Vec<&String> = s.keys().chain(c.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let child = if name.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{name}.{k}")
+                    };
+                    walk(s.get(k), c.get(k), child, allowed, out);
+                }
+            }
+            (s, c) if s != c => {
+                let show =
+                    |v: Option<&toml::Value>| v.map_or("(absent)".to_string(), |v| v.to_string());
+                out.push(format!("{name}: saved {}, this run {}", show(s), show(c)));
+            }
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    walk(
+        Some(&toml::Value::Table(saved.clone())),
+        Some(&toml::Value::Table(current.clone())),
+        String::new(),
+        allowed,
+        &mut out,
+    );
+    out
+}
+
+/// [`differences`] between two settings values of one type (serialized as TOML tables; a
+/// value that does not serialize as a table compares as empty).
+pub fn differences_of<S: serde::Serialize>(saved: &S, current: &S) -> Vec<String> {
+    let table = |s: &S| toml::Table::try_from(s).unwrap_or_default();
+    differences(&table(saved), &table(current), &[])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -399,6 +399,11 @@ fn an_interrupted_run_resumes_to_the_numbers_of_an_uninterrupted_one_on_any_thre
         )
         .unwrap_err();
         assert!(err.to_string().contains("settings differ"), "{err}");
+        assert!(
+            err.to_string().contains("trajectories: saved")
+                && err.to_string().contains("this run 7"),
+            "the setting is named: {err}"
+        );
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -290,6 +290,14 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool> {
         .build()?)
 }
 
+/// The worker pool (`--threads`, default all cores), after printing the engine and its size.
+fn engine_and_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool)> {
+    let threads = threads.unwrap_or_else(rayon::current_num_threads);
+    println!("engine: MuJoCo {}", if ENGINE4 { "4.0.1" } else { "2.2.2" });
+    println!("threads: {threads}");
+    Ok((threads, pool(threads)?))
+}
+
 fn peer_python(python: Option<&PathBuf>) -> PathBuf {
     python.cloned().unwrap_or_else(|| {
         let venv = std::env::var_os("PEERS_VENV").map_or_else(
@@ -776,11 +784,8 @@ fn bench_env(
     peers: &std::path::Path,
 ) -> Result<()> {
     use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
-    let threads = threads.unwrap_or_else(rayon::current_num_threads);
-    let pool = pool(threads)?;
+    let (_, pool) = engine_and_pool(threads)?;
     let python = peer_python(python);
-    println!("engine: MuJoCo {}", if ENGINE4 { "4.0.1" } else { "2.2.2" });
-    println!("threads: {threads}");
     let (mut worst_raw, mut worst_gym): (f64, Option<f64>) = (f64::INFINITY, None);
     let mut gym_note = None;
     for kind in AdroitKind::ALL {
@@ -839,11 +844,8 @@ fn bench_pg(
     use apprentice::learn::pg::{self, Algorithm, PgSettings, PolicySettings};
     use apprentice::task::Task;
     use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
-    let threads = threads.unwrap_or_else(rayon::current_num_threads);
-    let pool = pool(threads)?;
+    let (threads, pool) = engine_and_pool(threads)?;
     let python = peer_python(python);
-    println!("engine: MuJoCo {}", if ENGINE4 { "4.0.1" } else { "2.2.2" });
-    println!("threads: {threads}");
     let task = Adroit::load(
         AdroitKind::Relocate,
         AdroitSettings {

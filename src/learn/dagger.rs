@@ -232,11 +232,7 @@ fn load_progress(
         || saved.settings != *settings
         || (saved.task.as_str(), saved.expert.as_str()) != identity
     {
-        let differs = if saved.settings != *settings {
-            " (settings differ)"
-        } else {
-            ""
-        };
+        let differs = super::settings_note(&saved.settings, settings);
         return Err(LearnError::ResumeMismatch {
             dir: dir.to_path_buf(),
             saved: format!(

@@ -97,6 +97,17 @@ pub enum LearnError {
     },
 }
 
+/// `" (settings differ: name: saved …, this run …; …)"` naming every setting in which `saved`
+/// and `current` differ, or `""`: the detail of a [`LearnError::ResumeMismatch`].
+pub(crate) fn settings_note<S: serde::Serialize>(saved: &S, current: &S) -> String {
+    let diff = crate::settings::differences_of(saved, current);
+    if diff.is_empty() {
+        String::new()
+    } else {
+        format!(" (settings differ: {})", diff.join("; "))
+    }
+}
+
 /// Reads a saved run's JSON progress file. Errors: [`LearnError::Io`],
 /// [`LearnError::Corrupt`] (not JSON of the expected shape).
 pub(crate) fn read_progress<T: serde::de::DeserializeOwned>(

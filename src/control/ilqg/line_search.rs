@@ -40,16 +40,7 @@ impl<R: Residual, RT: Residual> Ilqg<'_, R, RT> {
             upper: &self.upper,
             constraints: p.ctrl_constraints.as_ref(),
         };
-        self.rollouts[i].run(
-            p.model,
-            &p.initial_state,
-            p.substeps,
-            &p.running,
-            &p.running_residual,
-            &p.terminal,
-            &p.terminal_residual,
-            &policy,
-        );
+        self.rollouts[i].run(p, &policy);
     }
 
     /// Line search: returns (index of the chosen rollout, step) or None.
@@ -73,16 +64,7 @@ impl<R: Residual, RT: Residual> Ilqg<'_, R, RT> {
                             upper,
                             constraints: p.ctrl_constraints.as_ref(),
                         };
-                        r.run(
-                            p.model,
-                            &p.initial_state,
-                            p.substeps,
-                            &p.running,
-                            &p.running_residual,
-                            &p.terminal,
-                            &p.terminal_residual,
-                            &policy,
-                        );
+                        r.run(p, &policy);
                     });
                 let mut best: Option<(usize, f64)> = None;
                 for (i, r) in self.rollouts.iter().enumerate() {

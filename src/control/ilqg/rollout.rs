@@ -1,7 +1,8 @@
 //! Rollouts of the feedback policy `u = clamp(ū + α k + K (x ⊖ x̄))` from x₀: the line search
 //! and the nominal trajectory.
 
-use crate::control::cost::{Residual, Terms};
+use crate::control::cost::Residual;
+use crate::control::problem::Problem;
 use crate::sim::{Data, Model, SimResult, State};
 
 /// A trajectory: T + 1 states (x₀ first), T controls (row-major), and its cost.
@@ -88,47 +89,36 @@ impl Rollout {
         })
     }
 
-    /// Rolls out `policy` from `x0`; sets `trajectory.cost` (+∞ and `error` on failure).
-    #[allow(clippy::too_many_arguments)]
+    /// Rolls out `policy` from the problem's initial state on its model, costs and substeps;
+    /// sets `trajectory.cost` (+∞ and `error` on failure).
     pub fn run<R: Residual, RT: Residual>(
         &mut self,
-        model: &Model,
-        x0: &State,
-        substeps: usize,
-        running: &Terms,
-        running_residual: &R,
-        terminal: &Terms,
-        terminal_residual: &RT,
+        problem: &Problem<'_, R, RT>,
         policy: &Policy<'_>,
     ) {
         self.error = None;
-        if let Err(e) = self.try_run(
-            model,
-            x0,
-            substeps,
-            running,
-            running_residual,
-            terminal,
-            terminal_residual,
-            policy,
-        ) {
+        if let Err(e) = self.try_run(problem, policy) {
             self.trajectory.cost = f64::INFINITY;
             self.error = Some(e);
         }
     }
 
-    #[allow(clippy::too_many_arguments)]
     fn try_run<R: Residual, RT: Residual>(
         &mut self,
-        model: &Model,
-        x0: &State,
-        substeps: usize,
-        running: &Terms,
-        running_residual: &R,
-        terminal: &Terms,
-        terminal_residual: &RT,
+        problem: &Problem<'_, R, RT>,
         policy: &Policy<'_>,
     ) -> SimResult<()> {
+        let Problem {
+            model,
+            running,
+            running_residual,
+            terminal,
+            terminal_residual,
+            substeps,
+            initial_state: x0,
+            ..
+        } = problem;
+        let (model, substeps) = (*model, *substeps);
         let s = model.sizes();
         let (nv, na, nu, nx) = (s.nv, s.na, s.nu, s.nx());
         let horizon = self.trajectory.running_costs.len();

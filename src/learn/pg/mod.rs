@@ -422,11 +422,7 @@ fn load(
     comparable.iterations = settings.iterations;
     comparable.stop_at_success = settings.stop_at_success;
     if (saved.task.as_str(), saved.algorithm, saved.seed) != identity || comparable != *settings {
-        let differs = if comparable != *settings {
-            " (settings differ)"
-        } else {
-            ""
-        };
+        let differs = super::settings_note(&comparable, settings);
         return Err(LearnError::ResumeMismatch {
             dir: dir.to_path_buf(),
             saved: format!(
