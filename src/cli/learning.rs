@@ -161,11 +161,12 @@ pub fn demos<T: Task>(
     println!("expert: {name}");
     // Appending continues the episode numbering, so a rerun adds new episodes, never the
     // same ones twice.
-    let first = if path.exists() {
-        Dataset::load(&path)?.episodes().len()
+    let existing = if path.exists() {
+        Some(Dataset::load(&path)?)
     } else {
-        0
+        None
     };
+    let first = existing.as_ref().map_or(0, |d| d.episodes().len());
     let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
     let mut envs = ctx.envs()?;
     let summaries = envs.run_episodes_until(
@@ -197,7 +198,14 @@ pub fn demos<T: Task>(
             (None, None) => unreachable!("recorded"),
         }
     }
-    let total = data.append_to_file(&path)?;
+    let total = match existing {
+        Some(mut file) => {
+            file.append(&data, &path)?;
+            file
+        }
+        None => data,
+    };
+    total.save(&path)?;
     let eval = Evaluation::of(&summaries);
     ctx.run.write_json("summary.json", &eval)?;
     if summaries.len() < episodes {

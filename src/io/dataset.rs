@@ -401,20 +401,7 @@ impl Dataset {
     /// episodes do not fit the file's dimensions.
     pub fn append_to_file(&self, path: &Path) -> Result<Dataset, DatasetError> {
         let mut existing = if path.exists() {
-            let d = Dataset::load(path)?;
-            if (d.obs_dim, d.act_dim, d.state_dim) != (self.obs_dim, self.act_dim, self.state_dim) {
-                return Err(DatasetError::Dimension(format!(
-                    "{} holds obs_dim {} / act_dim {} / state_dim {}, the new episodes have {} / {} / {}",
-                    path.display(),
-                    d.obs_dim,
-                    d.act_dim,
-                    d.state_dim,
-                    self.obs_dim,
-                    self.act_dim,
-                    self.state_dim
-                )));
-            }
-            d
+            Dataset::load(path)?
         } else {
             Dataset::new(
                 self.obs_dim,
@@ -423,11 +410,33 @@ impl Dataset {
                 self.metadata.clone(),
             )
         };
-        for ep in &self.episodes {
-            existing.push(ep.clone())?;
-        }
+        existing.append(self, path)?;
         existing.save(path)?;
         Ok(existing)
+    }
+
+    /// Adds the episodes of `other` (read from `source`, for the message).
+    ///
+    /// Errors: [`DatasetError::Dimension`] if `other`'s dimensions are not these.
+    pub fn append(&mut self, other: &Dataset, source: &Path) -> Result<(), DatasetError> {
+        if (self.obs_dim, self.act_dim, self.state_dim)
+            != (other.obs_dim, other.act_dim, other.state_dim)
+        {
+            return Err(DatasetError::Dimension(format!(
+                "{} holds obs_dim {} / act_dim {} / state_dim {}, the new episodes have {} / {} / {}",
+                source.display(),
+                self.obs_dim,
+                self.act_dim,
+                self.state_dim,
+                other.obs_dim,
+                other.act_dim,
+                other.state_dim
+            )));
+        }
+        for ep in &other.episodes {
+            self.push(ep.clone())?;
+        }
+        Ok(())
     }
 }
 

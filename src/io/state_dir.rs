@@ -35,6 +35,11 @@ pub struct Staging {
     committed: bool,
 }
 
+/// A snapshot name: not empty, no path separator, not hidden (staging directories are).
+fn plain(name: &str) -> bool {
+    !name.is_empty() && !name.contains(['/', '\\']) && !name.starts_with('.')
+}
+
 fn io_err(path: &Path) -> impl Fn(std::io::Error) -> RunDirError + '_ {
     move |source| RunDirError::Io {
         path: path.to_path_buf(),
@@ -61,13 +66,22 @@ impl StateDir {
     /// Errors: [`RunDirError::Io`] if `CURRENT` cannot be read; [`RunDirError::Serialize`] if
     /// it names a snapshot that does not exist or is not a plain name (a corrupt state).
     pub fn committed(&self, legacy_marker: &str) -> Result<Option<PathBuf>, RunDirError> {
-        let current = self.root.join(CURRENT);
-        if !current.exists() {
-            return Ok(self
+        match self.pointer()? {
+            Some(name) => Ok(Some(self.root.join(name))),
+            None => Ok(self
                 .root
                 .join(legacy_marker)
                 .is_file()
-                .then(|| self.root.clone()));
+                .then(|| self.root.clone())),
+        }
+    }
+
+    /// The name `CURRENT` holds, checked to be a plain name of an existing snapshot; None
+    /// without `CURRENT`.
+    fn pointer(&self) -> Result<Option<String>, RunDirError> {
+        let current = self.root.join(CURRENT);
+        if !current.exists() {
+            return Ok(None);
         }
         let text = std::fs::read_to_string(&current).map_err(io_err(&current))?;
         let name = text.trim();
@@ -75,16 +89,15 @@ impl StateDir {
             path: current.clone(),
             message,
         };
-        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') {
+        if !plain(name) {
             return Err(corrupt(format!("names no snapshot ({name:?})")));
         }
-        let dir = self.root.join(name);
-        if !dir.is_dir() {
+        if !self.root.join(name).is_dir() {
             return Err(corrupt(format!(
                 "names the snapshot {name}, which does not exist"
             )));
         }
-        Ok(Some(dir))
+        Ok(Some(name.to_string()))
     }
 
     /// Begins the snapshot `name` (a plain directory name, say `iteration-000012`): creates
@@ -93,19 +106,15 @@ impl StateDir {
     ///
     /// Errors: [`RunDirError::Io`]; [`RunDirError::Serialize`] if `name` is not a plain name.
     pub fn begin(&self, name: &str) -> Result<Staging, RunDirError> {
-        if name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.') || name == CURRENT
-        {
+        if !plain(name) || name == CURRENT {
             return Err(RunDirError::Serialize {
                 path: self.root.join(name),
                 message: "a snapshot needs a plain directory name".into(),
             });
         }
         std::fs::create_dir_all(&self.root).map_err(io_err(&self.root))?;
-        let keep = self
-            .committed(CURRENT)?
-            .filter(|d| *d != self.root)
-            .and_then(|d| d.file_name().map(|n| n.to_os_string()));
-        self.remove_others(keep.as_deref());
+        let keep = self.pointer()?;
+        self.remove_others(keep.as_deref().map(std::ffi::OsStr::new));
         static COUNTER: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
         let n = COUNTER.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         let dir = self
@@ -157,8 +166,7 @@ impl Staging {
         if target.exists() {
             // An uncommitted snapshot of the same name (a kill after its rename, before
             // CURRENT); the committed one is never overwritten in place.
-            let state = StateDir::new(&self.root);
-            if state.committed(CURRENT)?.as_deref() == Some(target.as_path()) {
+            if StateDir::new(&self.root).pointer()?.as_deref() == Some(self.name.as_str()) {
                 return Err(RunDirError::Serialize {
                     path: target,
                     message: "is the committed snapshot; a new save needs a new name".into(),

@@ -35,6 +35,9 @@ pub struct Data {
     /// Set by a bad-state warning: the state was reset by the engine, so stepping on would
     /// silently continue from another state. Cleared by a reset or a restored state.
     unstable: Option<String>,
+    /// Per [`Warning::ALL`] kind since the last reset: for the bad-state kinds, how many
+    /// instabilities were reported (the engine's counters are cleared after each); for the
+    /// others, the engine's counter when last read (a change is logged once).
     warnings_seen: [i32; 8],
     shim_warnings: u64,
 }
