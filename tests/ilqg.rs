@@ -386,3 +386,24 @@ fn backward_pass_alongside_the_finite_differences_gives_the_sequential_numbers()
     );
     assert!(one.1.iter().any(|k| k.abs() > 1e-6), "non-trivial gains");
 }
+
+#[test]
+fn a_stopped_solve_keeps_the_best_plan_so_far() {
+    use apprentice::task::PlanningTask;
+    use apprentice::task::pendulum::Pendulum;
+    use std::ops::ControlFlow;
+    let mut task = Pendulum::new(project_model("pendulum")).unwrap();
+    let settings = task.ilqg_settings();
+    let plan = apprentice::task::plan_with_progress(&mut task, settings, 1.0, |_, s| {
+        if s.iteration >= 3 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    assert_eq!(plan.outcome.status, IlqgStatus::Stopped);
+    assert_eq!(plan.stats.len(), 3);
+    assert_eq!(plan.outcome.cost, plan.stats[2].cost);
+    assert!(plan.stats.windows(2).all(|w| w[1].cost <= w[0].cost));
+}

@@ -481,14 +481,18 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
     let mut vec_env = VecEnv::new(&task, threads.min(episodes))?;
     let bar = progress_bar(episodes as u64, &format!("{} expert", kind.name()));
     let started = Instant::now();
-    let summaries = vec_env.run_episodes(
+    super::install_interrupt_handler();
+    // Ctrl-C starts no new episode; the finished ones are reported and kept.
+    let summaries = vec_env.run_episodes_until(
         config.run.seed,
         EpisodeOptions::new(episodes),
         |_| SamplingExpert::new(&task, expert).map_err(Into::into),
         &|done| bar.set_position(done as u64),
+        &super::interrupted,
     )?;
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64();
+    let episodes = summaries.len().max(1);
     let lines: Vec<EpisodeLine> = summaries.iter().map(episode_line).collect();
     run.write_jsonl("episodes.jsonl", &lines)?;
     let eval = Evaluation::of(&summaries);
@@ -517,5 +521,13 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
     println!("mean_goal_steps: {:.1}", eval.mean_goal_steps);
     println!("seconds_per_episode: {seconds_per_episode:.2}");
     println!("success_rate: {:.3}", eval.success_rate);
+    if summaries.len() < config.run.episodes {
+        anyhow::bail!(
+            "interrupted after {} of {} episodes: their figures above are saved in {}",
+            summaries.len(),
+            config.run.episodes,
+            run.path().display()
+        );
+    }
     Ok(())
 }

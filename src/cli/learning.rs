@@ -16,11 +16,12 @@ use crate::io::checkpoint::{load_policy, save_policy};
 use crate::io::dataset::Dataset;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
-use crate::learn::bc::{BcSettings, fit};
+use crate::learn::bc::{BcSettings, new_policy, train, training_arrays};
 use crate::learn::dagger::{DaggerSettings, IterationReport, dagger};
 use crate::learn::evaluate::evaluate;
 use crate::learn::experts::ExpertKind;
 use crate::learn::policy::NeuralPolicy;
+use crate::nn::BcTrainer;
 use crate::seeds::{self, Stream};
 use crate::sim::State;
 use crate::task::Task;
@@ -248,8 +249,28 @@ pub fn bc<T: Task>(
         );
     }
     let (obs, act) = data.flat();
+    super::install_interrupt_handler();
+    // `learn::bc::fit` epoch by epoch, so that Ctrl-C keeps the last complete epoch.
     let mut rng = seeds::rng(ctx.seed, Stream::Init, 0);
-    let (policy, losses) = fit(&obs, &act, data.obs_dim, data.act_dim, settings, &mut rng)?;
+    let mut policy = new_policy(&obs, &act, data.obs_dim, data.act_dim, settings, &mut rng)?;
+    let (obs_n, act_n) = training_arrays(&policy, &obs, &act)?;
+    let mut trainer = BcTrainer::new(&policy, settings.loss, settings.adam)?;
+    let bar = progress_bar(settings.epochs as u64, &format!("{name} bc"));
+    let mut losses = Vec::with_capacity(settings.epochs);
+    while losses.len() < settings.epochs && !super::interrupted() {
+        let loss = train(
+            &mut policy,
+            &mut trainer,
+            &obs_n,
+            &act_n,
+            1,
+            settings.batch_size,
+            &mut rng,
+        )?;
+        losses.extend(loss);
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
     let ckpt = ctx.run.file("policy.safetensors");
     save_policy(
         &ckpt,
@@ -269,6 +290,14 @@ pub fn bc<T: Task>(
         .map(|(epoch, &loss)| Line { epoch, loss })
         .collect();
     ctx.run.write_jsonl("metrics.jsonl", &lines)?;
+    if losses.len() < settings.epochs {
+        bail!(
+            "interrupted after {} of {} epochs: that policy is saved in {} (not evaluated)",
+            losses.len(),
+            settings.epochs,
+            ckpt.display()
+        );
+    }
     let neural = NeuralPolicy::new(policy);
     let mut envs = ctx.envs()?;
     let eval = evaluate(&mut envs, &neural, eval_episodes, ctx.seed)?;

@@ -156,7 +156,7 @@ pub fn install_interrupt_handler() -> bool {
                 eprintln!("\ninterrupted twice: exiting without saving the current iteration");
                 std::process::exit(130);
             }
-            eprintln!("\ninterrupted: finishing the current iteration, then saving (Ctrl-C again to exit now)");
+            eprintln!("\ninterrupted: finishing the running iteration or episodes, then saving (Ctrl-C again to exit now)");
         })
         .is_ok()
     })

@@ -53,6 +53,7 @@ pub enum Command {
     /// Offline iLQG from the task's start state. Writes config.toml, stats.jsonl (one line per
     /// iteration), trajectory.json, controller.json (time-varying linear-Gaussian), summary.json,
     /// cost.svg / cost.png; prints the task's measures, then `success:` and `final_cost:`.
+    /// Ctrl-C stops after the current iteration and saves the best plan so far.
     Plan {
         /// Planning flags.
         #[command(flatten)]
@@ -579,6 +580,9 @@ pub fn run<T: PlanningTask>(
     let is_plan = matches!(command, Command::Plan { .. });
     // Offline plan: the `plan` result, and iLQG-MPC's warm start.
     let mut all_stats: Vec<(usize, IterationStats)> = Vec::new();
+    if is_plan {
+        super::install_interrupt_handler();
+    }
     let plan = if is_plan || config.mpc.planner == PlannerKind::Ilqg {
         let bar = progress_bar(
             (config.ilqg.max_iterations * task.stages().max(1)) as u64,
@@ -592,6 +596,12 @@ pub fn run<T: PlanningTask>(
                 bar.inc(1);
                 bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
                 all_stats.push((stage, *s));
+                // `plan` stops at Ctrl-C and keeps the best plan so far.
+                if is_plan && super::interrupted() {
+                    std::ops::ControlFlow::Break(())
+                } else {
+                    std::ops::ControlFlow::Continue(())
+                }
             },
         )?;
         bar.finish_and_clear();
@@ -730,6 +740,13 @@ pub fn run<T: PlanningTask>(
     println!("run_dir: {}", run.path().display());
     println!("success: {}", u8::from(success));
     println!("final_cost: {final_cost:.6}");
+    if is_plan && super::interrupted() {
+        anyhow::bail!(
+            "interrupted: the best plan so far ({} iterations) is saved in {}",
+            all_stats.len(),
+            run.path().display()
+        );
+    }
     Ok(())
 }
 

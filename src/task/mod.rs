@@ -154,7 +154,9 @@ pub fn plan<T: PlanningTask>(
     settings: crate::control::ilqg::IlqgSettings,
     covariance_scale: f64,
 ) -> Result<Plan, PlanError> {
-    plan_with_progress(task, settings, covariance_scale, |_, _| {})
+    plan_with_progress(task, settings, covariance_scale, |_, _| {
+        std::ops::ControlFlow::Continue(())
+    })
 }
 
 /// [`plan`], calling `progress(stage, stats)` after every iteration.
@@ -162,7 +164,7 @@ pub fn plan_with_progress<T: PlanningTask>(
     task: &mut T,
     settings: crate::control::ilqg::IlqgSettings,
     covariance_scale: f64,
-    mut progress: impl FnMut(usize, &crate::control::ilqg::IterationStats),
+    mut progress: impl FnMut(usize, &crate::control::ilqg::IterationStats) -> std::ops::ControlFlow<()>,
 ) -> Result<Plan, PlanError> {
     let stages = task.stages().max(1);
     let mut ctrls = task.initial_ctrls();
@@ -183,13 +185,17 @@ pub fn plan_with_progress<T: PlanningTask>(
         let outcome = solver.solve_with_progress(|s| progress(stage, s))?;
         stats.extend_from_slice(solver.stats());
         ctrls = solver.nominal().ctrls.clone();
-        if stage + 1 == stages {
+        let stopped = outcome.status == crate::control::ilqg::IlqgStatus::Stopped;
+        if stage + 1 == stages || stopped {
             let controller = crate::control::tvlg::LinearGaussianController::from_ilqg(
                 &solver,
                 covariance_scale,
             )?;
             let states = solver.nominal().states.clone();
             last = Some((outcome, controller, states));
+        }
+        if stopped {
+            break;
         }
     }
     let (outcome, controller, states) = last.expect("at least one stage");

@@ -53,6 +53,9 @@ pub enum IlqgStatus {
     NoImprovement,
     /// The backward pass failed even at the largest regularization.
     BackwardFailed,
+    /// The caller's progress callback stopped the solve (Ctrl-C); the nominal is the best
+    /// plan so far.
+    Stopped,
 }
 
 /// Statistics of one iteration.
@@ -479,22 +482,29 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
     }
 
     /// Iterates until convergence or `max_iterations`, calling `progress` after each
-    /// iteration with its statistics.
+    /// iteration with its statistics; `ControlFlow::Break` from it ends the solve with
+    /// [`IlqgStatus::Stopped`] (every accepted step lowers the cost, so the nominal is the
+    /// best plan so far).
     ///
     /// Errors: as [`Ilqg::solve`].
     pub fn solve_with_progress(
         &mut self,
-        mut progress: impl FnMut(&IterationStats),
+        mut progress: impl FnMut(&IterationStats) -> std::ops::ControlFlow<()>,
     ) -> Result<IlqgOutcome, IlqgError> {
         let mut status = IlqgStatus::MaxIterations;
         let start = self.stats.len();
         for _ in 0..self.settings.max_iterations {
             let stop = self.iterate()?;
-            if let Some(s) = self.stats.last() {
-                progress(s);
-            }
+            let flow = self
+                .stats
+                .last()
+                .map_or(std::ops::ControlFlow::Continue(()), &mut progress);
             if let Some(s) = stop {
                 status = s;
+                break;
+            }
+            if flow.is_break() {
+                status = IlqgStatus::Stopped;
                 break;
             }
         }
@@ -512,6 +522,6 @@ impl<'m, R: Residual, RT: Residual> Ilqg<'m, R, RT> {
     /// steps, and a backward pass that fails at every regularization ends the solve with
     /// [`IlqgStatus::BackwardFailed`] (a status, not an error).
     pub fn solve(&mut self) -> Result<IlqgOutcome, IlqgError> {
-        self.solve_with_progress(|_| {})
+        self.solve_with_progress(|_| std::ops::ControlFlow::Continue(()))
     }
 }
