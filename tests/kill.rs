@@ -2,7 +2,7 @@
 //! rerun on the same `--out` after each kill until it finishes, must end with the numbers of
 //! an uninterrupted run: the same metrics (timings aside), summary and final weights.
 //!
-//! `cargo test --release --test kill -- --ignored --nocapture` (about 5 minutes on 2 cores).
+//! `cargo test --release --test kill -- --ignored --nocapture --test-threads 1` (about 5 minutes on 2 cores).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -160,4 +160,39 @@ fn npg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
     eprintln!("npg: {landed} of 20 kills hit a running process (full run {full:.1?})");
     assert!(landed >= 15, "most kills must land: {landed}");
     same_results(&clean, &killed, "metrics.jsonl", &["policy.safetensors"]);
+}
+
+#[test]
+#[ignore = "slow: about 2 minutes"]
+fn dapg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
+    let bin = env!("CARGO_BIN_EXE_pendulum");
+    let demos = scratch("dapg-demos");
+    let status = command(bin, &["demos", "--episodes", "4"], &demos)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let file = demos.join("demos.npz");
+    let args = [
+        "dapg",
+        "--demos",
+        file.to_str().unwrap(),
+        "--pg-iterations",
+        "60",
+        "--trajectories",
+        "40",
+        "--eval-episodes",
+        "10",
+    ];
+    let (clean, killed) = (scratch("dapg-clean"), scratch("dapg-killed"));
+    let full = uninterrupted(bin, &args, &clean);
+    // Short windows, so that 20 kills spread over the whole run (each rerun resumes).
+    let landed = with_kills(bin, &args, &killed, 20, full, 0.01..0.07, 3);
+    eprintln!("dapg: {landed} of 20 kills hit a running process (full run {full:.1?})");
+    assert!(landed >= 15, "most kills must land: {landed}");
+    same_results(
+        &clean,
+        &killed,
+        "metrics.jsonl",
+        &["policy.safetensors", "bc_policy.safetensors"],
+    );
 }
