@@ -121,49 +121,74 @@ fn same_results(a: &Path, b: &Path, metrics_file: &str, checkpoints: &[&str]) {
     }
 }
 
+/// The kill test of one command: an uninterrupted run, then 20 kills `window` into reruns
+/// (at least `min_landed` must hit a running process), then the same results.
+fn kill_test(
+    name: &str,
+    bin: &str,
+    args: &[&str],
+    window: std::ops::Range<f64>,
+    seed: u64,
+    min_landed: usize,
+    checkpoints: &[&str],
+) {
+    let (clean, killed) = (
+        scratch(&format!("{name}-clean")),
+        scratch(&format!("{name}-killed")),
+    );
+    let full = uninterrupted(bin, args, &clean);
+    let landed = with_kills(bin, args, &killed, 20, full, window, seed);
+    eprintln!("{name}: {landed} of 20 kills hit a running process (full run {full:.1?})");
+    assert!(landed >= min_landed, "most kills must land: {landed}");
+    same_results(&clean, &killed, "metrics.jsonl", checkpoints);
+}
+
+/// Short windows for the learners, so that 20 kills spread over the whole run (each rerun
+/// resumes where the last one was killed).
+const LEARNER_WINDOW: std::ops::Range<f64> = 0.01..0.07;
+
+const PENDULUM_BUDGET: [&str; 6] = [
+    "--pg-iterations",
+    "60",
+    "--trajectories",
+    "40",
+    "--eval-episodes",
+    "10",
+];
+
 #[test]
 #[ignore = "slow: about 2 minutes"]
 fn dagger_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
-    let bin = env!("CARGO_BIN_EXE_peg2d");
-    let args = ["dagger", "--expert", "tvlg"];
-    let (clean, killed) = (scratch("dagger-clean"), scratch("dagger-killed"));
-    let full = uninterrupted(bin, &args, &clean);
     // DAgger plans its experts at every start: kills anywhere in the run.
-    let landed = with_kills(bin, &args, &killed, 20, full, 0.02..1.0, 1);
-    eprintln!("dagger: {landed} of 20 kills hit a running process (full run {full:.1?})");
-    assert!(landed >= 10, "most kills must land: {landed}");
-    same_results(
-        &clean,
-        &killed,
-        "metrics.jsonl",
+    kill_test(
+        "dagger",
+        env!("CARGO_BIN_EXE_peg2d"),
+        &["dagger", "--expert", "tvlg"],
+        0.02..1.0,
+        1,
+        10,
         &["dagger_policy.safetensors"],
     );
 }
 
 #[test]
-#[ignore = "slow: about 3 minutes"]
+#[ignore = "slow: about 1 minute"]
 fn npg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
-    let bin = env!("CARGO_BIN_EXE_pendulum");
-    let args = [
+    let mut args = vec!["npg"];
+    args.extend(PENDULUM_BUDGET);
+    kill_test(
         "npg",
-        "--pg-iterations",
-        "60",
-        "--trajectories",
-        "40",
-        "--eval-episodes",
-        "10",
-    ];
-    let (clean, killed) = (scratch("npg-clean"), scratch("npg-killed"));
-    let full = uninterrupted(bin, &args, &clean);
-    // Short windows, so that 20 kills spread over the whole run (each rerun resumes).
-    let landed = with_kills(bin, &args, &killed, 20, full, 0.01..0.07, 2);
-    eprintln!("npg: {landed} of 20 kills hit a running process (full run {full:.1?})");
-    assert!(landed >= 15, "most kills must land: {landed}");
-    same_results(&clean, &killed, "metrics.jsonl", &["policy.safetensors"]);
+        env!("CARGO_BIN_EXE_pendulum"),
+        &args,
+        LEARNER_WINDOW,
+        2,
+        15,
+        &["policy.safetensors"],
+    );
 }
 
 #[test]
-#[ignore = "slow: about 2 minutes"]
+#[ignore = "slow: about 1 minute"]
 fn dapg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
     let bin = env!("CARGO_BIN_EXE_pendulum");
     let demos = scratch("dapg-demos");
@@ -172,27 +197,15 @@ fn dapg_killed_20_times_ends_with_the_numbers_of_an_uninterrupted_run() {
         .unwrap();
     assert!(status.success());
     let file = demos.join("demos.npz");
-    let args = [
+    let mut args = vec!["dapg", "--demos", file.to_str().unwrap()];
+    args.extend(PENDULUM_BUDGET);
+    kill_test(
         "dapg",
-        "--demos",
-        file.to_str().unwrap(),
-        "--pg-iterations",
-        "60",
-        "--trajectories",
-        "40",
-        "--eval-episodes",
-        "10",
-    ];
-    let (clean, killed) = (scratch("dapg-clean"), scratch("dapg-killed"));
-    let full = uninterrupted(bin, &args, &clean);
-    // Short windows, so that 20 kills spread over the whole run (each rerun resumes).
-    let landed = with_kills(bin, &args, &killed, 20, full, 0.01..0.07, 3);
-    eprintln!("dapg: {landed} of 20 kills hit a running process (full run {full:.1?})");
-    assert!(landed >= 15, "most kills must land: {landed}");
-    same_results(
-        &clean,
-        &killed,
-        "metrics.jsonl",
+        bin,
+        &args,
+        LEARNER_WINDOW,
+        3,
+        15,
         &["policy.safetensors", "bc_policy.safetensors"],
     );
 }
