@@ -204,6 +204,24 @@ fn dataset_round_trip_and_append() {
     assert_eq!(Dataset::load(&path).unwrap().episodes().len(), 3);
 }
 
+/// A dataset without initial states (state_dim 0, as from a source that has no full task state)
+/// saves and loads.
+#[test]
+fn a_dataset_without_states_round_trips() {
+    let dir = scratch("dataset-stateless");
+    let path = dir.join("demos.npz");
+    let mut d = Dataset::new(2, 1, 0, serde_json::Value::Null);
+    d.push(EpisodeRecord {
+        observations: vec![0.5, -0.5, 1.0, 2.0],
+        actions: vec![1.0, -1.0],
+        rewards: vec![0.0, 1.0],
+        ..Default::default()
+    })
+    .unwrap();
+    d.save(&path).unwrap();
+    assert_eq!(Dataset::load(&path).unwrap().episodes(), d.episodes());
+}
+
 /// A Python 3 with numpy: $APPRENTICE_PYTHON, /usr/bin/python3 or python3 on PATH.
 fn python_with_numpy() -> PathBuf {
     let candidates: Vec<PathBuf> = std::env::var_os("APPRENTICE_PYTHON")

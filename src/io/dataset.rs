@@ -326,13 +326,12 @@ impl Dataset {
                 .ok_or_else(|| corrupt(format!("metadata has no {key}")))
         };
         let (obs_dim, act_dim, state_dim) = (dim("obs_dim")?, dim("act_dim")?, dim("state_dim")?);
-        if [obs_dim, act_dim, state_dim]
-            .iter()
-            .any(|&d| d == 0 || d > MAX_DIM)
-        {
+        // A dataset may hold no initial states (state_dim 0); observations and actions may not
+        // be empty.
+        if [obs_dim, act_dim].iter().any(|&d| d == 0 || d > MAX_DIM) || state_dim > MAX_DIM {
             return Err(corrupt(format!(
                 "metadata dimensions obs_dim {obs_dim}, act_dim {act_dim}, state_dim {state_dim} \
-                 (each must be 1 to {MAX_DIM})"
+                 (obs_dim and act_dim must be 1 to {MAX_DIM}, state_dim 0 to {MAX_DIM})"
             )));
         }
         let (obs_shape, observations) = read_array::<f64>(&mut npz, "observations", &corrupt)?;
