@@ -11,6 +11,7 @@
     <motor ctrllimited="true"/>
   </default>
   <worldbody>
+    <camera name="side" pos="0 -6 0" xyaxes="1 0 0 0 0 1" fovy="45"/>
     <light pos="0 -4 3" dir="0 1 -0.7"/>
     <geom name="rail" type="capsule" fromto="-2.2 0 0 2.2 0 0" size="0.01" rgba="0.5 0.5 0.5 1"/>
     <body name="cart" pos="0 0 0">

@@ -18,6 +18,7 @@
     <motor ctrllimited="true" ctrlrange="-10 10"/>
   </default>
   <worldbody>
+    <camera name="side" pos="0.4 -4 -0.2" xyaxes="1 0 0 0 0 1" fovy="45"/>
     <light pos="0.5 -2 1" dir="0 1 -0.5"/>
     <body name="slot" pos="0.6 0 -0.6">
       <geom name="slot_left" type="box" pos="-0.125 0 -0.05" size="0.1 0.1 0.05" contype="1" conaffinity="1" rgba="0.4 0.4 0.8 1"/>

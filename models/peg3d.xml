@@ -21,6 +21,7 @@
     <motor ctrllimited="true" ctrlrange="-100 100"/>
   </default>
   <worldbody>
+    <camera name="oblique" pos="1.3 -1.3 0.5" xyaxes="0.745 0.668 -0.000 -0.267 0.298 0.917" fovy="45"/>
     <light pos="0 0 2" dir="0 0 -1"/>
     <body name="base" pos="0 -0.188 0">
       <geom name="base" type="capsule" fromto="0 0 -0.1 0 0 0.1" size="0.06"/>

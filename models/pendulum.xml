@@ -11,6 +11,7 @@
     <motor ctrllimited="true"/>
   </default>
   <worldbody>
+    <camera name="side" pos="0 -2.2 0" xyaxes="1 0 0 0 0 1" fovy="45"/>
     <light pos="0 -2 2" dir="0 1 -1"/>
     <body name="pole" pos="0 0 0">
       <joint name="hinge" type="hinge" axis="0 1 0" pos="0 0 0"/>

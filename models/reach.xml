@@ -12,6 +12,7 @@
     <position ctrllimited="true" kp="20"/>
   </default>
   <worldbody>
+    <camera name="top" pos="0 0 2" xyaxes="1 0 0 0 1 0" fovy="45"/>
     <light pos="0 0 2" dir="0 0 -1"/>
     <geom name="ground" type="plane" pos="0 0 -0.05" size="1 1 0.1" rgba="0.9 0.9 0.9 1"/>
     <site name="target" pos="0.3 0.25 0" size="0.02" rgba="0.9 0.2 0.2 1"/>

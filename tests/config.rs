@@ -212,3 +212,79 @@ fn a_resume_with_other_settings_is_refused_naming_them_before_anything_is_overwr
     assert_eq!(lines.lines().count(), 2, "{lines}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `plan` (which does not resume) refuses a run directory that holds a run unless
+/// `--overwrite`; `demos` appends to its dataset instead, numbering on.
+#[test]
+fn a_non_resumable_rerun_is_refused_without_overwrite_and_demos_number_on() {
+    let dir = std::env::temp_dir().join(format!("apprentice-rerun-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = dir.to_str().unwrap().to_string();
+    let model = apprentice::models::path("pendulum");
+    let go = |args: &[&str]| {
+        let mut all = vec!["pendulum"];
+        all.extend_from_slice(args);
+        all.extend_from_slice(&["--out", &out]);
+        let cli = Cli::try_parse_from(&all).unwrap();
+        run(
+            "pendulum",
+            model.clone(),
+            |m| Ok(Pendulum::new(m)?),
+            &cli.common,
+            &cli.command,
+        )
+    };
+    go(&["plan", "--iterations", "3"]).unwrap();
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    let e = go(&["plan", "--iterations", "5"])
+        .expect_err("a second plan on the same --out")
+        .to_string();
+    assert!(e.contains("--overwrite"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("summary.json")).unwrap(),
+        summary,
+        "the first run's files are left as they were"
+    );
+    go(&["plan", "--iterations", "5", "--overwrite"]).unwrap();
+    let replanned: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(replanned["iterations"], 5);
+
+    // demos: two episodes, then two more into the same file.
+    let demos = dir.join("demos");
+    let out = demos.to_str().unwrap().to_string();
+    let go = |episodes: &str| {
+        let cli = Cli::try_parse_from([
+            "pendulum",
+            "demos",
+            "--expert",
+            "tvlg",
+            "--init-noise",
+            "0.1",
+            "--episodes",
+            episodes,
+            "--out",
+            &out,
+        ])
+        .unwrap();
+        run(
+            "pendulum",
+            model.clone(),
+            |m| Ok(Pendulum::new(m)?),
+            &cli.common,
+            &cli.command,
+        )
+    };
+    go("2").unwrap();
+    go("2").unwrap();
+    let data = apprentice::io::dataset::Dataset::load(&demos.join("demos.npz")).unwrap();
+    assert_eq!(data.episodes().len(), 4);
+    assert_eq!(data.metadata["next_episode"], 4);
+    let starts: Vec<&Vec<f64>> = data.episodes().iter().map(|e| &e.initial_state).collect();
+    for i in 0..4 {
+        for j in 0..i {
+            assert_ne!(starts[i], starts[j], "episodes {j} and {i} start alike");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -39,7 +39,10 @@ fn hold_upright(kind: PlannerKind) {
     // The binaries' schedule: 1.5 N·m on the pole's hinge for 5 steps every 100, sensor noise.
     let mut disturbances = Disturbances::on_dofs(11, steps, &[1], 1.5, 5e-4);
     assert_eq!(disturbances.pushes.pushes.len(), 5);
-    let run = run_disturbed(&mut env, &mut policy, 0, 0, &mut disturbances, |_| {}).unwrap();
+    let run = run_disturbed(&mut env, &mut policy, 0, 0, &mut disturbances, |_, _, _| {
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
     assert_eq!(run.steps, steps);
     let nq = model.nq();
     let tilt = |t: usize| wrap(run.qpos[t * nq + 1] - std::f64::consts::PI).abs();

@@ -68,6 +68,9 @@ struct Pipeline {
     /// A TOML config merged over the task's defaults (the run's config.toml reproduces it).
     #[arg(long, value_name = "FILE.toml")]
     config: Option<PathBuf>,
+    /// A video of the final policy's first evaluation episode.
+    #[command(flatten)]
+    video: apprentice::cli::video::VideoArgs,
 }
 
 #[derive(Subcommand)]
@@ -116,6 +119,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
         out: Some(out),
         seed: Some(p.seed),
         threads: p.threads,
+        overwrite: false,
     };
     let command = Command::Dapg {
         task: AdroitArgs::default(),
@@ -130,6 +134,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
             eval_episodes: None,
             loss: None,
         },
+        video: p.video,
     };
     apprentice::cli::adroit::run(kind, &common, &command)
 }

@@ -14,6 +14,7 @@ use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
 use super::pg::{PgArgs, PgConfig};
+use super::video::{Recorder, VideoArgs, control_dt, record_episode};
 use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
 use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertSettings, SamplingExpert};
@@ -65,6 +66,9 @@ pub enum Command {
         /// Task flags.
         #[command(flatten)]
         task: AdroitArgs,
+        /// A video of episode 0 (run once more, after the episodes, with the same start).
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// Records expert demonstrations to an .npz dataset (observations, actions in [−1, 1],
     /// rewards, terminated/truncated, episode boundaries, each episode's initial task state:
@@ -117,6 +121,9 @@ pub enum Command {
         /// The checkpoint.
         #[arg(long, value_name = "FILE.safetensors")]
         checkpoint: PathBuf,
+        /// A video of the first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// REINFORCE (returns-to-go minus a baseline, Adam) on the 32 × 32 policy from scratch;
     /// files and output as `npg`.
@@ -130,6 +137,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// Natural policy gradient from scratch (mjrl's NPG: 200 trajectories, value baseline,
     /// GAE, δ 0.05). Saves the learner after every iteration (rerun on the same --out to
@@ -145,6 +155,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
     /// episodes of the sampling expert recorded into the run directory, reused on a rerun),
@@ -161,6 +174,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// PPO from scratch (clipped surrogate, minibatch Adam epochs, GAE); files and output as
     /// `npg`.
@@ -174,6 +190,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
 }
 
@@ -193,7 +212,7 @@ impl Command {
     }
     fn task_args(&self) -> &AdroitArgs {
         match self {
-            Command::Mpc { task }
+            Command::Mpc { task, .. }
             | Command::Demos { task, .. }
             | Command::Bc { task, .. }
             | Command::Dagger { task, .. }
@@ -432,7 +451,7 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
     let probe = SamplingExpert::new(&task, expert)?;
     let cmd = command.name();
     let run = RunDir::create(common.out.as_deref(), kind.name(), cmd)?;
-    super::write_run_config(&run, &config, cmd)?;
+    super::write_run_config(&run, &config, cmd, common.overwrite)?;
     eprintln!(
         "{} {cmd}: run directory {}",
         kind.name(),
@@ -467,15 +486,30 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
                 config.run.compare_bc,
             );
         }
-        Command::Eval { checkpoint, .. } => {
-            return learning::eval(&ctx, checkpoint, config.run.episodes);
+        Command::Eval {
+            checkpoint, video, ..
+        } => {
+            return learning::eval(&ctx, checkpoint, config.run.episodes, video);
         }
         _ => {
             let (algorithm, _, _) = command.pg().context("a policy-gradient command")?;
-            return super::pg::run_pg(&ctx, algorithm, &config.pg, Some(&make_expert));
+            let video = match command {
+                Command::Reinforce { video, .. }
+                | Command::Npg { video, .. }
+                | Command::Dapg { video, .. }
+                | Command::Ppo { video, .. } => video,
+                _ => unreachable!("a policy-gradient command"),
+            };
+            return super::pg::run_pg(&ctx, algorithm, &config.pg, Some(&make_expert), video);
         }
     }
     // `mpc`: the expert over the episodes.
+    let recorder = match command {
+        Command::Mpc { video, .. } => {
+            Recorder::start(video, crate::task::Task::model(&task), control_dt(&task))?
+        }
+        _ => None,
+    };
     println!("planner: {}", probe.describe());
     let episodes = config.run.episodes;
     let mut vec_env = VecEnv::new(&task, threads.min(episodes))?;
@@ -520,8 +554,8 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
     println!("mean_return: {:.3}", eval.mean_return);
     println!("mean_goal_steps: {:.1}", eval.mean_goal_steps);
     println!("seconds_per_episode: {seconds_per_episode:.2}");
-    println!("success_rate: {:.3}", eval.success_rate);
     if summaries.len() < config.run.episodes {
+        println!("success_rate: {:.3}", eval.success_rate);
         anyhow::bail!(
             "interrupted after {} of {} episodes: their figures above are saved in {}",
             summaries.len(),
@@ -529,5 +563,16 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
             run.path().display()
         );
     }
+    if let Some(recorder) = recorder {
+        eprintln!("recording episode 0 again for the video");
+        let mut expert = SamplingExpert::new(&task, expert)?;
+        record_episode(
+            recorder,
+            &task,
+            &mut expert,
+            crate::env::episode_seed(config.run.seed, 0),
+        )?;
+    }
+    println!("success_rate: {:.3}", eval.success_rate);
     Ok(())
 }

@@ -18,7 +18,7 @@ use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::bc::{BcSettings, new_policy, train, training_arrays};
 use crate::learn::dagger::{DaggerSettings, IterationReport, dagger};
-use crate::learn::evaluate::evaluate;
+use crate::learn::evaluate::{evaluate, evaluate_until};
 use crate::learn::experts::ExpertKind;
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::BcTrainer;
@@ -144,6 +144,9 @@ fn print_eval(prefix: &str, e: &Evaluation) {
     println!("{prefix}success_rate: {:.3}", e.success_rate);
 }
 
+/// The dataset metadata key holding the number of the next episode `demos` records into it.
+const NEXT_EPISODE: &str = "next_episode";
+
 /// `demos`: `episodes` expert episodes to an .npz dataset (appended to `dataset` if it names
 /// an existing file; default `demos.npz` in the run directory). Prints the file, its episode
 /// count and the expert's success rate. Episodes that failed are reported and not recorded.
@@ -160,14 +163,21 @@ pub fn demos<T: Task>(
     let path = dataset.map_or_else(|| ctx.run.file("demos.npz"), Path::to_path_buf);
     let name = make_expert()?.name();
     println!("expert: {name}");
-    // Appending continues the episode numbering, so a rerun adds new episodes, never the
-    // same ones twice.
+    // Appending continues the episode numbering from the file's `next_episode` (episodes
+    // that failed are not recorded but their numbers are used), so a rerun adds new
+    // episodes, never the same ones twice. (A failed episode is not retried: with the same
+    // seed and expert it fails again.)
     let existing = if path.exists() {
         Some(Dataset::load(&path)?)
     } else {
         None
     };
-    let first = existing.as_ref().map_or(0, |d| d.episodes().len());
+    let first = existing.as_ref().map_or(0, |d| {
+        d.metadata
+            .get(NEXT_EPISODE)
+            .and_then(serde_json::Value::as_u64)
+            .map_or(d.episodes().len(), |n| n as usize)
+    });
     let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
     let mut envs = ctx.envs()?;
     let summaries = envs.run_episodes_until(
@@ -199,13 +209,16 @@ pub fn demos<T: Task>(
             (None, None) => unreachable!("recorded"),
         }
     }
-    let total = match existing {
+    let mut total = match existing {
         Some(mut file) => {
             file.append(&data, &path)?;
             file
         }
         None => data,
     };
+    if let Some(meta) = total.metadata.as_object_mut() {
+        meta.insert(NEXT_EPISODE.into(), (first + summaries.len()).into());
+    }
     total.save(&path)?;
     let eval = Evaluation::of(&summaries);
     ctx.run.write_json("summary.json", &eval)?;
@@ -330,7 +343,12 @@ pub fn bc<T: Task>(
 
 /// `eval`: a checkpoint's mean action over `episodes` evaluation episodes. Any hidden widths
 /// and activation load; the dimensions must be the task's.
-pub fn eval<T: Task>(ctx: &RunContext<'_, T>, checkpoint: &Path, episodes: usize) -> Result<()> {
+pub fn eval<T: Task>(
+    ctx: &RunContext<'_, T>,
+    checkpoint: &Path,
+    episodes: usize,
+    video: &super::video::VideoArgs,
+) -> Result<()> {
     let (policy, _) = load_policy(checkpoint)?;
     if policy.obs_dim() != ctx.task.obs_dim() || policy.act_dim() != ctx.task.action_dim() {
         bail!(
@@ -344,13 +362,42 @@ pub fn eval<T: Task>(ctx: &RunContext<'_, T>, checkpoint: &Path, episodes: usize
         );
     }
     let neural = NeuralPolicy::new(policy);
+    let recorder =
+        super::video::Recorder::start(video, ctx.task.model(), super::video::control_dt(ctx.task))?;
     let mut envs = ctx.envs()?;
-    let e = evaluate(&mut envs, &neural, episodes, ctx.seed)?;
+    super::install_interrupt_handler();
+    println!(
+        "policy: {} ({} observations → {} actions)",
+        checkpoint.display(),
+        ctx.task.obs_dim(),
+        ctx.task.action_dim()
+    );
+    let bar = progress_bar(episodes as u64, "evaluation");
+    // Ctrl-C starts no new episode; the finished ones are reported and saved.
+    let e = evaluate_until(
+        &mut envs,
+        &neural,
+        episodes,
+        ctx.seed,
+        &|done| bar.set_position(done as u64),
+        &super::interrupted,
+    )?;
+    bar.finish_and_clear();
     ctx.run.write_json("summary.json", &e)?;
-    println!("episodes: {episodes}");
+    println!("episodes: {}", e.episodes);
     println!("failed_episodes: {}", e.failed_episodes);
     println!("mean_goal_steps: {:.1}", e.mean_goal_steps);
     print_eval("", &e);
+    if e.episodes < episodes {
+        bail!(
+            "interrupted after {} of {episodes} episodes: their figures above are saved in {}",
+            e.episodes,
+            ctx.run.file("summary.json").display()
+        );
+    }
+    if let Some(recorder) = recorder {
+        super::video::record_evaluation_episode(recorder, ctx.task, &mut neural.clone(), ctx.seed)?;
+    }
     Ok(())
 }
 

@@ -11,6 +11,7 @@ pub mod config;
 pub mod learning;
 pub mod pg;
 pub mod planning;
+pub mod video;
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -42,6 +43,10 @@ pub struct Common {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub threads: Option<u64>,
+    /// Let a command that does not resume (`plan`, `mpc`, `bc`, `eval`) replace the results
+    /// of an earlier run in `--out`; without it such a rerun is refused.
+    #[arg(long, global = true)]
+    pub overwrite: bool,
 }
 
 impl Common {
@@ -106,18 +111,38 @@ pub const RESUME_MAY_CHANGE: [&str; 3] = [
     "pg.final_episodes",
 ];
 
+/// The commands that add to their run directory on a rerun rather than replace it (`demos`
+/// appends to its dataset, numbering on).
+pub const APPENDING: [&str; 1] = ["demos"];
+
 /// Writes the run's `config.toml`. For a resumable command ([`RESUMABLE`]) whose run
 /// directory already holds a `config.toml`, first compares the two and refuses, naming every
 /// setting that differs (apart from [`RESUME_MAY_CHANGE`]), before anything is overwritten.
+/// Any other command ([`APPENDING`] aside) refuses a run directory that holds a `config.toml`
+/// unless `overwrite` (`--overwrite`).
 ///
-/// Errors: the saved config is unreadable, a setting differs, the file cannot be written.
+/// Errors: the saved config is unreadable, a setting differs, the directory holds another run,
+/// the file cannot be written.
 pub fn write_run_config<C: serde::Serialize>(
     run: &crate::io::run_dir::RunDir,
     config: &C,
     command: &str,
+    overwrite: bool,
 ) -> anyhow::Result<()> {
     let path = run.file("config.toml");
     let current = toml::Table::try_from(config)?;
+    if !RESUMABLE.contains(&command)
+        && !APPENDING.contains(&command)
+        && !overwrite
+        && path.is_file()
+    {
+        anyhow::bail!(
+            "{} already holds a run ({}); `{command}` does not resume, so rerunning it there \
+             would replace that run's files: use a new --out directory, or pass --overwrite",
+            run.path().display(),
+            path.display()
+        );
+    }
     if RESUMABLE.contains(&command) && path.is_file() {
         let text = std::fs::read_to_string(&path)
             .map_err(|e| anyhow::anyhow!("reading the saved {}: {e}", path.display()))?;

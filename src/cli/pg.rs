@@ -7,6 +7,7 @@
 //! `summary.json`, evaluates the final policy, and prints `iterations_to_90:` and, last,
 //! `success_rate:`.
 
+use super::video::{Recorder, VideoArgs, control_dt, record_evaluation_episode};
 use std::ops::ControlFlow;
 use std::path::PathBuf;
 
@@ -331,13 +332,19 @@ pub fn run_pg<T: Task>(
     algorithm: Algorithm,
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
+    video: &VideoArgs,
 ) -> Result<()> {
     if config.compare_baselines {
         if algorithm != Algorithm::Reinforce {
             bail!("--compare-baselines is a reinforce option");
         }
+        if video.video.is_some() {
+            bail!("--video is not available with --compare-baselines (four final policies)");
+        }
         return compare_baselines(ctx, config);
     }
+    // Made first, so that a bad camera or a missing EGL fails before the training.
+    let recorder = Recorder::start(video, ctx.task.model(), control_dt(ctx.task))?;
     let name = ctx.task.name();
     let settings = &config.learner;
     let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;
@@ -523,6 +530,14 @@ pub fn run_pg<T: Task>(
     println!("iterations: {iterations}");
     println!("iterations_to_90: {to_target}");
     println!("final_episodes: {}", config.final_episodes);
+    if let Some(recorder) = recorder {
+        record_evaluation_episode(
+            recorder,
+            ctx.task,
+            &mut NeuralPolicy::new(result.policy.clone()),
+            ctx.seed,
+        )?;
+    }
     println!("mean_return: {:.4}", final_eval.mean_return);
     println!("success_rate: {:.3}", final_eval.success_rate);
     Ok(())

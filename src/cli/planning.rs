@@ -13,6 +13,7 @@ use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
 use super::pg::{PgArgs, PgConfig};
+use super::video::{Recorder, VideoArgs};
 use crate::control::ilqg::{IlqgSettings, IterationStats};
 use crate::control::mpc::{Disturbances, MpcSettings, planner_for};
 use crate::control::planner::PlannerKind;
@@ -58,6 +59,9 @@ pub enum Command {
         /// Planning flags.
         #[command(flatten)]
         plan: PlanArgs,
+        /// A video of the plan (its states, from the start state).
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// MPC against the simulator from the task's start state: iLQG warm-started by an offline
     /// plan (`--planner ilqg`, the default) or predictive sampling from scratch (`--planner
@@ -79,6 +83,9 @@ pub enum Command {
         /// (default 0).
         #[arg(long, allow_negative_numbers = true)]
         noise: Option<f64>,
+        /// A video of the MPC episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// Expert demonstrations to an .npz dataset (observations, expert actions, rewards,
     /// episode boundaries, initial states; numpy opens it with np.load). Experts are planned
@@ -140,6 +147,9 @@ pub enum Command {
         /// The checkpoint (policy.safetensors).
         #[arg(long, value_name = "FILE.safetensors")]
         checkpoint: PathBuf,
+        /// A video of the first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// REINFORCE (returns-to-go minus a baseline, Adam) on the neural policy from scratch:
     /// see `npg` for the files and what it prints.
@@ -150,6 +160,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// Natural policy gradient (mjrl's NPG: value baseline, GAE, CG on Fisher-vector
     /// products, normalized step) on the neural policy from scratch. Saves the learner after
@@ -163,6 +176,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
     /// episodes of --expert recorded into the run directory), then NPG on the gradient
@@ -175,6 +191,9 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
     /// PPO (clipped surrogate, minibatch Adam epochs, GAE) on the neural policy from scratch;
     /// files and output as `npg`.
@@ -185,10 +204,27 @@ pub enum Command {
         /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
         #[command(flatten)]
         learn: LearnArgs,
+        /// A video of the final policy's first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
     },
 }
 
 impl Command {
+    /// The video flags of the commands that have them.
+    pub fn video(&self) -> Option<&VideoArgs> {
+        match self {
+            Command::Plan { video, .. }
+            | Command::Mpc { video, .. }
+            | Command::Eval { video, .. }
+            | Command::Reinforce { video, .. }
+            | Command::Npg { video, .. }
+            | Command::Dapg { video, .. }
+            | Command::Ppo { video, .. } => Some(video),
+            _ => None,
+        }
+    }
+
     fn name(&self) -> &'static str {
         match self {
             Command::Plan { .. } => "plan",
@@ -205,7 +241,7 @@ impl Command {
     }
     fn plan_args(&self) -> Option<&PlanArgs> {
         match self {
-            Command::Plan { plan }
+            Command::Plan { plan, .. }
             | Command::Mpc { plan, .. }
             | Command::Demos { plan, .. }
             | Command::Bc { plan, .. }
@@ -511,7 +547,7 @@ pub fn run<T: PlanningTask>(
     task.set_reset_noise(config.reset)?;
     let cmd = command.name();
     let run = RunDir::create(common.out.as_deref(), name, cmd)?;
-    super::write_run_config(&run, &config, cmd)?;
+    super::write_run_config(&run, &config, cmd, common.overwrite)?;
     eprintln!(
         "{name} {cmd}: model {}, run directory {}",
         model_path.display(),
@@ -527,12 +563,14 @@ pub fn run<T: PlanningTask>(
         Command::Bc { dataset, .. } => {
             return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);
         }
-        Command::Eval { checkpoint, .. } => {
-            return learning::eval(&ctx, checkpoint, config.learn.eval_episodes);
+        Command::Eval {
+            checkpoint, video, ..
+        } => {
+            return learning::eval(&ctx, checkpoint, config.learn.eval_episodes, video);
         }
         Command::Reinforce { .. } | Command::Npg { .. } | Command::Ppo { .. } => {
             let (algorithm, _) = command.pg().context("a policy-gradient command")?;
-            return super::pg::run_pg(&ctx, algorithm, &config.pg, None);
+            return super::pg::run_pg(&ctx, algorithm, &config.pg, None, video_of(command));
         }
         Command::Dapg { .. } => {
             // The expert is planned only if the demonstrations must be recorded.
@@ -554,6 +592,7 @@ pub fn run<T: PlanningTask>(
                 Algorithm::Dapg,
                 &config.pg,
                 needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
+                video_of(command),
             );
         }
         Command::Demos { .. } | Command::Dagger { .. } => {
@@ -578,11 +617,17 @@ pub fn run<T: PlanningTask>(
     }
     task.set_condition(config.run.condition)?;
     let is_plan = matches!(command, Command::Plan { .. });
+    let control_dt = task.model().timestep() * task.frame_skip() as f64;
+    // The recorder is made before planning, so that a bad camera or a missing EGL fails
+    // before the work.
+    let mut recorder = match command.video() {
+        Some(args) => Recorder::start(args, task.model(), control_dt)?,
+        None => None,
+    };
     // Offline plan: the `plan` result, and iLQG-MPC's warm start.
     let mut all_stats: Vec<(usize, IterationStats)> = Vec::new();
-    if is_plan {
-        super::install_interrupt_handler();
-    }
+    // `plan` keeps the best plan so far and `mpc` the steps taken at Ctrl-C.
+    super::install_interrupt_handler();
     let plan = if is_plan || config.mpc.planner == PlannerKind::Ilqg {
         let bar = progress_bar(
             (config.ilqg.max_iterations * task.stages().max(1)) as u64,
@@ -597,7 +642,7 @@ pub fn run<T: PlanningTask>(
                 bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
                 all_stats.push((stage, *s));
                 // `plan` stops at Ctrl-C and keeps the best plan so far.
-                if is_plan && super::interrupted() {
+                if super::interrupted() {
                     std::ops::ControlFlow::Break(())
                 } else {
                     std::ops::ControlFlow::Continue(())
@@ -632,6 +677,12 @@ pub fn run<T: PlanningTask>(
                 &trajectory_file(&plan.states, &plan.ctrls, nu),
             )?;
             plan.controller.save(run.file("controller.json"))?;
+            if let Some(rec) = recorder.as_mut() {
+                let stride = rec.stride();
+                for state in plan.states.iter().step_by(stride) {
+                    rec.push_state(task.model(), state)?;
+                }
+            }
             let summary = serde_json::json!({
                 "task": name,
                 "command": "plan",
@@ -682,7 +733,17 @@ pub fn run<T: PlanningTask>(
                 config.run.seed,
                 config.run.condition,
                 &mut disturbances,
-                |step| bar.set_position(step as u64),
+                |step, model, data| {
+                    bar.set_position(step as u64);
+                    if let Some(rec) = recorder.as_mut() {
+                        rec.offer(step, model, data);
+                    }
+                    if super::interrupted() {
+                        std::ops::ControlFlow::Break(())
+                    } else {
+                        std::ops::ControlFlow::Continue(())
+                    }
+                },
             )?;
             bar.finish_and_clear();
             let nq = task.model().nq();
@@ -712,6 +773,8 @@ pub fn run<T: PlanningTask>(
                 "final_cost": cost,
                 "success": report.success,
                 "realtime_factor": report.realtime_factor,
+                "steps_taken": report.steps,
+                "interrupted": report.stopped,
                 "push": config.run.push,
                 "noise": config.run.noise,
                 "measures": measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
@@ -720,6 +783,9 @@ pub fn run<T: PlanningTask>(
         }
     };
     run.write_json("summary.json", &summary)?;
+    if let Some(rec) = recorder {
+        rec.finish()?;
+    }
     if !all_stats.is_empty() {
         let points: Vec<(f64, f64)> = all_stats
             .iter()
@@ -740,10 +806,16 @@ pub fn run<T: PlanningTask>(
     println!("run_dir: {}", run.path().display());
     println!("success: {}", u8::from(success));
     println!("final_cost: {final_cost:.6}");
-    if is_plan && super::interrupted() {
+    if super::interrupted() {
+        if is_plan {
+            anyhow::bail!(
+                "interrupted: the best plan so far ({} iterations) is saved in {}",
+                all_stats.len(),
+                run.path().display()
+            );
+        }
         anyhow::bail!(
-            "interrupted: the best plan so far ({} iterations) is saved in {}",
-            all_stats.len(),
+            "interrupted: the MPC steps taken so far are saved in {} (success not judged)",
             run.path().display()
         );
     }
@@ -772,3 +844,11 @@ fn plan_experts<T: PlanningTask>(task: &T, config: &PlanningConfig) -> Result<Pl
 
 /// Which expert kinds exist for a planning task (for `--help` and errors).
 pub const EXPERTS: [ExpertKind; 2] = [ExpertKind::Tvlg, ExpertKind::Mpc];
+
+/// The command's video flags, or none.
+fn video_of(command: &Command) -> &VideoArgs {
+    static NONE: std::sync::OnceLock<VideoArgs> = std::sync::OnceLock::new();
+    command
+        .video()
+        .unwrap_or_else(|| NONE.get_or_init(VideoArgs::default))
+}

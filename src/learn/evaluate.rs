@@ -36,3 +36,37 @@ pub fn evaluate<T: Task, P: Policy + Clone + Send + Sync>(
     )?;
     Ok(Evaluation::of(&summaries))
 }
+
+/// [`evaluate`] with a progress callback (`progress(finished)`) that starts no new episode once
+/// `stop()` is true (Ctrl-C): the evaluation of the first `k ≤ episodes` episodes, each exactly
+/// as in an uninterrupted run; `k` is its `episodes` field.
+///
+/// Errors: as [`evaluate`]; [`PolicyError::Unavailable`] also if `stop()` was true before the
+/// first episode began.
+pub fn evaluate_until<T: Task, P: Policy + Clone + Send + Sync>(
+    envs: &mut VecEnv<T>,
+    policy: &P,
+    episodes: usize,
+    seed: u64,
+    progress: &(dyn Fn(usize) + Sync),
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<Evaluation, PolicyError> {
+    if episodes == 0 {
+        return Err(PolicyError::Unavailable(
+            "evaluation needs at least one episode".into(),
+        ));
+    }
+    let summaries = envs.run_episodes_until(
+        evaluation_seed(seed),
+        EpisodeOptions::new(episodes),
+        |_| Ok(policy.clone()),
+        progress,
+        stop,
+    )?;
+    if summaries.is_empty() {
+        return Err(PolicyError::Unavailable(
+            "the evaluation was stopped before its first episode".into(),
+        ));
+    }
+    Ok(Evaluation::of(&summaries))
+}

@@ -87,11 +87,17 @@ pub struct MpcRun {
     pub final_state: crate::sim::State,
     /// Simulated seconds per wall-clock second (planning included).
     pub realtime_factor: f64,
+    /// Whether `progress` stopped the episode before its end (Ctrl-C): the figures are those
+    /// of the steps taken, and `success` is false.
+    pub stopped: bool,
 }
 
 /// One episode of `env` in `condition` (reset seeded `seed`) with `policy`, disturbed: the
 /// pushes act on the simulated system (its `qfrc_applied` is cleared before every step) and
-/// the sensor noise corrupts the state the policy sees. `progress(step)` before every step.
+/// the sensor noise corrupts the state the policy sees. `progress(step, model, data)` before
+/// every step and once after the last (with `step` = the steps taken; what it returns then
+/// is ignored), with the simulated system as it is (a video recorder draws it); when it
+/// breaks, the episode ends there ([`MpcRun::stopped`]).
 ///
 /// Errors: the reset's, the policy's, the simulator's (an unstable state ends the run).
 pub fn run_disturbed<T: crate::task::Task, P: Policy>(
@@ -100,7 +106,7 @@ pub fn run_disturbed<T: crate::task::Task, P: Policy>(
     seed: u64,
     condition: usize,
     disturbances: &mut crate::control::mpc::Disturbances,
-    mut progress: impl FnMut(usize),
+    mut progress: impl FnMut(usize, &crate::sim::Model, &crate::sim::Data) -> std::ops::ControlFlow<()>,
 ) -> Result<MpcRun, super::LearnError> {
     use crate::env::Env;
     env.reset_in(seed, condition)?;
@@ -123,13 +129,18 @@ pub fn run_disturbed<T: crate::task::Task, P: Policy>(
         ctrl: Vec::with_capacity(horizon * nu),
         final_state: state.clone(),
         realtime_factor: 0.0,
+        stopped: false,
     };
     let mut action = vec![0.0; env.action_dim()];
     let started = std::time::Instant::now();
     let sim_start = env.data().time();
     while !env.is_done() {
         let step = env.steps_taken();
-        progress(step);
+        if progress(step, env.task().model(), env.data()).is_break() {
+            run.stopped = true;
+            run.success = false;
+            break;
+        }
         env.data().save_state(&mut state);
         run.qpos.extend_from_slice(&state.qpos);
         disturbances.noise.apply(&mut state);
@@ -153,6 +164,7 @@ pub fn run_disturbed<T: crate::task::Task, P: Policy>(
     }
     run.qpos.extend_from_slice(env.data().qpos());
     run.final_state = env.data().state();
+    let _ = progress(env.steps_taken(), env.task().model(), env.data());
     let wall = started.elapsed().as_secs_f64();
     run.realtime_factor = (env.data().time() - sim_start) / wall.max(1e-12);
     Ok(run)

@@ -6,7 +6,8 @@
 //! - [`State`]: the full physical state, saved and restored bit-exactly;
 //! - [`linearize`]: finite-difference linearization (MuJoCo's and ours) of single knots and
 //!   whole trajectories;
-//! - [`rollout()`]: many rollouts in parallel, deterministic whatever the thread count.
+//! - [`rollout()`]: many rollouts in parallel, deterministic whatever the thread count;
+//! - [`render`]: offscreen frames with MuJoCo's renderer in a headless EGL context.
 //!
 //! ```no_run
 //! use apprentice::sim::{Data, Model};
@@ -25,6 +26,7 @@ pub mod linearize;
 mod model;
 mod names;
 pub mod raw;
+pub mod render;
 mod rollout;
 mod state;
 

@@ -300,6 +300,12 @@ impl Model {
         self.ptr.as_ptr()
     }
 
+    /// The model, mutably: for fields that change no size (a caller that edits must not
+    /// have a Data computing with it at the same time, which `&mut self` ensures).
+    pub(crate) fn raw_mut(&mut self) -> *mut ffi::mjModel {
+        self.ptr.as_ptr()
+    }
+
     fn m(&self) -> &ffi::mjModel {
         // SAFETY: the pointer is valid and not mutated while &self lives.
         unsafe { self.ptr.as_ref() }

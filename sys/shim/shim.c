@@ -319,3 +319,33 @@ void apx_join_coupled_trees(const mjModel* m, const mjData* d, const int* tree, 
   }
 #endif
 }
+
+static void apx_render_make_context_body(const mjModel* m, mjrContext* con, int fontscale) {
+  mjr_makeContext(m, con, fontscale);
+  mjr_setBuffer(mjFB_OFFSCREEN, con);
+}
+
+int apx_render_make_context(const mjModel* m, mjrContext* con, int fontscale) {
+  APX_TRAPPED(apx_render_make_context_body(m, con, fontscale));
+}
+
+static void apx_render_frame_body(const mjModel* m, mjData* d, const mjvOption* opt,
+                                  mjvCamera* cam, mjvScene* scn, const mjrContext* con,
+                                  int width, int height, unsigned char* rgb) {
+  mjvPerturb pert;
+  mjv_defaultPerturb(&pert);
+  mjv_updateScene(m, d, opt, &pert, cam, mjCAT_ALL, scn);
+  mjrRect viewport = {0, 0, width, height};
+  mjr_render(viewport, scn, con);
+  mjr_readPixels(rgb, NULL, viewport, con);
+}
+
+int apx_render_frame(const mjModel* m, mjData* d, const mjvOption* opt, mjvCamera* cam,
+                     mjvScene* scn, const mjrContext* con, int width, int height,
+                     unsigned char* rgb) {
+  APX_TRAPPED(apx_render_frame_body(m, d, opt, cam, scn, con, width, height, rgb));
+}
+
+int apx_make_scene(const mjModel* m, mjvScene* scn, int maxgeom) {
+  APX_TRAPPED(mjv_makeScene(m, scn, maxgeom));
+}

@@ -91,4 +91,17 @@ int apx_trees_separable(const mjModel* m);
 // Reads only; d must hold the results of a position stage.
 void apx_join_coupled_trees(const mjModel* m, const mjData* d, const int* tree, int* parent);
 
+// Rendering (the caller has made an OpenGL context current on this thread, e.g. EGL):
+// mjr_makeContext for m at `fontscale` (mjtFontScale), then mjr_setBuffer(mjFB_OFFSCREEN).
+// The offscreen buffer is m->vis.global.offwidth × offheight.
+int apx_render_make_context(const mjModel* m, mjrContext* con, int fontscale);
+// mjv_updateScene (all categories, no perturbation), mjr_render into the viewport (0, 0,
+// width, height) of the offscreen buffer and mjr_readPixels into rgb (3·width·height bytes,
+// rows bottom-up, as OpenGL reads them).
+int apx_render_frame(const mjModel* m, mjData* d, const mjvOption* opt, mjvCamera* cam,
+                     mjvScene* scn, const mjrContext* con, int width, int height,
+                     unsigned char* rgb);
+// mjv_makeScene with room for maxgeom geoms.
+int apx_make_scene(const mjModel* m, mjvScene* scn, int maxgeom);
+
 #endif  // APPRENTICE_MUJOCO_SHIM_H_
