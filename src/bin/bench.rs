@@ -169,6 +169,32 @@ enum Command_ {
         #[arg(long, default_value = "../shared/peers")]
         peers: PathBuf,
     },
+    /// Our Python package's vectorized ADROIT environment (random actions, 8 environments on 2
+    /// worker threads) against gymnasium-robotics' environment, both driven from Python in one
+    /// process, interleaved (python/bench/pyenv_vs_gymnasium.py). Prints `pyenv_vs_gymnasium`
+    /// (targets ≥ 1.3 on MuJoCo 2.2.2, ≥ 2.3 on 4.0.1). Needs the peers' environment with our
+    /// package in it: `bash ../shared/peers/setup.sh` then
+    /// `~/.cache/apprentice/peers-venv/bin/pip install ./python`.
+    Py {
+        /// The ADROIT task.
+        #[arg(long, default_value = "relocate")]
+        task: String,
+        /// Our environments (stepped together).
+        #[arg(long, default_value_t = 8)]
+        num_envs: usize,
+        /// Our worker threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        /// Environment steps per round (each side).
+        #[arg(long, default_value_t = 2000)]
+        steps: usize,
+        /// Interleaved rounds.
+        #[arg(long, default_value_t = 5)]
+        rounds: usize,
+        /// Python interpreter of the peers' environment (default as for `sim`).
+        #[arg(long)]
+        python: Option<PathBuf>,
+    },
     /// Prints `steps_per_s: …` of our Data::step on one thread (used by `bench sim` to compare
     /// two engine builds in one run).
     #[command(hide = true)]
@@ -513,6 +539,14 @@ fn main() -> Result<()> {
             python,
             peers,
         } => bench_pg(*threads, *trajectories, *rounds, python.as_ref(), peers),
+        Command_::Py {
+            task,
+            num_envs,
+            threads,
+            steps,
+            rounds,
+            python,
+        } => bench_py(task, *num_envs, *threads, *steps, *rounds, python.as_ref()),
         Command_::StepRate { model, steps } => {
             let (_, model) = load(model)?;
             println!("steps_per_s: {:.1}", own_rate(&model, *steps)?);
@@ -696,6 +730,58 @@ fn bench_qp(problems: usize) -> Result<()> {
             println!("qp_osqp_us_n{n}: {:.2}", per(osqp_secs));
             println!("qp_osqp_vs_boxqp_n{n}: {:.1}", osqp_secs / box_secs);
         }
+    }
+    Ok(())
+}
+
+fn bench_py(
+    task: &str,
+    num_envs: usize,
+    threads: usize,
+    steps: usize,
+    rounds: usize,
+    python: Option<&PathBuf>,
+) -> Result<()> {
+    if ENGINE4 {
+        bail!(
+            "bench py measures the Python package, which is built on the default engine \
+             (MuJoCo 2.2.2); run it from the default build"
+        );
+    }
+    let python = peer_python(python);
+    if !python.is_file() {
+        bail!(
+            "{} not found: set up the peers (bash ../shared/peers/setup.sh)",
+            python.display()
+        );
+    }
+    let ready = Command::new(&python)
+        .args(["-c", "import apprentice, gymnasium_robotics"])
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false);
+    if !ready {
+        bail!(
+            "{} cannot import apprentice and gymnasium_robotics: install our package into it \
+             ({} -m pip install ./python)",
+            python.display(),
+            python.display()
+        );
+    }
+    let script =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("python/bench/pyenv_vs_gymnasium.py");
+    let status = Command::new(&python)
+        .arg(&script)
+        .arg(task)
+        .args(["--num-envs", &num_envs.to_string()])
+        .args(["--threads", &threads.to_string()])
+        .args(["--steps", &steps.to_string()])
+        .args(["--rounds", &rounds.to_string()])
+        .env("ADROIT_DIR", models::adroit_dir())
+        .status()
+        .with_context(|| format!("running {}", script.display()))?;
+    if !status.success() {
+        bail!("{} failed: {status}", script.display());
     }
     Ok(())
 }

@@ -53,7 +53,7 @@ pub enum EnvError {
 }
 
 /// What a step reports beside observation and reward.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct StepInfo {
     /// Whether the task's per-step goal holds after this step (gymnasium's
     /// `info["success"]`).

@@ -294,6 +294,31 @@ impl<T: Task> VecEnv<T> {
         actions: &[f64],
         obs: &mut [f64],
     ) -> Result<Vec<(f64, bool, bool, StepInfo)>, EnvError> {
+        self.step_where(actions, None, obs)
+    }
+
+    /// [`VecEnv::step_all`] for the environments whose `active` entry is true (all if
+    /// `None`); an inactive one does not step: its observation row is left as it is and its
+    /// result is (0, false, false, the default info). Gymnasium's next-step autoreset steps
+    /// the others while it resets the ones whose episode ended.
+    ///
+    /// Errors: as [`VecEnv::step_all`]; [`EnvError::StateMismatch`] if `active` does not have
+    /// one entry per environment.
+    pub fn step_where(
+        &mut self,
+        actions: &[f64],
+        active: Option<&[bool]>,
+        obs: &mut [f64],
+    ) -> Result<Vec<(f64, bool, bool, StepInfo)>, EnvError> {
+        if let Some(a) = active
+            && a.len() != self.envs.len()
+        {
+            return Err(EnvError::StateMismatch(format!(
+                "step_where: {} active flags for {} environments",
+                a.len(),
+                self.envs.len()
+            )));
+        }
         let obs_dim = self.envs[0].obs_dim();
         let action_dim = self.envs[0].action_dim();
         if actions.len() != self.envs.len() * action_dim {
@@ -311,9 +336,13 @@ impl<T: Task> VecEnv<T> {
         }
         self.envs
             .par_iter_mut()
+            .enumerate()
             .zip(actions.par_chunks(action_dim))
             .zip(obs.par_chunks_mut(obs_dim))
-            .map(|((env, action), row)| {
+            .map(|(((k, env), action), row)| {
+                if active.is_some_and(|a| !a[k]) {
+                    return Ok((0.0, false, false, StepInfo::default()));
+                }
                 let t = env.step(action)?;
                 row.copy_from_slice(t.obs);
                 Ok((t.reward, t.terminated, t.truncated, t.info))

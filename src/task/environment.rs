@@ -106,6 +106,21 @@ pub trait Task: Clone + Send + Sync {
     }
     /// Writes the controls (nu) of `action` (action_dim).
     fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]);
+    /// The range of each action entry (low, high), for a declared action space (Gymnasium's
+    /// `Box`): by default, when actions are controls (action_dim = nu), the actuators'
+    /// control ranges (±∞ for an unlimited one); else ±∞.
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.action_dim();
+        let ranges = self.model().ctrl_ranges();
+        if ranges.len() == n {
+            ranges
+                .iter()
+                .map(|r| r.unwrap_or((f64::NEG_INFINITY, f64::INFINITY)))
+                .unzip()
+        } else {
+            (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n])
+        }
+    }
     /// Starts an episode in `condition` (< [`Task::conditions`]): draws and writes the reset
     /// parameters with `rng`, resets `data` to the task's start state (with its noise), and
     /// runs a forward pass. Errors: [`TaskError::Condition`], the engine's.

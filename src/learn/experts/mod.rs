@@ -99,6 +99,11 @@ impl<T: PlanningTask> PlannedExperts<T> {
         Ok(experts)
     }
 
+    /// The linear-Gaussian controllers of the offline plans, one per condition.
+    pub fn controllers(&self) -> &[LinearGaussianController] {
+        &self.controllers
+    }
+
     /// A fresh expert of `kind` over every condition.
     ///
     /// Errors: as [`TvlgExpert::new`] and [`MpcExpert::new`].

@@ -370,6 +370,12 @@ impl Task for Adroit {
         self.action_map.to_ctrl(action, ctrl);
     }
 
+    /// Actions are normalized: −1 to 1 maps onto each actuator's control range.
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        let n = self.action_dim();
+        (vec![-1.0; n], vec![1.0; n])
+    }
+
     fn reset(
         &mut self,
         condition: usize,
