@@ -229,3 +229,32 @@ fn plan_video_has_a_frame_per_stride_of_the_plan() {
     assert!(format!("{e:#}").contains("overhead"), "{e:#}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Without EGL (`APPRENTICE_LIBEGL` naming a library that does not exist), `--video` fails
+/// before the work with a message that says what to install.
+#[test]
+fn no_egl_is_a_clear_error() {
+    let dir = std::env::temp_dir().join(format!("apprentice-no-egl-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pendulum"))
+        .args(["plan", "--video"])
+        .arg(dir.join("v.gif"))
+        .arg("--out")
+        .arg(dir.join("run"))
+        .env("APPRENTICE_LIBEGL", "/nonexistent/libEGL.so.1")
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("no EGL library could be loaded"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("libegl1"), "{stderr}");
+    assert!(
+        !dir.join("run/summary.json").exists(),
+        "nothing was planned"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -1,10 +1,15 @@
 //! A headless OpenGL context through EGL: Mesa's surfaceless platform (no display, no window;
 //! the software rasterizer where there is no GPU), loaded at run time from `libEGL.so.1`, so
 //! that a machine without EGL fails with an error that says what to install, not at link time.
+//! `APPRENTICE_LIBEGL` names another library to load (a vendor's EGL; or a missing one, to see
+//! the error).
 
 use khronos_egl as egl;
 
 use super::RenderError;
+
+/// The environment variable that names the EGL library to load instead of `libEGL.so.1`.
+pub(crate) const LIBRARY_VARIABLE: &str = "APPRENTICE_LIBEGL";
 
 /// `EGL_PLATFORM_SURFACELESS_MESA` (EGL_MESA_platform_surfaceless).
 const PLATFORM_SURFACELESS_MESA: egl::Enum = 0x31DD;
@@ -37,13 +42,16 @@ impl Headless {
     /// Errors: [`RenderError::NoEgl`] (no libEGL.so.1 or no EGL 1.5), [`RenderError::Egl`] (a
     /// call failed: no surfaceless platform, no such config, no desktop OpenGL).
     pub(crate) fn new() -> Result<Headless, RenderError> {
-        // SAFETY: libEGL.so.1 (or libEGL.so) is the system's EGL implementation, which
-        // provides the EGL API the loader binds by name; load_required checks the version.
-        let egl = unsafe { egl::DynamicInstance::<egl::EGL1_5>::load_required() }.map_err(|e| {
-            RenderError::NoEgl {
-                reason: e.to_string(),
-            }
-        })?;
+        let library = std::env::var_os(LIBRARY_VARIABLE)
+            .unwrap_or_else(|| std::ffi::OsString::from("libEGL.so.1"));
+        // SAFETY: the library is the system's EGL implementation (or the one the user names),
+        // which provides the EGL API the loader binds by name; load_required_from_filename
+        // checks that it provides EGL 1.5.
+        let egl =
+            unsafe { egl::DynamicInstance::<egl::EGL1_5>::load_required_from_filename(&library) }
+                .map_err(|e| RenderError::NoEgl {
+                reason: format!("{}: {e}", library.to_string_lossy()),
+            })?;
         // SAFETY: the surfaceless platform takes EGL_DEFAULT_DISPLAY (null) as its native
         // display and an empty attribute list.
         let display = unsafe {
