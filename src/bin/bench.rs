@@ -174,7 +174,9 @@ enum Command_ {
     /// process, interleaved (python/bench/pyenv_vs_gymnasium.py). Prints `pyenv_vs_gymnasium`
     /// (targets ≥ 1.3 on MuJoCo 2.2.2, ≥ 2.3 on 4.0.1). Needs the peers' environment with our
     /// package in it: `bash ../shared/peers/setup.sh` then
-    /// `~/.cache/apprentice/peers-venv/bin/pip install ./python`.
+    /// `~/.cache/apprentice/peers-venv/bin/pip install ./python` (on MuJoCo 4.0.1:
+    /// `MATURIN_PEP517_ARGS="--features mujoco4"` before the pip command); the engine measured
+    /// is the installed package's.
     Py {
         /// The ADROIT task.
         #[arg(long, default_value = "relocate")]
@@ -742,12 +744,8 @@ fn bench_py(
     rounds: usize,
     python: Option<&PathBuf>,
 ) -> Result<()> {
-    if ENGINE4 {
-        bail!(
-            "bench py measures the Python package, which is built on the default engine \
-             (MuJoCo 2.2.2); run it from the default build"
-        );
-    }
+    // The engine measured is the installed package's (printed by the script), whichever
+    // engine this binary was built on.
     let python = peer_python(python);
     if !python.is_file() {
         bail!(
