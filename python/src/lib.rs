@@ -23,14 +23,15 @@ use apprentice::task::adroit::{Adroit, AdroitKind};
 use apprentice::task::cartpole::Cartpole;
 use apprentice::task::peg::{Peg, PegKind};
 use apprentice::task::pendulum::Pendulum;
+use apprentice::task::reach::DmpArmTask;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The task names the package knows.
-const TASKS: [&str; 8] = [
-    "pendulum", "cartpole", "peg2d", "peg3d", "relocate", "door", "hammer", "pen",
+const TASKS: [&str; 9] = [
+    "pendulum", "cartpole", "peg2d", "peg3d", "reach", "relocate", "door", "hammer", "pen",
 ];
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
@@ -50,10 +51,13 @@ fn env_error(e: EnvError) -> PyErr {
 
 /// One task of any kind.
 #[derive(Clone)]
+// One per environment object: the size of the largest task is no concern.
+#[allow(clippy::large_enum_variant)]
 enum AnyTask {
     Pendulum(Pendulum),
     Cartpole(Cartpole),
     Peg(Peg),
+    Reach(DmpArmTask),
     Adroit(Adroit),
 }
 
@@ -64,6 +68,7 @@ macro_rules! dispatch {
             $enum::Pendulum($t) => $body,
             $enum::Cartpole($t) => $body,
             $enum::Peg($t) => $body,
+            $enum::Reach($t) => $body,
             $enum::Adroit($t) => $body,
         }
     };
@@ -84,6 +89,7 @@ impl AnyTask {
             "peg2d" => {
                 AnyTask::Peg(Peg::new(PegKind::Planar, model_of(name)?).map_err(value_error)?)
             }
+            "reach" => AnyTask::Reach(DmpArmTask::standard(model_of(name)?).map_err(value_error)?),
             "peg3d" => {
                 AnyTask::Peg(Peg::new(PegKind::Arm3d, model_of(name)?).map_err(value_error)?)
             }
@@ -112,6 +118,7 @@ enum AnyVec {
     Pendulum(VecEnv<Pendulum>),
     Cartpole(VecEnv<Cartpole>),
     Peg(VecEnv<Peg>),
+    Reach(VecEnv<DmpArmTask>),
     Adroit(VecEnv<Adroit>),
 }
 
@@ -121,6 +128,7 @@ impl AnyVec {
             AnyTask::Pendulum(t) => AnyVec::Pendulum(VecEnv::new(t, count)?),
             AnyTask::Cartpole(t) => AnyVec::Cartpole(VecEnv::new(t, count)?),
             AnyTask::Peg(t) => AnyVec::Peg(VecEnv::new(t, count)?),
+            AnyTask::Reach(t) => AnyVec::Reach(VecEnv::new(t, count)?),
             AnyTask::Adroit(t) => AnyVec::Adroit(VecEnv::new(t, count)?),
         })
     }
@@ -183,7 +191,7 @@ impl PyVecEnv {
 #[pymethods]
 impl PyVecEnv {
     /// `VecEnv(task, num_envs=1, threads=None, model=None)`: `task` one of pendulum,
-    /// cartpole, peg2d, peg3d, relocate, door, hammer, pen; `threads` worker threads (default:
+    /// cartpole, peg2d, peg3d, reach, relocate, door, hammer, pen; `threads` worker threads (default:
     /// min(num_envs, cores)); `model` an MJCF file of the same task to swap in.
     #[new]
     #[pyo3(signature = (task, num_envs = 1, threads = None, model = None))]
@@ -394,6 +402,9 @@ enum AnyEnv {
     Pendulum(TaskEnv<Pendulum>),
     Cartpole(TaskEnv<Cartpole>),
     Peg(TaskEnv<Peg>),
+    // Reach has no expert, so this is never built; `dispatch!` names every task's variant.
+    #[allow(dead_code)]
+    Reach(TaskEnv<DmpArmTask>),
     Adroit(TaskEnv<Adroit>),
 }
 
@@ -445,6 +456,11 @@ impl PyExpert {
                         "sampling",
                     )
                 }
+                AnyTask::Reach(_) => {
+                    return Err(value_error(
+                        "reach has no expert: its learners are the DMP methods (`reach dmp-learn`)",
+                    ));
+                }
                 other => {
                     if kind_name.as_deref().is_some_and(|k| k != "tvlg") {
                         return Err(value_error(format!(
@@ -457,7 +473,7 @@ impl PyExpert {
                         AnyTask::Pendulum(t) => planned_tvlg(t),
                         AnyTask::Cartpole(t) => planned_tvlg(t),
                         AnyTask::Peg(t) => planned_tvlg(t),
-                        AnyTask::Adroit(_) => unreachable!("handled above"),
+                        AnyTask::Reach(_) | AnyTask::Adroit(_) => unreachable!("handled above"),
                     }
                     .map_err(runtime_error)?;
                     let env = match other {
@@ -468,7 +484,7 @@ impl PyExpert {
                             AnyEnv::Cartpole(TaskEnv::new(t).map_err(env_error)?)
                         }
                         AnyTask::Peg(t) => AnyEnv::Peg(TaskEnv::new(t).map_err(env_error)?),
-                        AnyTask::Adroit(_) => unreachable!("handled above"),
+                        AnyTask::Reach(_) | AnyTask::Adroit(_) => unreachable!("handled above"),
                     };
                     (env, policy, "tvlg")
                 }

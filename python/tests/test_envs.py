@@ -151,6 +151,11 @@ def test_a_checkpoint_acts_and_a_garbage_one_is_refused(tmp_path):
         apprentice.Policy(str(bad))
 
 
+def test_reach_has_no_expert():
+    with pytest.raises(ValueError, match="no expert"):
+        apprentice.Expert("reach")
+
+
 def test_adroit_expert_labels_a_state():
     env = apprentice.make("relocate")
     env.reset(seed=0)

@@ -142,19 +142,6 @@ fn load_model(common: &Common) -> Result<(Model, Tracking)> {
     Ok((model, tracking))
 }
 
-/// The arm's joint positions at its reset state, one per actuator.
-fn start_positions(model: &Model) -> Result<Vec<f64>> {
-    let data = apprentice::sim::Data::new(model)?;
-    (0..model.nu())
-        .map(|a| {
-            let j = model
-                .actuator_joint(a)?
-                .with_context(|| format!("actuator {a} drives no joint"))?;
-            Ok(data.qpos()[model.joint_qpos_address(j)?])
-        })
-        .collect()
-}
-
 fn read_demo(path: &Path, dofs: usize) -> Result<(Vec<f64>, Vec<f64>)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
@@ -221,7 +208,7 @@ fn imitate(
     kernels: usize,
 ) -> Result<()> {
     let (model, tracking) = load_model(common)?;
-    let start = start_positions(&model)?;
+    let start = apprentice::task::reach::start_positions(&model)?;
     let dofs = start.len();
     let (t, q) = match demo_path {
         Some(p) => read_demo(p, dofs)?,
@@ -292,7 +279,7 @@ fn rms(a: &[f64], b: &[f64]) -> f64 {
 
 fn make_task(common: &Common, config: &Config, objective: Objective) -> Result<DmpArmTask> {
     let (model, tracking) = load_model(common)?;
-    let start = start_positions(&model)?;
+    let start = apprentice::task::reach::start_positions(&model)?;
     let goal: Vec<f64> = start.iter().map(|s| s + config.goal).collect();
     let settings = DmpSettings {
         kernels: config.kernels,

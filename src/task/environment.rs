@@ -38,6 +38,9 @@ pub enum TaskError {
         /// The model's value.
         got: usize,
     },
+    /// The task's movement primitive could not be built (the reach task's DMP).
+    #[error("the task's DMP: {0}")]
+    Dmp(#[from] crate::dmp::DmpError),
     /// The model file could not be found (the ADROIT models not fetched, say).
     #[error(transparent)]
     ModelPath(#[from] ModelPathError),

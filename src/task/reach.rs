@@ -68,7 +68,44 @@ pub struct DmpArmTask {
     ranges: Vec<Option<(f64, f64)>>,
 }
 
+/// The arm's joint positions in its reset state (`qpos0`), one per actuator.
+///
+/// Errors: [`crate::sim::SimError::ModelMismatch`] for an actuator that drives no joint.
+pub fn start_positions(model: &Model) -> SimResult<Vec<f64>> {
+    let data = Data::new(model)?;
+    (0..model.nu())
+        .map(|a| {
+            let j = model.actuator_joint(a)?.ok_or_else(|| {
+                crate::sim::SimError::ModelMismatch(format!("actuator {a} drives no joint"))
+            })?;
+            Ok(data.qpos()[model.joint_qpos_address(j)?])
+        })
+        .collect()
+}
+
 impl DmpArmTask {
+    /// The reach binary's default task on `model` (`models/reach.xml`: position actuators):
+    /// a DMP of 10 kernels per joint from the start positions to 1 rad further on every
+    /// joint over 1 s, 5 physics steps per control step, the minimum-motor-command objective.
+    ///
+    /// Errors: as [`DmpArmTask::new`] and [`start_positions`]; a DMP that cannot be built.
+    pub fn standard(model: Model) -> Result<DmpArmTask, TaskError> {
+        let start = start_positions(&model)?;
+        let goal: Vec<f64> = start.iter().map(|s| s + 1.0).collect();
+        let settings = crate::dmp::discrete::DmpSettings {
+            kernels: 10,
+            ..Default::default()
+        };
+        let dmp = DiscreteDmp::new(settings, &start, &goal, 1.0)?;
+        let steps = (1.0 / model.timestep() / 5.0).round() as usize;
+        Ok(DmpArmTask::new(
+            model,
+            dmp,
+            Tracking::PositionActuators,
+            steps,
+            Objective::MinimumMotorCommand,
+        )?)
+    }
     /// The task on `model` with the DMP `dmp` (its dofs must equal the actuators, each on a
     /// hinge or slide joint), `steps` control steps of `dt = tau / steps` (a multiple of the
     /// model's timestep).
