@@ -10,11 +10,13 @@
 //! - [`mpc`]: MPC settings and the disturbance schedule (pushes, sensor noise);
 //! - [`sampling`]: predictive sampling over control spaces (hand synergies);
 //! - [`tvlg`]: time-varying linear-Gaussian controllers (act, sample, save, load);
+//! - [`dynamics`]: fitted time-varying linear-Gaussian dynamics under a GMM prior (GPS);
 //! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
 
 pub mod boxqp;
 pub mod cost;
+pub mod dynamics;
 pub mod ilqg;
 pub mod linalg;
 pub mod mpc;

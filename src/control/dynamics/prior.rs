@@ -1,0 +1,412 @@
+//! The dynamics prior: a Gaussian mixture over the transitions y = [x_t; u_t; x_{t+1}] of the
+//! most recent trajectories, turned into a normal-inverse-Wishart prior per time step.
+//!
+//! ```text
+//! clusters K = clamp(⌊points / min_samples_per_cluster⌋, 2, max_clusters)
+//! EM ≤ em_iterations: E: r_ik ∝ w_k N(y_i | μ_k, Σ_k);  M: w_k = mean_i r_ik, μ_k, Σ_k + 1e-6 I
+//!   first fit (or K changed): random hard assignment, Σ_k = cov(all points) / K + 2e-6 I,
+//!   equal masses; later fits warm-start from the previous clusters;
+//!   a cluster whose mass falls under 1e-4 / K restarts from the data's mean and covariance;
+//!   stop when the log-likelihood falls or changes by under 1e-5 of its magnitude.
+//! prior at step t from the N query points y_i:  w_k = mean_i r_ik,  μ0 = Σ w_k μ_k,
+//!   Σ0 = Σ w_k [Σ_k + (μ_k − μ0)(μ_k − μ0)ᵀ],  m = strength,
+//!   n0 = strength · max(0, 1 − (D + 2) / N_gmm),  Φ = strength · Σ0
+//! ```
+//! (D = 2 dx + du; N_gmm the points at the last re-initialization.) Defaults are the MuJoCo peg
+//! examples' of cbfinn/gps (its general defaults: 20 samples per cluster, 50 clusters).
+
+use std::collections::VecDeque;
+
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+
+use super::{DynamicsError, Samples};
+
+/// A normal-inverse-Wishart prior on one step's transition moments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NiwPrior {
+    /// μ0 (D = 2 dx + du).
+    pub mean: DVector<f64>,
+    /// Φ (D × D).
+    pub phi: DMatrix<f64>,
+    /// Strength of the mean (pseudo-samples).
+    pub m: f64,
+    /// Strength of the covariance (pseudo-samples).
+    pub n0: f64,
+}
+
+/// Settings of [`DynamicsPrior`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GmmSettings {
+    /// Transition points per cluster (default 40).
+    pub min_samples_per_cluster: usize,
+    /// At most this many clusters (default 20; at least 2).
+    pub max_clusters: usize,
+    /// Trajectories kept, the most recent (default 20).
+    pub max_trajectories: usize,
+    /// Pseudo-samples the prior counts as (default 1).
+    pub strength: f64,
+    /// EM iterations at most (default 100).
+    pub em_iterations: usize,
+}
+
+impl Default for GmmSettings {
+    fn default() -> Self {
+        GmmSettings {
+            min_samples_per_cluster: 40,
+            max_clusters: 20,
+            max_trajectories: 20,
+            strength: 1.0,
+            em_iterations: 100,
+        }
+    }
+}
+
+impl GmmSettings {
+    /// Errors: [`DynamicsError::Settings`] naming a zero count, fewer than 2 clusters or a
+    /// non-positive strength.
+    pub fn validate(&self) -> Result<(), DynamicsError> {
+        let bad = |m: String| Err(DynamicsError::Settings(m));
+        if self.min_samples_per_cluster == 0 {
+            return bad("min_samples_per_cluster 0 (expected at least 1)".into());
+        }
+        if self.max_clusters < 2 {
+            return bad(format!(
+                "max_clusters {} (expected at least 2)",
+                self.max_clusters
+            ));
+        }
+        if self.max_trajectories == 0 {
+            return bad("max_trajectories 0 (expected at least 1)".into());
+        }
+        if !(self.strength.is_finite() && self.strength > 0.0) {
+            return bad(format!(
+                "strength {} (expected a finite value > 0)",
+                self.strength
+            ));
+        }
+        if self.em_iterations == 0 {
+            return bad("em_iterations 0 (expected at least 1)".into());
+        }
+        Ok(())
+    }
+}
+
+/// A Gaussian mixture with its covariances' Cholesky factors.
+#[derive(Debug, Clone)]
+struct Gmm {
+    log_weights: Vec<f64>,
+    means: Vec<DVector<f64>>,
+    covs: Vec<DMatrix<f64>>,
+    lowers: Vec<DMatrix<f64>>,
+    log_dets: Vec<f64>,
+}
+
+fn log_sum_exp(v: &[f64]) -> f64 {
+    let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    if !max.is_finite() {
+        return max;
+    }
+    max + v.iter().map(|x| (x - max).exp()).sum::<f64>().ln()
+}
+
+/// The Cholesky factor of `cov`, adding to its diagonal until it is positive definite.
+fn factor(mut cov: DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>, f64) {
+    let mut jitter = 1e-9;
+    loop {
+        if let Some(c) = cov.clone().cholesky() {
+            let l = c.l();
+            let log_det = 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
+            return (cov, l, log_det);
+        }
+        for i in 0..cov.nrows() {
+            cov[(i, i)] += jitter;
+        }
+        jitter *= 10.0;
+    }
+}
+
+fn moments(points: &[DVector<f64>], weights: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
+    let d = points[0].len();
+    let total: f64 = weights.iter().sum::<f64>().max(1e-300);
+    let mean = points
+        .iter()
+        .zip(weights)
+        .fold(DVector::zeros(d), |acc, (p, w)| acc + p * *w)
+        / total;
+    let cov = points
+        .iter()
+        .zip(weights)
+        .fold(DMatrix::zeros(d, d), |acc, (p, w)| {
+            let c = p - &mean;
+            acc + (&c * c.transpose()) * *w
+        })
+        / total;
+    (mean, cov)
+}
+
+impl Gmm {
+    fn from_parts(weights: Vec<f64>, means: Vec<DVector<f64>>, covs: Vec<DMatrix<f64>>) -> Gmm {
+        let mut gmm = Gmm {
+            log_weights: weights.iter().map(|w| w.max(1e-300).ln()).collect(),
+            means,
+            covs: Vec::new(),
+            lowers: Vec::new(),
+            log_dets: Vec::new(),
+        };
+        for cov in covs {
+            let (cov, l, log_det) = factor(cov);
+            gmm.covs.push(cov);
+            gmm.lowers.push(l);
+            gmm.log_dets.push(log_det);
+        }
+        gmm
+    }
+
+    fn clusters(&self) -> usize {
+        self.means.len()
+    }
+
+    /// log w_k + log N(y | μ_k, Σ_k) for every k.
+    fn joint_log(&self, y: &DVector<f64>) -> Vec<f64> {
+        let d = y.len() as f64;
+        (0..self.clusters())
+            .map(|k| {
+                let diff = y - &self.means[k];
+                let z = self.lowers[k]
+                    .solve_lower_triangular(&diff)
+                    .unwrap_or_else(|| DVector::from_element(diff.len(), f64::INFINITY));
+                self.log_weights[k]
+                    - 0.5
+                        * (d * (2.0 * std::f64::consts::PI).ln()
+                            + self.log_dets[k]
+                            + z.norm_squared())
+            })
+            .collect()
+    }
+
+    /// Responsibilities (rows: points) and the total log-likelihood.
+    fn responsibilities(&self, points: &[DVector<f64>]) -> (Vec<Vec<f64>>, f64) {
+        let mut ll = 0.0;
+        let r = points
+            .iter()
+            .map(|y| {
+                let j = self.joint_log(y);
+                let norm = log_sum_exp(&j);
+                ll += norm;
+                j.iter().map(|v| (v - norm).exp()).collect()
+            })
+            .collect();
+        (r, ll)
+    }
+
+    /// EM from `init` (or a random hard assignment into `k` clusters).
+    fn em(
+        points: &[DVector<f64>],
+        k: usize,
+        init: Option<Gmm>,
+        iterations: usize,
+        rng: &mut impl Rng,
+    ) -> Gmm {
+        let n = points.len();
+        let d = points[0].len();
+        let (data_mean, data_cov) = moments(points, &vec![1.0; n]);
+        let mut gmm = match init {
+            Some(g) if g.clusters() == k => g,
+            _ => {
+                let assignment: Vec<usize> = (0..n).map(|_| rng.random_range(0..k)).collect();
+                let base = &data_cov / k as f64 + DMatrix::identity(d, d) * 2e-6;
+                let means = (0..k)
+                    .map(|c| {
+                        let w: Vec<f64> = assignment.iter().map(|&a| f64::from(a == c)).collect();
+                        if w.iter().sum::<f64>() > 0.0 {
+                            moments(points, &w).0
+                        } else {
+                            points[rng.random_range(0..n)].clone()
+                        }
+                    })
+                    .collect();
+                Gmm::from_parts(vec![1.0 / k as f64; k], means, vec![base; k])
+            }
+        };
+        let mut previous = f64::NEG_INFINITY;
+        for _ in 0..iterations {
+            let (r, ll) = gmm.responsibilities(points);
+            if ll < previous || (ll - previous).abs() < 1e-5 * previous.abs() {
+                break;
+            }
+            previous = ll;
+            let mut weights = Vec::with_capacity(k);
+            let mut means = Vec::with_capacity(k);
+            let mut covs = Vec::with_capacity(k);
+            for c in 0..k {
+                let w: Vec<f64> = r.iter().map(|row| row[c]).collect();
+                let mass = w.iter().sum::<f64>() / n as f64;
+                if mass < 1e-4 / k as f64 {
+                    // A starved cluster restarts from the whole data.
+                    weights.push(1.0 / k as f64);
+                    means.push(data_mean.clone());
+                    covs.push(&data_cov + DMatrix::identity(d, d) * 1e-6);
+                    continue;
+                }
+                let (mean, cov) = moments(points, &w);
+                weights.push(mass);
+                means.push(mean);
+                covs.push(cov + DMatrix::identity(d, d) * 1e-6);
+            }
+            let total: f64 = weights.iter().sum();
+            let weights = weights.iter().map(|w| w / total).collect();
+            gmm = Gmm::from_parts(weights, means, covs);
+        }
+        gmm
+    }
+}
+
+/// The prior of one condition: the most recent trajectories and the mixture over their
+/// transitions. Feed it every iteration's samples with [`DynamicsPrior::update`]; fit with
+/// `dynamics::fit(samples, Some(&prior), …)`.
+#[derive(Debug, Clone)]
+pub struct DynamicsPrior {
+    settings: GmmSettings,
+    dx: usize,
+    du: usize,
+    steps: usize,
+    trajectories: VecDeque<(Vec<f64>, Vec<f64>)>,
+    gmm: Option<Gmm>,
+    points_at_init: usize,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl DynamicsPrior {
+    /// An empty prior for states of `dx`, actions of `du`, trajectories of `steps` steps; its
+    /// EM initializations draw from `seed`.
+    ///
+    /// Errors: [`GmmSettings::validate`]'s; [`DynamicsError::Dimension`] for dx = 0 or fewer
+    /// than 2 steps.
+    pub fn new(
+        dx: usize,
+        du: usize,
+        steps: usize,
+        settings: GmmSettings,
+        seed: u64,
+    ) -> Result<DynamicsPrior, DynamicsError> {
+        settings.validate()?;
+        if dx == 0 || steps < 2 {
+            return Err(DynamicsError::Dimension {
+                what: "prior (dx, steps)",
+                expected: 2,
+                got: dx.min(steps),
+            });
+        }
+        Ok(DynamicsPrior {
+            settings,
+            dx,
+            du,
+            steps,
+            trajectories: VecDeque::new(),
+            gmm: None,
+            points_at_init: 0,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+
+    /// Trajectories held.
+    pub fn trajectories(&self) -> usize {
+        self.trajectories.len()
+    }
+
+    /// Clusters of the current mixture (0 before the first update).
+    pub fn clusters(&self) -> usize {
+        self.gmm.as_ref().map_or(0, Gmm::clusters)
+    }
+
+    /// Adds `samples`' trajectories (dropping the oldest beyond the window) and refits the
+    /// mixture over all their transitions.
+    ///
+    /// Errors: [`Samples::check`]'s; [`DynamicsError::Dimension`] for samples of other sizes.
+    pub fn update(&mut self, samples: &Samples<'_>) -> Result<(), DynamicsError> {
+        samples.check()?;
+        if (samples.dx, samples.du, samples.steps) != (self.dx, self.du, self.steps) {
+            return Err(DynamicsError::Dimension {
+                what: "samples (dx, du, steps) against the prior's",
+                expected: self.dx * 1_000_000 + self.du * 1000 + self.steps,
+                got: samples.dx * 1_000_000 + samples.du * 1000 + samples.steps,
+            });
+        }
+        let (sx, su) = (self.steps * self.dx, self.steps * self.du);
+        for i in 0..samples.count() {
+            self.trajectories.push_back((
+                samples.x[i * sx..(i + 1) * sx].to_vec(),
+                samples.u[i * su..(i + 1) * su].to_vec(),
+            ));
+            if self.trajectories.len() > self.settings.max_trajectories {
+                self.trajectories.pop_front();
+            }
+        }
+        let (xs, us): (Vec<f64>, Vec<f64>) = (
+            self.trajectories
+                .iter()
+                .flat_map(|(x, _)| x.iter().copied())
+                .collect(),
+            self.trajectories
+                .iter()
+                .flat_map(|(_, u)| u.iter().copied())
+                .collect(),
+        );
+        let all = Samples {
+            dx: self.dx,
+            du: self.du,
+            steps: self.steps,
+            x: &xs,
+            u: &us,
+        };
+        let points: Vec<DVector<f64>> = (0..all.count())
+            .flat_map(|i| (0..self.steps - 1).map(move |t| (i, t)))
+            .map(|(i, t)| all.transition(i, t))
+            .collect();
+        let k = (points.len() / self.settings.min_samples_per_cluster)
+            .clamp(2, self.settings.max_clusters)
+            .min(points.len().max(1));
+        let previous = self.gmm.take();
+        if previous.as_ref().is_none_or(|g| g.clusters() != k) {
+            self.points_at_init = points.len();
+        }
+        self.gmm = Some(Gmm::em(
+            &points,
+            k,
+            previous,
+            self.settings.em_iterations,
+            &mut self.rng,
+        ));
+        Ok(())
+    }
+
+    /// The prior for a step whose transitions are `points` (None before the first update).
+    pub fn evaluate(&self, points: &[DVector<f64>]) -> Option<NiwPrior> {
+        let gmm = self.gmm.as_ref()?;
+        if points.is_empty() {
+            return None;
+        }
+        let (r, _) = gmm.responsibilities(points);
+        let k = gmm.clusters();
+        let mut w: Vec<f64> = (0..k)
+            .map(|c| r.iter().map(|row| row[c]).sum::<f64>() / points.len() as f64)
+            .collect();
+        let total: f64 = w.iter().sum::<f64>().max(1e-300);
+        w.iter_mut().for_each(|v| *v /= total);
+        let d = points[0].len();
+        let mean = (0..k).fold(DVector::zeros(d), |acc, c| acc + &gmm.means[c] * w[c]);
+        let sigma = (0..k).fold(DMatrix::zeros(d, d), |acc, c| {
+            let diff = &gmm.means[c] - &mean;
+            acc + (&gmm.covs[c] + &diff * diff.transpose()) * w[c]
+        });
+        let s = self.settings.strength;
+        let n_gmm = self.points_at_init.max(1) as f64;
+        Some(NiwPrior {
+            mean,
+            phi: sigma * s,
+            m: s,
+            n0: s * (1.0 - (d as f64 + 2.0) / n_gmm).max(0.0),
+        })
+    }
+}
