@@ -11,6 +11,7 @@
 //! - [`sampling`]: predictive sampling over control spaces (hand synergies);
 //! - [`tvlg`]: time-varying linear-Gaussian controllers (act, sample, save, load);
 //! - [`dynamics`]: fitted time-varying linear-Gaussian dynamics under a GMM prior (GPS);
+//! - [`lqg_kl`]: the KL-constrained LQG step of guided policy search (dual search on η);
 //! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
 
@@ -19,6 +20,7 @@ pub mod cost;
 pub mod dynamics;
 pub mod ilqg;
 pub mod linalg;
+pub mod lqg_kl;
 pub mod mpc;
 pub mod norm;
 pub mod planner;

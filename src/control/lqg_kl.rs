@@ -1,0 +1,431 @@
+//! The KL-constrained LQG step of guided policy search: under fitted linear-Gaussian dynamics
+//! and a quadratic cost, the linear-Gaussian controller p that minimizes the expected cost
+//! while staying within a KL divergence ε of a reference controller p̄ (the previous one, or
+//! a policy's linearization).
+//!
+//! Levine & Abbeel, NIPS 2014, §3; the dual search and the surrogate as in cbfinn/gps's
+//! `traj_opt_lqr_python` (facts: ../shared/specs/gps_plato.md §3).
+//!
+//! ```text
+//! min_p E_p[Σ ℓ(x_t, u_t)]   s.t.  Σ_t E_p(x_t)[ KL(p(u_t|x_t) ‖ p̄(u_t|x_t)) ] ≤ ε
+//! for a fixed η the Lagrangian is max-entropy LQG with the surrogate cost ℓ/η − log p̄(u|x):
+//!   P̄ = Σ̄⁻¹,  M̄ = [[K̄ᵀP̄K̄, −K̄ᵀP̄], [−P̄K̄, P̄]],  v̄ = [K̄ᵀP̄k̄; −P̄k̄]
+//!   C̃_t = C_t/η + M̄_t,  c̃_t = c_t/η + v̄_t
+//! backward (V_T = 0):  Q_zz = C̃ + Fᵀ V_xx F,  q_z = c̃ + Fᵀ (V_x + V_xx f)
+//!   K = −Q_uu⁻¹ Q_ux,  k = −Q_uu⁻¹ q_u,  Σ = Q_uu⁻¹,  V_xx = Q_xx + Q_xu K,  V_x = q_x + Q_xu k
+//!   (Q_uu not positive definite: the pass restarts with η + δ, δ = 1e-4 doubling; an error
+//!   at η ≥ 1e16)
+//! forward:  μ_z = [μ_x; K μ_x + k],  Σ_z = [[Σ_x, Σ_x Kᵀ], [K Σ_x, K Σ_x Kᵀ + Σ]],
+//!   μ_x' = F μ_z + f,  Σ_x' = F Σ_z Fᵀ + W
+//! KL_t = ½ [tr(P̄Σ) − du + log|Σ̄| − log|Σ| + (ΔK μ_x + Δk)ᵀ P̄ (ΔK μ_x + Δk) + tr(ΔKᵀ P̄ ΔK Σ_x)]
+//!   (ΔK = K − K̄, Δk = k − k̄; clamped at 0), summed over t
+//! dual: η in [1e-8, 1e16]; KL < ε·0.9: η_max = η, η = max(√(η_min η_max), η_max / 10);
+//!   KL > ε·1.1: η_min = η, η = min(√(η_min η_max), 10 η_min); at most 50 passes
+//! ```
+
+use nalgebra::{DMatrix, DVector};
+
+use super::dynamics::LinearGaussianDynamics;
+
+/// What can go wrong in the LQG-KL step.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LqgKlError {
+    /// The backward pass found no positive-definite Q_uu for any η up to 1e16.
+    #[error(
+        "the backward pass failed at every η up to 1e16 (time step {step}): check that the \
+         dynamics and the cost are finite and reasonably well conditioned"
+    )]
+    Diverged {
+        /// The step whose Q_uu failed last.
+        step: usize,
+    },
+    /// Sizes that do not fit (dynamics, cost and controller of different dimensions or
+    /// horizons).
+    #[error("LQG-KL step: {0}")]
+    Dimension(String),
+    /// A setting out of range.
+    #[error("LQG-KL settings: {0}")]
+    Settings(String),
+}
+
+/// A time-varying linear-Gaussian controller in absolute form: u_t ~ N(K_t x_t + k_t, Σ_t).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaussianController {
+    /// K_t (du × dx).
+    pub gain: Vec<DMatrix<f64>>,
+    /// k_t (du).
+    pub bias: Vec<DVector<f64>>,
+    /// Σ_t (du × du), positive definite.
+    pub cov: Vec<DMatrix<f64>>,
+}
+
+impl GaussianController {
+    /// Zero gains, zero bias and covariance `variance`·I over `steps` steps.
+    pub fn initial(dx: usize, du: usize, steps: usize, variance: f64) -> GaussianController {
+        GaussianController {
+            gain: vec![DMatrix::zeros(du, dx); steps],
+            bias: vec![DVector::zeros(du); steps],
+            cov: vec![DMatrix::identity(du, du) * variance; steps],
+        }
+    }
+
+    /// Time steps.
+    pub fn steps(&self) -> usize {
+        self.gain.len()
+    }
+}
+
+/// A quadratic cost per step in absolute form: ℓ_t(z) = c0_t + c_tᵀ z + ½ zᵀ C_t z, z = [x; u].
+#[derive(Debug, Clone, PartialEq)]
+pub struct QuadraticCost {
+    /// C_t ((dx + du)²).
+    pub hessian: Vec<DMatrix<f64>>,
+    /// c_t (dx + du).
+    pub gradient: Vec<DVector<f64>>,
+    /// c0_t.
+    pub constant: Vec<f64>,
+}
+
+/// Settings of [`step`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LqgKlSettings {
+    /// The KL bound ε summed over the steps (nats; > 0).
+    pub kl_target: f64,
+    /// η to start the dual search from (the last iteration's; default 1).
+    pub eta_initial: f64,
+    /// Dual iterations at most (default 50).
+    pub max_iterations: usize,
+    /// The KL is accepted within this fraction of the target (default 0.1).
+    pub tolerance: f64,
+}
+
+impl Default for LqgKlSettings {
+    fn default() -> Self {
+        LqgKlSettings {
+            kl_target: 1.0,
+            eta_initial: 1.0,
+            max_iterations: 50,
+            tolerance: 0.1,
+        }
+    }
+}
+
+impl LqgKlSettings {
+    /// Errors: [`LqgKlError::Settings`] naming a non-positive or non-finite value.
+    pub fn validate(&self) -> Result<(), LqgKlError> {
+        let positive = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(LqgKlError::Settings(format!(
+                    "{name} {v} (expected a finite value > 0)"
+                )))
+            }
+        };
+        positive("kl_target", self.kl_target)?;
+        positive("eta_initial", self.eta_initial)?;
+        positive("tolerance", self.tolerance)?;
+        if self.max_iterations == 0 {
+            return Err(LqgKlError::Settings(
+                "max_iterations 0 (expected at least 1)".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How the dual search ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LqgKlStatus {
+    /// The KL is within the tolerance of the target.
+    Converged,
+    /// The iterations ran out with the KL above the bound (cbfinn/gps's "final KL divergence
+    /// after DGD convergence is too high").
+    KlTooHigh,
+    /// The iterations ran out with the KL below the bound (a smaller step than allowed).
+    KlTooLow,
+}
+
+impl LqgKlStatus {
+    /// Whether the KL ended within the tolerance.
+    pub fn is_converged(self) -> bool {
+        self == LqgKlStatus::Converged
+    }
+}
+
+/// The result of [`step`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LqgKlOutcome {
+    /// The new controller.
+    pub controller: GaussianController,
+    /// The final η (start the next iteration's search from it).
+    pub eta: f64,
+    /// Its KL from the reference, summed over steps (nats).
+    pub kl: f64,
+    /// Backward passes run.
+    pub iterations: usize,
+    /// How the search ended.
+    pub status: LqgKlStatus,
+}
+
+/// State–action marginals of a controller under the dynamics: per step, μ_z and Σ_z.
+pub fn forward(
+    controller: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+) -> Vec<(DVector<f64>, DMatrix<f64>)> {
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    let mut mu_x = dynamics.x0_mean.clone();
+    let mut sigma_x = dynamics.x0_cov.clone();
+    let mut out = Vec::with_capacity(controller.steps());
+    for t in 0..controller.steps() {
+        let k = &controller.gain[t];
+        let mut mu = DVector::zeros(dx + du);
+        mu.rows_mut(0, dx).copy_from(&mu_x);
+        mu.rows_mut(dx, du)
+            .copy_from(&(k * &mu_x + &controller.bias[t]));
+        let mut sigma = DMatrix::zeros(dx + du, dx + du);
+        let sx_kt = &sigma_x * k.transpose();
+        sigma.view_mut((0, 0), (dx, dx)).copy_from(&sigma_x);
+        sigma.view_mut((0, dx), (dx, du)).copy_from(&sx_kt);
+        sigma
+            .view_mut((dx, 0), (du, dx))
+            .copy_from(&sx_kt.transpose());
+        sigma
+            .view_mut((dx, dx), (du, du))
+            .copy_from(&(k * &sx_kt + &controller.cov[t]));
+        if t + 1 < controller.steps() {
+            let f = &dynamics.fm[t];
+            mu_x = f * &mu + &dynamics.fv[t];
+            sigma_x = f * &sigma * f.transpose() + &dynamics.cov[t];
+            sigma_x = (&sigma_x + sigma_x.transpose()) * 0.5;
+        }
+        out.push((mu, sigma));
+    }
+    out
+}
+
+/// The Laplace estimate of a controller's expected cost: Σ_t c0 + ½ tr(C Σ_z) + ½ μ_zᵀ C μ_z
+/// + cᵀ μ_z under the forward pass.
+pub fn expected_cost(
+    controller: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+) -> f64 {
+    forward(controller, dynamics)
+        .iter()
+        .enumerate()
+        .map(|(t, (mu, sigma))| {
+            let c = &cost.hessian[t];
+            cost.constant[t]
+                + 0.5 * (c * sigma).trace()
+                + 0.5 * mu.dot(&(c * mu))
+                + cost.gradient[t].dot(mu)
+        })
+        .sum()
+}
+
+/// KL(p ‖ p̄) summed over steps under p's state marginals (each step clamped at 0).
+pub fn kl_divergence(
+    new: &GaussianController,
+    old: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+) -> f64 {
+    let dx = dynamics.dx;
+    let du = dynamics.du;
+    forward(new, dynamics)
+        .iter()
+        .enumerate()
+        .map(|(t, (mu, sigma))| {
+            let mu_x = mu.rows(0, dx);
+            let sigma_x = sigma.view((0, 0), (dx, dx));
+            let old_chol = old.cov[t].clone().cholesky();
+            let new_chol = new.cov[t].clone().cholesky();
+            let (Some(oc), Some(nc)) = (old_chol, new_chol) else {
+                return f64::INFINITY;
+            };
+            let p_old = oc.inverse();
+            let log_det = |l: &DMatrix<f64>| 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
+            let dk = &new.gain[t] - &old.gain[t];
+            let db = &new.bias[t] - &old.bias[t];
+            let mean_diff = &dk * mu_x + db;
+            let kl = 0.5
+                * ((&p_old * &new.cov[t]).trace() - du as f64 + log_det(&oc.l())
+                    - log_det(&nc.l())
+                    + mean_diff.dot(&(&p_old * &mean_diff))
+                    + (dk.transpose() * &p_old * &dk * sigma_x).trace());
+            kl.max(0.0)
+        })
+        .sum()
+}
+
+/// One backward pass at a fixed η (raised while Q_uu is not positive definite); returns the
+/// controller and the η used.
+///
+/// Errors: [`LqgKlError::Diverged`].
+pub fn backward(
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+    reference: &GaussianController,
+    eta: f64,
+) -> Result<(GaussianController, f64), LqgKlError> {
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    let steps = reference.steps();
+    // The quadratic and linear coefficients of −log p̄(u|x) per step.
+    let penalties: Vec<(DMatrix<f64>, DVector<f64>)> = (0..steps)
+        .map(|t| {
+            let p = reference.cov[t]
+                .clone()
+                .cholesky()
+                .map_or_else(|| DMatrix::identity(du, du) * 1e12, |c| c.inverse());
+            let k = &reference.gain[t];
+            let b = &reference.bias[t];
+            let mut m = DMatrix::zeros(dx + du, dx + du);
+            let pk = &p * k;
+            m.view_mut((0, 0), (dx, dx))
+                .copy_from(&(k.transpose() * &pk));
+            m.view_mut((0, dx), (dx, du)).copy_from(&(-pk.transpose()));
+            m.view_mut((dx, 0), (du, dx)).copy_from(&(-&pk));
+            m.view_mut((dx, dx), (du, du)).copy_from(&p);
+            let mut v = DVector::zeros(dx + du);
+            v.rows_mut(0, dx).copy_from(&(pk.transpose() * b));
+            v.rows_mut(dx, du).copy_from(&(-(&p * b)));
+            (m, v)
+        })
+        .collect();
+    let (eta0, mut delta, mut eta) = (eta, 1e-4, eta);
+    loop {
+        match backward_once(dynamics, cost, &penalties, eta) {
+            Ok(c) => return Ok((c, eta)),
+            Err(step) => {
+                eta = eta0 + delta;
+                delta *= 2.0;
+                if eta >= 1e16 || !eta.is_finite() {
+                    return Err(LqgKlError::Diverged { step });
+                }
+            }
+        }
+    }
+}
+
+fn backward_once(
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+    penalties: &[(DMatrix<f64>, DVector<f64>)],
+    eta: f64,
+) -> Result<GaussianController, usize> {
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    let steps = penalties.len();
+    let mut out = GaussianController::initial(dx, du, steps, 1.0);
+    let mut v_xx = DMatrix::zeros(dx, dx);
+    let mut v_x = DVector::zeros(dx);
+    for t in (0..steps).rev() {
+        let (m, v) = &penalties[t];
+        let mut q_zz = &cost.hessian[t] / eta + m;
+        let mut q_z = &cost.gradient[t] / eta + v;
+        if t + 1 < steps {
+            let f = &dynamics.fm[t];
+            q_zz += f.transpose() * &v_xx * f;
+            q_z += f.transpose() * (&v_x + &v_xx * &dynamics.fv[t]);
+        }
+        q_zz = (&q_zz + q_zz.transpose()) * 0.5;
+        let q_uu = q_zz.view((dx, dx), (du, du)).into_owned();
+        let q_ux = q_zz.view((dx, 0), (du, dx)).into_owned();
+        let q_xx = q_zz.view((0, 0), (dx, dx)).into_owned();
+        let q_u = q_z.rows(dx, du).into_owned();
+        let q_x = q_z.rows(0, dx).into_owned();
+        if q_uu.iter().any(|v| !v.is_finite()) {
+            return Err(t);
+        }
+        let chol = q_uu.clone().cholesky().ok_or(t)?;
+        let gain = -chol.solve(&q_ux);
+        let bias = -chol.solve(&q_u);
+        let cov = chol.inverse();
+        v_xx = &q_xx + q_ux.transpose() * &gain;
+        v_xx = (&v_xx + v_xx.transpose()) * 0.5;
+        v_x = &q_x + q_ux.transpose() * &bias;
+        out.gain[t] = gain;
+        out.bias[t] = bias;
+        out.cov[t] = (&cov + cov.transpose()) * 0.5;
+    }
+    Ok(out)
+}
+
+fn check(
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+    reference: &GaussianController,
+) -> Result<(), LqgKlError> {
+    let steps = reference.steps();
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    let fits = dynamics.fm.len() == steps
+        && cost.hessian.len() == steps
+        && cost.gradient.len() == steps
+        && cost.constant.len() == steps
+        && reference.bias.len() == steps
+        && reference.cov.len() == steps
+        && reference.gain.iter().all(|k| k.shape() == (du, dx))
+        && cost.hessian.iter().all(|c| c.shape() == (dx + du, dx + du));
+    if fits && steps > 0 {
+        Ok(())
+    } else {
+        Err(LqgKlError::Dimension(format!(
+            "dynamics of {} steps (dx {dx}, du {du}), a cost of {} steps, a reference controller \
+             of {steps} steps: they must agree",
+            dynamics.fm.len(),
+            cost.hessian.len()
+        )))
+    }
+}
+
+/// The KL-constrained step: the dual search on η for a controller within `kl_target` of
+/// `reference` that minimizes the expected cost.
+///
+/// Errors: [`LqgKlError::Settings`], [`LqgKlError::Dimension`], [`LqgKlError::Diverged`].
+pub fn step(
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+    reference: &GaussianController,
+    settings: &LqgKlSettings,
+) -> Result<LqgKlOutcome, LqgKlError> {
+    settings.validate()?;
+    check(dynamics, cost, reference)?;
+    let target = settings.kl_target;
+    let (mut eta_min, mut eta_max) = (1e-8_f64, 1e16_f64);
+    let mut eta = settings.eta_initial.clamp(eta_min, eta_max);
+    let mut last = None;
+    for iteration in 1..=settings.max_iterations {
+        let (controller, used) = backward(dynamics, cost, reference, eta)?;
+        eta = used;
+        let kl = kl_divergence(&controller, reference, dynamics);
+        let con = kl - target;
+        if con.abs() < settings.tolerance * target {
+            return Ok(LqgKlOutcome {
+                controller,
+                eta,
+                kl,
+                iterations: iteration,
+                status: LqgKlStatus::Converged,
+            });
+        }
+        if con < 0.0 {
+            eta_max = eta;
+            eta = (eta_min * eta_max).sqrt().max(0.1 * eta_max);
+        } else {
+            eta_min = eta;
+            eta = (eta_min * eta_max).sqrt().min(10.0 * eta_min);
+        }
+        last = Some((controller, used, kl, iteration));
+    }
+    let (controller, eta, kl, iterations) = last.expect("at least one iteration");
+    Ok(LqgKlOutcome {
+        controller,
+        eta,
+        kl,
+        iterations,
+        status: if kl > target {
+            LqgKlStatus::KlTooHigh
+        } else {
+            LqgKlStatus::KlTooLow
+        },
+    })
+}

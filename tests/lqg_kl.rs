@@ -1,0 +1,142 @@
+//! The KL-constrained LQG step: it meets its KL target within 10 %, lowers the expected cost,
+//! and as η grows it returns the reference controller.
+
+use apprentice::control::dynamics::LinearGaussianDynamics;
+use apprentice::control::lqg_kl::{
+    GaussianController, LqgKlError, LqgKlSettings, QuadraticCost, backward, expected_cost,
+    kl_divergence, step,
+};
+use nalgebra::{DMatrix, DVector};
+
+const STEPS: usize = 20;
+
+/// A double integrator (position, velocity; force), dt 0.1, small process noise, started at
+/// position 1.
+fn dynamics() -> LinearGaussianDynamics {
+    let f = DMatrix::from_row_slice(2, 3, &[1.0, 0.1, 0.005, 0.0, 1.0, 0.1]);
+    LinearGaussianDynamics {
+        dx: 2,
+        du: 1,
+        fm: (0..STEPS)
+            .map(|t| {
+                if t + 1 < STEPS {
+                    f.clone()
+                } else {
+                    DMatrix::zeros(2, 3)
+                }
+            })
+            .collect(),
+        fv: vec![DVector::zeros(2); STEPS],
+        cov: vec![DMatrix::identity(2, 2) * 1e-4; STEPS],
+        x0_mean: DVector::from_row_slice(&[1.0, 0.0]),
+        x0_cov: DMatrix::identity(2, 2) * 0.01,
+    }
+}
+
+/// Position and velocity to zero, a small action cost; ten times heavier at the end.
+fn cost() -> QuadraticCost {
+    let h = |w: f64| DMatrix::from_diagonal(&DVector::from_row_slice(&[w, 0.1 * w, 0.01]));
+    QuadraticCost {
+        hessian: (0..STEPS)
+            .map(|t| if t + 1 == STEPS { h(10.0) } else { h(1.0) })
+            .collect(),
+        gradient: vec![DVector::zeros(3); STEPS],
+        constant: vec![0.0; STEPS],
+    }
+}
+
+fn reference() -> GaussianController {
+    GaussianController::initial(2, 1, STEPS, 1.0)
+}
+
+#[test]
+fn the_step_meets_its_kl_target_within_10_percent_and_lowers_the_cost() {
+    let (d, c, p) = (dynamics(), cost(), reference());
+    for target in [0.5, 2.0, 10.0] {
+        let out = step(
+            &d,
+            &c,
+            &p,
+            &LqgKlSettings {
+                kl_target: target,
+                ..LqgKlSettings::default()
+            },
+        )
+        .unwrap();
+        assert!(out.status.is_converged(), "{target}: {:?}", out.status);
+        assert!(
+            (out.kl - target).abs() <= 0.1 * target,
+            "target {target}: KL {} after {} passes (η {})",
+            out.kl,
+            out.iterations,
+            out.eta
+        );
+        // The reported KL is the controller's.
+        let kl = kl_divergence(&out.controller, &p, &d);
+        assert!((kl - out.kl).abs() < 1e-9);
+        let (before, after) = (
+            expected_cost(&p, &d, &c),
+            expected_cost(&out.controller, &d, &c),
+        );
+        eprintln!(
+            "target {target}: KL {:.3}, η {:.3e}, cost {before:.3} → {after:.3}",
+            out.kl, out.eta
+        );
+        assert!(after < before, "target {target}: cost {before} → {after}");
+    }
+}
+
+#[test]
+fn as_eta_grows_the_step_returns_the_reference_controller() {
+    let (d, c) = (dynamics(), cost());
+    // A reference with some feedback, bias and its own covariance.
+    let mut p = reference();
+    for t in 0..STEPS {
+        p.gain[t] = DMatrix::from_row_slice(1, 2, &[-0.5, -0.2]);
+        p.bias[t] = DVector::from_row_slice(&[0.1]);
+        p.cov[t] = DMatrix::from_row_slice(1, 1, &[0.3]);
+    }
+    let mut previous = f64::INFINITY;
+    for eta in [1.0, 1e2, 1e4, 1e6, 1e8] {
+        let (new, used) = backward(&d, &c, &p, eta).unwrap();
+        assert_eq!(used, eta);
+        let kl = kl_divergence(&new, &p, &d);
+        assert!(kl <= previous + 1e-12, "η {eta}: KL {kl} after {previous}");
+        previous = kl;
+    }
+    let (new, _) = backward(&d, &c, &p, 1e8).unwrap();
+    for t in 0..STEPS {
+        assert!((&new.gain[t] - &p.gain[t]).norm() < 1e-5, "gain {t}");
+        assert!((&new.bias[t] - &p.bias[t]).norm() < 1e-5, "bias {t}");
+        assert!((&new.cov[t] - &p.cov[t]).norm() < 1e-5, "cov {t}");
+    }
+    assert!(previous < 1e-8, "KL at η 1e8: {previous}");
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let (d, c, p) = (dynamics(), cost(), reference());
+    let short = GaussianController::initial(2, 1, STEPS - 1, 1.0);
+    assert!(matches!(
+        step(&d, &c, &short, &LqgKlSettings::default()),
+        Err(LqgKlError::Dimension(_))
+    ));
+    let e = step(
+        &d,
+        &c,
+        &p,
+        &LqgKlSettings {
+            kl_target: f64::NAN,
+            ..LqgKlSettings::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("kl_target NaN"), "{e}");
+    // A cost whose action block is NaN: no η repairs it.
+    let mut bad = cost();
+    bad.hessian[3][(2, 2)] = f64::NAN;
+    assert!(matches!(
+        step(&d, &bad, &p, &LqgKlSettings::default()),
+        Err(LqgKlError::Diverged { .. })
+    ));
+}
