@@ -140,3 +140,40 @@ fn bad_input_is_an_error() {
         Err(LqgKlError::Diverged { .. })
     ));
 }
+
+#[test]
+fn init_lqr_holds_the_start_with_about_its_variance_and_init_pd_servoes_to_it() {
+    use apprentice::control::lqg_kl::{InitLqrSettings, init_lqr, init_pd};
+    let x0 = [0.3, -0.2, 0.0, 0.0, 5.0]; // two joints, their velocities, one other entry
+    let c = init_lqr(&x0, 2, 30, &InitLqrSettings::new(0.05)).unwrap();
+    // At x0 the action is about zero, and the covariance ≈ init_var·I, slightly smaller.
+    for t in 0..30 {
+        let u = &c.gain[t] * DVector::from_row_slice(&x0) + &c.bias[t];
+        assert!(u.norm() < 1e-9, "step {t}: u(x0) = {u}");
+        for j in 0..2 {
+            let v = c.cov[t][(j, j)];
+            assert!(v > 0.9 && v <= 1.0, "step {t}: Σ[{j},{j}] = {v}");
+        }
+    }
+    // Displaced from x0 it pushes back.
+    let away = DVector::from_row_slice(&[0.8, -0.2, 0.0, 0.0, 5.0]);
+    assert!((&c.gain[0] * away + &c.bias[0])[0] < 0.0);
+    let pd = init_pd(&x0, 2, 10, 10.0, 0.01, 10.0).unwrap();
+    let u = &pd.gain[0] * DVector::from_row_slice(&x0) + &pd.bias[0];
+    assert!(u.norm() < 1e-12);
+    assert_eq!(pd.cov[0][(1, 1)], 10.0);
+    assert!(init_pd(&x0, 3, 10, 10.0, 0.01, 10.0).is_err(), "dx < 2 du");
+}
+
+#[test]
+fn the_step_size_rule() {
+    use apprentice::control::lqg_kl::step_multiplier;
+    // Actual as predicted: the model was right, grow (ratio I/(2·(I − I)) → clipped at 5).
+    assert_eq!(step_multiplier(1.0, 1.0, 1.0, 0.01, 10.0), 5.0);
+    // No actual improvement: ratio ½.
+    assert!((step_multiplier(1.0, 1.0, 0.0, 0.01, 10.0) - 0.5).abs() < 1e-12);
+    // Worse than before: shrink, at most ×0.1; never under the floor.
+    assert!((step_multiplier(1.0, 1.0, -100.0, 0.01, 10.0) - 0.1).abs() < 1e-12);
+    assert_eq!(step_multiplier(0.05, 1.0, -100.0, 0.01, 10.0), 0.01);
+    assert_eq!(step_multiplier(4.0, 1.0, 1.0, 0.01, 10.0), 10.0);
+}
