@@ -15,7 +15,7 @@ use apprentice::cli::planning::PlanningConfig;
 use apprentice::env::{
     Env, EnvError, EnvState, EpisodeStart, Policy, PolicyError, PolicyInput, TaskEnv, VecEnv,
 };
-use apprentice::learn::experts::{PlannedExperts, SamplingExpert, TvlgExpert};
+use apprentice::learn::experts::{ExpertKind, PlannedExperts, SamplingExpert, TvlgExpert};
 use apprentice::nn::{GaussianPolicy, PolicyWorkspace};
 use apprentice::sim::Model;
 use apprentice::task::Task;
@@ -408,24 +408,86 @@ enum AnyEnv {
     Adroit(TaskEnv<Adroit>),
 }
 
-fn planned_tvlg<T: apprentice::task::PlanningTask>(
-    task: &T,
-) -> Result<Box<dyn Policy + Send>, String> {
+/// A boxed policy borrowing for `'a` (what `PlannedExperts::policy` returns).
+type PolicyBox<'a> = Box<dyn Policy + Send + 'a>;
+
+/// The MPC expert of a planning task held together with the experts (plans, tasks) it
+/// borrows: one self-referential cell per task type (`self_cell` takes no generics).
+macro_rules! mpc_cell {
+    ($cell:ident, $task:ty) => {
+        self_cell::self_cell!(
+            struct $cell {
+                owner: PlannedExperts<$task>,
+                #[covariant]
+                dependent: PolicyBox,
+            }
+        );
+
+        impl Policy for $cell {
+            fn name(&self) -> String {
+                self.borrow_dependent().name()
+            }
+            fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+                self.with_dependent_mut(|_, p| p.begin(start))
+            }
+            fn act(
+                &mut self,
+                input: &PolicyInput<'_>,
+                action: &mut [f64],
+            ) -> Result<(), PolicyError> {
+                self.with_dependent_mut(|_, p| p.act(input, action))
+            }
+        }
+    };
+}
+
+mpc_cell!(PendulumMpc, Pendulum);
+mpc_cell!(CartpoleMpc, Cartpole);
+mpc_cell!(PegMpc, Peg);
+
+/// The planned experts of a planning task (iLQG plans per condition, planned now).
+fn planned<T: apprentice::task::PlanningTask>(task: &T) -> Result<PlannedExperts<T>, String> {
     let config = PlanningConfig::defaults_for(task);
-    let experts = PlannedExperts::plan(
+    PlannedExperts::plan(
         task,
         config.ilqg,
         config.covariance_scale,
         config.mpc,
         |_, _| {},
     )
-    .map_err(|e| e.to_string())?;
-    // The TVLG expert owns its controllers and model copy (PlannedExperts::policy would
-    // borrow the experts).
+    .map_err(|e| e.to_string())
+}
+
+/// The TVLG expert (owns its controllers and a model copy).
+fn planned_tvlg<T: apprentice::task::PlanningTask>(
+    task: &T,
+) -> Result<Box<dyn Policy + Send>, String> {
+    let experts = planned(task)?;
     let controllers = experts.controllers().to_vec();
     Ok(Box::new(
         TvlgExpert::new(controllers, task.model()).map_err(|e| e.to_string())?,
     ))
+}
+
+/// The MPC expert (iLQG MPC from every state, warm-started by the offline plans).
+fn planned_mpc(task: &AnyTask) -> Result<Box<dyn Policy + Send>, String> {
+    let mpc = |e: &PolicyError| e.to_string();
+    Ok(match task {
+        AnyTask::Pendulum(t) => Box::new(
+            PendulumMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc))
+                .map_err(|e| mpc(&e))?,
+        ),
+        AnyTask::Cartpole(t) => Box::new(
+            CartpoleMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc))
+                .map_err(|e| mpc(&e))?,
+        ),
+        AnyTask::Peg(t) => Box::new(
+            PegMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc)).map_err(|e| mpc(&e))?,
+        ),
+        AnyTask::Reach(_) | AnyTask::Adroit(_) => {
+            return Err("not a planning task".into());
+        }
+    })
 }
 
 impl PyExpert {
@@ -462,18 +524,28 @@ impl PyExpert {
                     ));
                 }
                 other => {
-                    if kind_name.as_deref().is_some_and(|k| k != "tvlg") {
-                        return Err(value_error(format!(
-                            "the {name} expert from Python is `tvlg` (the offline iLQG plans' \
-                             linear-Gaussian controllers), not {:?}",
-                            kind_name.unwrap_or_default()
-                        )));
-                    }
-                    let policy = match &other {
-                        AnyTask::Pendulum(t) => planned_tvlg(t),
-                        AnyTask::Cartpole(t) => planned_tvlg(t),
-                        AnyTask::Peg(t) => planned_tvlg(t),
-                        AnyTask::Reach(_) | AnyTask::Adroit(_) => unreachable!("handled above"),
+                    let kind = match kind_name.as_deref() {
+                        None | Some("tvlg") => "tvlg",
+                        Some("mpc") => "mpc",
+                        Some(other) => {
+                            return Err(value_error(format!(
+                                "the {name} experts are `tvlg` (the offline iLQG plans' \
+                                 linear-Gaussian controllers, the default) and `mpc` (iLQG MPC \
+                                 from every state), not {other:?}"
+                            )));
+                        }
+                    };
+                    let policy = if kind == "mpc" {
+                        planned_mpc(&other)
+                    } else {
+                        match &other {
+                            AnyTask::Pendulum(t) => planned_tvlg(t),
+                            AnyTask::Cartpole(t) => planned_tvlg(t),
+                            AnyTask::Peg(t) => planned_tvlg(t),
+                            AnyTask::Reach(_) | AnyTask::Adroit(_) => {
+                                unreachable!("handled above")
+                            }
+                        }
                     }
                     .map_err(runtime_error)?;
                     let env = match other {
@@ -486,7 +558,7 @@ impl PyExpert {
                         AnyTask::Peg(t) => AnyEnv::Peg(TaskEnv::new(t).map_err(env_error)?),
                         AnyTask::Reach(_) | AnyTask::Adroit(_) => unreachable!("handled above"),
                     };
-                    (env, policy, "tvlg")
+                    (env, policy, kind)
                 }
             };
             let action_dim = dispatch!(&env, AnyEnv, e => e.action_dim());

@@ -175,3 +175,25 @@ def test_stable_baselines3_ppo_trains_a_few_thousand_steps():
     obs, _ = env.reset(seed=0)
     action, _ = model.predict(obs, deterministic=True)
     assert env.action_space.contains(action.astype(np.float64))
+
+
+def test_the_mpc_expert_labels_its_demonstrations(tmp_path):
+    """`pendulum demos --expert mpc` (Rust) against the Python MPC expert at the replayed
+    states, labelled in order."""
+    out = tmp_path / "demos"
+    subprocess.run(
+        [binary("pendulum"), "demos", "--expert", "mpc", "--episodes", "1", "--out", str(out)],
+        check=True,
+        capture_output=True,
+    )
+    data = apprentice.load_dataset(str(out / "demos.npz"))
+    env = apprentice.make("pendulum")
+    env.reset(seed=apprentice.episode_seed(0, 0))
+    expert = apprentice.Expert("pendulum", "mpc")
+    assert expert.kind == "mpc"
+    for t in range(40):
+        label = expert.act(env.get_state(), t)
+        assert np.allclose(label, data["actions"][t], rtol=0, atol=1e-9), f"label {t}"
+        env.step(data["actions"][t])
+    with pytest.raises(ValueError, match="tvlg"):
+        apprentice.Expert("pendulum", "sampling")
