@@ -243,6 +243,27 @@ fn the_linear_gaussian_controller_reproduces_the_plan_and_round_trips() {
     }
     assert_eq!(data.qpos(), &r.final_qpos[..]);
 
+    // Its absolute form for GPS (u = K x + k): the same actions along the plan.
+    let g = apprentice::control::lqg_kl::GaussianController::from_tvlg(c).unwrap();
+    let mut data = Data::new(&model).unwrap();
+    for t in 0..c.horizon {
+        let x: Vec<f64> = data.qpos().iter().chain(data.qvel()).copied().collect();
+        let u = g.act(t, &x, &[0.0]).unwrap();
+        assert!(
+            (u[0] - r.ctrls[t]).abs() < 1e-9,
+            "knot {t}: {} against {}",
+            u[0],
+            r.ctrls[t]
+        );
+        assert!((g.cov[t][(0, 0)] - c.covariance(t)[0]).abs() < 1e-15);
+        data.control_step(&model, &[r.ctrls[t]], c.substeps)
+            .unwrap();
+    }
+    assert!(
+        g.act(0, &[0.0], &[0.0]).is_err(),
+        "a state of the wrong length"
+    );
+
     // Save / load round trip, and corrupt files are errors.
     let dir = std::env::temp_dir().join(format!("apprentice-tvlg-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

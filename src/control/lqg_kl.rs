@@ -73,6 +73,66 @@ impl GaussianController {
     pub fn steps(&self) -> usize {
         self.gain.len()
     }
+
+    /// The action at step `t` for state `x` (dx) and standard-normal `noise` (du; zeros for
+    /// the mean, or time-smoothed with [`crate::control::tvlg::smooth_noise`]):
+    /// `K x + k + L ε` with `Σ = L Lᵀ`.
+    ///
+    /// Errors: [`LqgKlError::Dimension`] for wrong lengths or a Σ_t that is not positive
+    /// definite.
+    pub fn act(&self, t: usize, x: &[f64], noise: &[f64]) -> Result<Vec<f64>, LqgKlError> {
+        let (du, dx) = self.gain[t.min(self.steps() - 1)].shape();
+        let t = t.min(self.steps() - 1);
+        if x.len() != dx || noise.len() != du {
+            return Err(LqgKlError::Dimension(format!(
+                "a state of {} and noise of {} values; the controller takes {dx} and {du}",
+                x.len(),
+                noise.len()
+            )));
+        }
+        let l = self.cov[t].clone().cholesky().ok_or_else(|| {
+            LqgKlError::Dimension(format!("Σ at step {t} is not positive definite"))
+        })?;
+        let u = &self.gain[t] * DVector::from_column_slice(x)
+            + &self.bias[t]
+            + l.l() * DVector::from_column_slice(noise);
+        Ok(u.iter().copied().collect())
+    }
+
+    /// The absolute form of an iLQG plan's controller (`ū + K (x − x̄)`, Σ its covariance),
+    /// on the state x = [qpos; qvel; act]: valid for models whose positions are their own
+    /// tangent (no free or ball joints: nq = nv).
+    ///
+    /// Errors: [`LqgKlError::Dimension`] for nq ≠ nv.
+    pub fn from_tvlg(
+        c: &crate::control::tvlg::LinearGaussianController,
+    ) -> Result<GaussianController, LqgKlError> {
+        if c.nq != c.nv {
+            return Err(LqgKlError::Dimension(format!(
+                "nq {} ≠ nv {}: quaternion joints have no absolute linear form",
+                c.nq, c.nv
+            )));
+        }
+        let (nq, nv, na, nu) = (c.nq, c.nv, c.na, c.nu);
+        let nx = 2 * nv + na;
+        let mut out = GaussianController::initial(nx, nu, c.horizon, 1.0);
+        for t in 0..c.horizon {
+            let k = DMatrix::from_row_slice(nu, nx, &c.gains[t * nu * nx..(t + 1) * nu * nx]);
+            let nominal = DVector::from_iterator(
+                nx,
+                c.qpos[t * nq..(t + 1) * nq]
+                    .iter()
+                    .chain(&c.qvel[t * nv..(t + 1) * nv])
+                    .chain(&c.act[t * na..(t + 1) * na])
+                    .copied(),
+            );
+            let ubar = DVector::from_column_slice(&c.ctrl[t * nu..(t + 1) * nu]);
+            out.bias[t] = ubar - &k * nominal;
+            out.gain[t] = k;
+            out.cov[t] = DMatrix::from_row_slice(nu, nu, &c.covariance(t));
+        }
+        Ok(out)
+    }
 }
 
 /// A quadratic cost per step in absolute form: ℓ_t(z) = c0_t + c_tᵀ z + ½ zᵀ C_t z, z = [x; u].
