@@ -177,3 +177,86 @@ fn the_step_size_rule() {
     assert_eq!(step_multiplier(0.05, 1.0, -100.0, 0.01, 10.0), 0.01);
     assert_eq!(step_multiplier(4.0, 1.0, 1.0, 0.01, 10.0), 10.0);
 }
+
+#[test]
+fn the_sample_cost_quadratization_reproduces_the_cost_at_the_samples() {
+    use apprentice::control::lqg_kl::quadratize_samples;
+    use apprentice::sim::linearize::{FdSettings, Linearization, Linearizer, Residual};
+    use apprentice::sim::{Data, Model};
+    use apprentice::task::PlanningTask;
+    use apprentice::task::pendulum::Pendulum;
+    let model = Model::from_xml_path(apprentice::models::path("pendulum")).unwrap();
+    let task = Pendulum::new(model).unwrap();
+    let mut problem = task.problem().unwrap();
+    let steps = 15;
+    // Two sampled trajectories under different constant torques.
+    let (mut states, mut ctrls) = (Vec::new(), Vec::new());
+    for torque in [0.5, -1.2] {
+        let mut data = Data::new(problem.model).unwrap();
+        data.restore_state(problem.model, &problem.initial_state)
+            .unwrap();
+        let (mut xs, mut us) = (Vec::new(), Vec::new());
+        for _ in 0..steps {
+            xs.push(data.state());
+            us.push(torque);
+            data.control_step(problem.model, &[torque], problem.substeps)
+                .unwrap();
+        }
+        states.push(xs);
+        ctrls.push(us);
+    }
+    let fd = FdSettings::default();
+    let one = quadratize_samples(&mut problem, fd, &states[..1], &ctrls[..1]).unwrap();
+    let both = quadratize_samples(&mut problem, fd, &states, &ctrls).unwrap();
+    // The cost of sample 0 at its own points, from the residuals.
+    let mut lin = Linearizer::new(problem.model, fd).unwrap();
+    let mut running = Linearization::new(problem.model, problem.running_residual.dim());
+    for t in 0..steps {
+        let x = &states[0][t];
+        let z = DVector::from_iterator(
+            3,
+            x.qpos.iter().chain(&x.qvel).copied().chain([ctrls[0][t]]),
+        );
+        lin.linearize(
+            problem.model,
+            x,
+            &ctrls[0][t..t + 1],
+            &problem.running_residual,
+            &mut running,
+        )
+        .unwrap();
+        let mut cost = problem.running.value(&running.residual);
+        if t + 1 == steps {
+            let mut terminal = Linearization::new(problem.model, problem.terminal_residual.dim());
+            lin.linearize(
+                problem.model,
+                x,
+                &ctrls[0][t..t + 1],
+                &problem.terminal_residual,
+                &mut terminal,
+            )
+            .unwrap();
+            cost += problem.terminal.value(&terminal.residual);
+        }
+        let q = one.constant[t] + one.gradient[t].dot(&z) + 0.5 * z.dot(&(&one.hessian[t] * &z));
+        assert!(
+            (q - cost).abs() < 1e-9 * cost.abs().max(1.0),
+            "step {t}: {q} against {cost}"
+        );
+        let h = &one.hessian[t];
+        assert!((h - h.transpose()).norm() < 1e-12, "symmetric");
+        assert!(
+            h.clone().symmetric_eigenvalues().min() > -1e-9,
+            "Gauss-Newton: PSD"
+        );
+    }
+    // Averaging: the mean of the two single-sample quadratics.
+    let other = quadratize_samples(&mut problem, fd, &states[1..], &ctrls[1..]).unwrap();
+    for t in 0..steps {
+        let mean = (&one.hessian[t] + &other.hessian[t]) * 0.5;
+        assert!((&both.hessian[t] - mean).norm() < 1e-12);
+        assert!((both.constant[t] - 0.5 * (one.constant[t] + other.constant[t])).abs() < 1e-9);
+    }
+    // Ragged samples are refused.
+    assert!(quadratize_samples(&mut problem, fd, &states, &ctrls[..1]).is_err());
+}

@@ -680,3 +680,132 @@ pub fn step_multiplier(
     };
     (multiplier * ratio).clamp(min_multiplier, max_multiplier)
 }
+
+/// The quadratic cost of a [`crate::control::problem::Problem`] around sampled trajectories,
+/// in absolute form and averaged over the samples: at each sample's (x̂, û) the Gauss-Newton
+/// quadratization ℓ, ℓ_z, ℓ_zz (residual Jacobians by finite differences) becomes
+/// `C = ℓ_zz, c = ℓ_z − ℓ_zz ẑ, c0 = ℓ − ℓ_zᵀ ẑ + ½ ẑᵀ ℓ_zz ẑ`. Step t < T − 1 carries the
+/// running cost; the last step the running cost plus the terminal cost of its state (the
+/// samples hold no state after it). The state is z's x = [qpos; qvel; act], which is the
+/// linearization's tangent state only without free or ball joints (nq = nv).
+///
+/// `states[i][t]` and `ctrls[i]` (T × nu) are sample i's states and controls.
+///
+/// Errors: [`LqgKlError::Dimension`] for nq ≠ nv, no samples or ragged samples; the
+/// simulation's errors as [`LqgKlError::Dimension`] with its message.
+pub fn quadratize_samples<
+    R: crate::sim::linearize::Residual,
+    RT: crate::sim::linearize::Residual,
+>(
+    problem: &mut crate::control::problem::Problem<'_, R, RT>,
+    fd: crate::sim::linearize::FdSettings,
+    states: &[Vec<crate::sim::State>],
+    ctrls: &[Vec<f64>],
+) -> Result<QuadraticCost, LqgKlError> {
+    use crate::sim::linearize::{Linearization, Linearizer};
+    let model = problem.model;
+    let s = model.sizes();
+    let sim = |e: crate::sim::SimError| LqgKlError::Dimension(e.to_string());
+    if s.nq != s.nv {
+        return Err(LqgKlError::Dimension(format!(
+            "nq {} ≠ nv {}: quaternion joints have no absolute linear form",
+            s.nq, s.nv
+        )));
+    }
+    let (nx, nu) = (s.nx(), s.nu);
+    let steps = states.first().map_or(0, Vec::len);
+    if steps == 0
+        || states.len() != ctrls.len()
+        || states.iter().any(|x| x.len() != steps)
+        || ctrls.iter().any(|u| u.len() != steps * nu)
+    {
+        return Err(LqgKlError::Dimension(format!(
+            "{} state trajectories and {} control trajectories of unequal lengths (or none)",
+            states.len(),
+            ctrls.len()
+        )));
+    }
+    let nz = nx + nu;
+    let mut out = QuadraticCost {
+        hessian: vec![DMatrix::zeros(nz, nz); steps],
+        gradient: vec![DVector::zeros(nz); steps],
+        constant: vec![0.0; steps],
+    };
+    let mut linearizer = Linearizer::new(model, fd).map_err(sim)?;
+    let mut running = Linearization::new(model, problem.running_residual.dim());
+    let mut terminal = Linearization::new(model, problem.terminal_residual.dim());
+    let (mut lx, mut lu) = (vec![0.0; nx], vec![0.0; nu]);
+    let (mut lxx, mut luu, mut lux) = (vec![0.0; nx * nx], vec![0.0; nu * nu], vec![0.0; nu * nx]);
+    let weight = 1.0 / states.len() as f64;
+    for (xs, us) in states.iter().zip(ctrls) {
+        for t in 0..steps {
+            let u = &us[t * nu..(t + 1) * nu];
+            linearizer
+                .linearize(model, &xs[t], u, &problem.running_residual, &mut running)
+                .map_err(sim)?;
+            let mut value = problem.running.quadratize(
+                &running.residual,
+                &running.rx,
+                &running.ru,
+                nx,
+                nu,
+                &mut lx,
+                &mut lu,
+                &mut lxx,
+                &mut luu,
+                &mut lux,
+            );
+            let mut h = DMatrix::zeros(nz, nz);
+            let mut g = DVector::zeros(nz);
+            for i in 0..nx {
+                g[i] = lx[i];
+                for j in 0..nx {
+                    h[(i, j)] = lxx[i * nx + j];
+                }
+            }
+            for a in 0..nu {
+                g[nx + a] = lu[a];
+                for b in 0..nu {
+                    h[(nx + a, nx + b)] = luu[a * nu + b];
+                }
+                for j in 0..nx {
+                    h[(nx + a, j)] = lux[a * nx + j];
+                    h[(j, nx + a)] = lux[a * nx + j];
+                }
+            }
+            if t + 1 == steps {
+                linearizer
+                    .linearize(model, &xs[t], u, &problem.terminal_residual, &mut terminal)
+                    .map_err(sim)?;
+                value += problem.terminal.quadratize(
+                    &terminal.residual,
+                    &terminal.rx,
+                    &[],
+                    nx,
+                    0,
+                    &mut lx,
+                    &mut [],
+                    &mut lxx,
+                    &mut [],
+                    &mut [],
+                );
+                for i in 0..nx {
+                    g[i] += lx[i];
+                    for j in 0..nx {
+                        h[(i, j)] += lxx[i * nx + j];
+                    }
+                }
+            }
+            let x = &xs[t];
+            let z = DVector::from_iterator(
+                nz,
+                x.qpos.iter().chain(&x.qvel).chain(&x.act).chain(u).copied(),
+            );
+            let hz = &h * &z;
+            out.constant[t] += weight * (value - g.dot(&z) + 0.5 * z.dot(&hz));
+            out.gradient[t] += (&g - &hz) * weight;
+            out.hessian[t] += &h * weight;
+        }
+    }
+    Ok(out)
+}
