@@ -8,13 +8,15 @@
 //! - [`dmp_policy`]: a movement primitive as a policy on the reach arm;
 //! - [`pg`]: policy gradients (REINFORCE, NPG, DAPG, PPO) with baselines and GAE;
 //! - [`bc`]: behaviour cloning; [`dagger`]: DAgger (and BC at the same label budget);
-//! - [`evaluate`]: success rate and return of a policy over evaluation episodes.
+//! - [`evaluate`]: success rate and return of a policy over evaluation episodes;
+//! - [`gps`]: guided policy search with unknown dynamics (trajectory-centric).
 
 pub mod bc;
 pub mod dagger;
 pub mod dmp_policy;
 pub mod evaluate;
 pub mod experts;
+pub mod gps;
 pub mod mpc;
 pub mod pg;
 pub mod policy;
@@ -65,6 +67,12 @@ pub enum LearnError {
     /// A setting is out of range (it names the setting and the value).
     #[error(transparent)]
     Setting(#[from] crate::settings::SettingError),
+    /// Fitting the dynamics failed (guided policy search).
+    #[error(transparent)]
+    Dynamics(#[from] crate::control::dynamics::DynamicsError),
+    /// The KL-constrained LQG step failed (guided policy search).
+    #[error(transparent)]
+    LqgKl(#[from] crate::control::lqg_kl::LqgKlError),
     /// A file of a saved run could not be written or read.
     #[error("{}: {source}", path.display())]
     Io {
