@@ -1,12 +1,12 @@
 //! Guided policy search with unknown dynamics (trajectory-centric): the sampled cost falls
-//! over iterations under the fitted dynamics and the KL-constrained steps.
+//! over iterations under the fitted dynamics and the KL-constrained steps, and the peg goes in.
 
 use apprentice::learn::gps::{GpsSettings, train};
 use apprentice::sim::Model;
 use apprentice::task::peg::{Peg, PegKind};
 
 #[test]
-fn gps_lowers_the_sampled_cost_on_peg2d() {
+fn gps_lowers_the_sampled_cost_and_inserts_the_peg_on_peg2d() {
     let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
     let task = Peg::new(PegKind::Planar, model).unwrap();
     let settings = GpsSettings {
@@ -15,8 +15,8 @@ fn gps_lowers_the_sampled_cost_on_peg2d() {
     };
     let run = train(&task, &settings, 0, |r| {
         eprintln!(
-            "iteration {}: samples {}, mean cost {:.2}, KL {:.2}, η {:.3e}, step ×{:.2}",
-            r.iteration, r.samples, r.mean_cost, r.kl, r.eta, r.step_mult
+            "iteration {}: samples {}, mean cost {:.2}, KL {:.2}, η {:.3e}, step ×{:.2}, success {}, {:?}",
+            r.iteration, r.samples, r.mean_cost, r.kl, r.eta, r.step_mult, r.success, r.measures
         )
     })
     .unwrap();
@@ -28,4 +28,6 @@ fn gps_lowers_the_sampled_cost_on_peg2d() {
         .fold(f64::INFINITY, f64::min);
     assert!(best < 0.8 * first, "first {first}, best {best}");
     assert_eq!(run.history.last().unwrap().samples, 30);
+    // The peg goes in: the noise-free rollout of the last controller meets the task's rule.
+    assert!(run.history.last().unwrap().success, "{:?}", run.history.last());
 }

@@ -99,6 +99,10 @@ pub struct GpsIteration {
     pub step_mult: f64,
     /// Whether the dual search met its KL target.
     pub converged: bool,
+    /// Whether the updated controller's noise-free rollout ends in success (the task's rule).
+    pub success: bool,
+    /// The task's measures of that rollout's final state (peg: distance to the slot floor, m).
+    pub measures: Vec<(String, f64)>,
 }
 
 /// The result of [`train`].
@@ -259,6 +263,19 @@ pub fn train<T: PlanningTask>(
             },
         )?;
         eta = outcome.eta;
+        // The updated controller without noise.
+        data.restore_state(model, &problem.initial_state)?;
+        let zeros = vec![0.0; du];
+        for t in 0..steps {
+            let mut u = outcome.controller.act(t, &state_vector(&data), &zeros)?;
+            for (j, v) in u.iter_mut().enumerate() {
+                if let Some((lo, hi)) = ranges[j] {
+                    *v = v.clamp(lo, hi);
+                }
+            }
+            data.control_step(model, &u, problem.substeps)?;
+        }
+        let final_state = data.state();
         let report = GpsIteration {
             iteration,
             samples: (iteration + 1) * n,
@@ -267,6 +284,12 @@ pub fn train<T: PlanningTask>(
             eta,
             step_mult,
             converged: outcome.status == LqgKlStatus::Converged,
+            success: task.success(&final_state),
+            measures: task
+                .measures(&final_state)
+                .into_iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
         };
         progress(&report);
         history.push(report);
