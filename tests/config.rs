@@ -6,9 +6,8 @@ mod common;
 use std::path::Path;
 
 use apprentice::cli::config::merge_text;
-use apprentice::cli::planning::{Cli, PlanningConfig, load_config, run};
+use apprentice::cli::planning::{Cli, PlanningConfig, load_config};
 use apprentice::task::peg::{Peg, PegKind};
-use apprentice::task::pendulum::Pendulum;
 use clap::Parser;
 
 fn peg2d() -> Peg {
@@ -114,17 +113,8 @@ fn a_runs_config_passed_back_reproduces_it() {
     let _ = std::fs::remove_dir_all(&dir);
     let first = dir.join("first");
     let second = dir.join("second");
-    let model = apprentice::models::path("pendulum");
     let go = |args: &[&str]| {
-        let cli = Cli::try_parse_from(args).unwrap();
-        run(
-            "pendulum",
-            model.clone(),
-            |m| Ok(Pendulum::new(m)?),
-            &cli.common,
-            &cli.command,
-        )
-        .unwrap();
+        common::run_pendulum(args).unwrap();
     };
     let first_s = first.to_str().unwrap();
     go(&[
@@ -172,7 +162,6 @@ fn a_resume_with_other_settings_is_refused_naming_them_before_anything_is_overwr
     let dir = std::env::temp_dir().join(format!("apprentice-resume-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.to_str().unwrap().to_string();
-    let model = apprentice::models::path("pendulum");
     let go = |extra: &[&str]| {
         let mut args = vec![
             "pendulum",
@@ -185,14 +174,7 @@ fn a_resume_with_other_settings_is_refused_naming_them_before_anything_is_overwr
             &out,
         ];
         args.extend_from_slice(extra);
-        let cli = Cli::try_parse_from(&args).unwrap();
-        run(
-            "pendulum",
-            model.clone(),
-            |m| Ok(Pendulum::new(m)?),
-            &cli.common,
-            &cli.command,
-        )
+        common::run_pendulum(&args)
     };
     go(&["--pg-iterations", "1"]).unwrap();
     let config = std::fs::read_to_string(dir.join("config.toml")).unwrap();
@@ -220,19 +202,11 @@ fn a_non_resumable_rerun_is_refused_without_overwrite_and_demos_number_on() {
     let dir = std::env::temp_dir().join(format!("apprentice-rerun-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = dir.to_str().unwrap().to_string();
-    let model = apprentice::models::path("pendulum");
     let go = |args: &[&str]| {
         let mut all = vec!["pendulum"];
         all.extend_from_slice(args);
         all.extend_from_slice(&["--out", &out]);
-        let cli = Cli::try_parse_from(&all).unwrap();
-        run(
-            "pendulum",
-            model.clone(),
-            |m| Ok(Pendulum::new(m)?),
-            &cli.common,
-            &cli.command,
-        )
+        common::run_pendulum(&all)
     };
     go(&["plan", "--iterations", "3"]).unwrap();
     let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
@@ -254,7 +228,7 @@ fn a_non_resumable_rerun_is_refused_without_overwrite_and_demos_number_on() {
     let demos = dir.join("demos");
     let out = demos.to_str().unwrap().to_string();
     let go = |episodes: &str| {
-        let cli = Cli::try_parse_from([
+        common::run_pendulum(&[
             "pendulum",
             "demos",
             "--expert",
@@ -266,14 +240,6 @@ fn a_non_resumable_rerun_is_refused_without_overwrite_and_demos_number_on() {
             "--out",
             &out,
         ])
-        .unwrap();
-        run(
-            "pendulum",
-            model.clone(),
-            |m| Ok(Pendulum::new(m)?),
-            &cli.common,
-            &cli.command,
-        )
     };
     go("2").unwrap();
     go("2").unwrap();

@@ -1,6 +1,8 @@
 //! Offscreen rendering: a known scene has the expected colours at known pixels; a video has
 //! the requested number of frames; bad settings are errors naming the value.
 
+mod common;
+
 use apprentice::sim::render::{Camera, RenderError, RenderSettings, Renderer};
 use apprentice::sim::{Data, Model};
 
@@ -169,14 +171,11 @@ fn a_video_has_the_requested_number_of_frames() {
 /// `pendulum plan --video`: a frame every round(control rate / fps) plan states.
 #[test]
 fn plan_video_has_a_frame_per_stride_of_the_plan() {
-    use apprentice::cli::planning::{Cli, run};
-    use apprentice::task::pendulum::Pendulum;
-    use clap::Parser;
     let dir = std::env::temp_dir().join(format!("apprentice-plan-video-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let video = dir.join("plan.gif");
     let out = dir.join("run");
-    let cli = Cli::try_parse_from([
+    common::run_pendulum(&[
         "pendulum",
         "plan",
         "--iterations",
@@ -191,14 +190,6 @@ fn plan_video_has_a_frame_per_stride_of_the_plan() {
         out.to_str().unwrap(),
     ])
     .unwrap();
-    run(
-        "pendulum",
-        apprentice::models::path("pendulum"),
-        |m| Ok(Pendulum::new(m)?),
-        &cli.common,
-        &cli.command,
-    )
-    .unwrap();
     let trajectory: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("trajectory.json")).unwrap())
             .unwrap();
@@ -206,7 +197,7 @@ fn plan_video_has_a_frame_per_stride_of_the_plan() {
     // The pendulum's control step is 0.01 s: 25 fps is a frame every 4 states.
     assert_eq!(gif_frames(&video), (states.div_ceil(4), 64, 48));
     // A camera the model does not have fails before any planning.
-    let cli = Cli::try_parse_from([
+    let e = common::run_pendulum(&[
         "pendulum",
         "plan",
         "--video",
@@ -217,14 +208,6 @@ fn plan_video_has_a_frame_per_stride_of_the_plan() {
         "--out",
         out.to_str().unwrap(),
     ])
-    .unwrap();
-    let e = run(
-        "pendulum",
-        apprentice::models::path("pendulum"),
-        |m| Ok(Pendulum::new(m)?),
-        &cli.common,
-        &cli.command,
-    )
     .unwrap_err();
     assert!(format!("{e:#}").contains("overhead"), "{e:#}");
     let _ = std::fs::remove_dir_all(&dir);

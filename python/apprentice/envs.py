@@ -37,7 +37,6 @@ class ApprenticeEnv(gymnasium.Env):
         self.core = VecEnv(task, 1, threads, model)
         self.task = task
         self.observation_space, self.action_space = _spaces(self.core)
-        self.spec_horizon = self.core.horizon
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)

@@ -27,6 +27,13 @@ def binary(name):
     return str(path)
 
 
+def pendulum(*args, out):
+    """Runs the release `pendulum` binary with `args` and `--out out`."""
+    subprocess.run(
+        [binary("pendulum"), *args, "--out", str(out)], check=True, capture_output=True
+    )
+
+
 @pytest.mark.parametrize("task", ALL)
 def test_reset_and_step_shapes_and_dtypes(task):
     env = apprentice.make(task)
@@ -106,11 +113,7 @@ def test_the_same_numbers_as_rust_and_the_expert_labels_its_demonstrations(tmp_p
     seed and stepped with the recorded actions; the Python expert's labels at the replayed
     states are the recorded actions."""
     out = tmp_path / "demos"
-    subprocess.run(
-        [binary("pendulum"), "demos", "--expert", "tvlg", "--episodes", "1", "--out", str(out)],
-        check=True,
-        capture_output=True,
-    )
+    pendulum("demos", "--expert", "tvlg", "--episodes", "1", out=out)
     data = apprentice.load_dataset(str(out / "demos.npz"))
     with np.load(out / "demos.npz") as raw:
         for key in ["observations", "actions", "rewards", "initial_states"]:
@@ -131,14 +134,7 @@ def test_the_same_numbers_as_rust_and_the_expert_labels_its_demonstrations(tmp_p
 
 def test_a_checkpoint_acts_and_a_garbage_one_is_refused(tmp_path):
     out = tmp_path / "npg"
-    subprocess.run(
-        [
-            binary("pendulum"), "npg", "--pg-iterations", "1", "--trajectories", "4",
-            "--eval-episodes", "1", "--out", str(out),
-        ],
-        check=True,
-        capture_output=True,
-    )
+    pendulum("npg", "--pg-iterations", "1", "--trajectories", "4", "--eval-episodes", "1", out=out)
     policy = apprentice.Policy(str(out / "policy.safetensors"))
     assert (policy.obs_dim, policy.act_dim, policy.task) == (2, 1, "pendulum")
     action = policy.act(np.array([0.1, -0.2]))
@@ -181,11 +177,7 @@ def test_the_mpc_expert_labels_its_demonstrations(tmp_path):
     """`pendulum demos --expert mpc` (Rust) against the Python MPC expert at the replayed
     states, labelled in order."""
     out = tmp_path / "demos"
-    subprocess.run(
-        [binary("pendulum"), "demos", "--expert", "mpc", "--episodes", "1", "--out", str(out)],
-        check=True,
-        capture_output=True,
-    )
+    pendulum("demos", "--expert", "mpc", "--episodes", "1", out=out)
     data = apprentice.load_dataset(str(out / "demos.npz"))
     env = apprentice.make("pendulum")
     env.reset(seed=apprentice.episode_seed(0, 0))

@@ -197,6 +197,19 @@ pub enum Command {
 }
 
 impl Command {
+    /// The video flags of the commands that have them.
+    pub fn video(&self) -> Option<&VideoArgs> {
+        match self {
+            Command::Mpc { video, .. }
+            | Command::Eval { video, .. }
+            | Command::Reinforce { video, .. }
+            | Command::Npg { video, .. }
+            | Command::Dapg { video, .. }
+            | Command::Ppo { video, .. } => Some(video),
+            _ => None,
+        }
+    }
+
     fn name(&self) -> &'static str {
         match self {
             Command::Mpc { .. } => "mpc",
@@ -493,14 +506,13 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
         }
         _ => {
             let (algorithm, _, _) = command.pg().context("a policy-gradient command")?;
-            let video = match command {
-                Command::Reinforce { video, .. }
-                | Command::Npg { video, .. }
-                | Command::Dapg { video, .. }
-                | Command::Ppo { video, .. } => video,
-                _ => unreachable!("a policy-gradient command"),
-            };
-            return super::pg::run_pg(&ctx, algorithm, &config.pg, Some(&make_expert), video);
+            return super::pg::run_pg(
+                &ctx,
+                algorithm,
+                &config.pg,
+                Some(&make_expert),
+                command.video(),
+            );
         }
     }
     // `mpc`: the expert over the episodes.

@@ -332,19 +332,22 @@ pub fn run_pg<T: Task>(
     algorithm: Algorithm,
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
-    video: &VideoArgs,
+    video: Option<&VideoArgs>,
 ) -> Result<()> {
     if config.compare_baselines {
         if algorithm != Algorithm::Reinforce {
             bail!("--compare-baselines is a reinforce option");
         }
-        if video.video.is_some() {
+        if video.is_some_and(|v| v.video.is_some()) {
             bail!("--video is not available with --compare-baselines (four final policies)");
         }
         return compare_baselines(ctx, config);
     }
     // Made first, so that a bad camera or a missing EGL fails before the training.
-    let recorder = Recorder::start(video, ctx.task.model(), control_dt(ctx.task))?;
+    let recorder = match video {
+        Some(v) => Recorder::start(v, ctx.task.model(), control_dt(ctx.task))?,
+        None => None,
+    };
     let name = ctx.task.name();
     let settings = &config.learner;
     let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;

@@ -570,7 +570,7 @@ pub fn run<T: PlanningTask>(
         }
         Command::Reinforce { .. } | Command::Npg { .. } | Command::Ppo { .. } => {
             let (algorithm, _) = command.pg().context("a policy-gradient command")?;
-            return super::pg::run_pg(&ctx, algorithm, &config.pg, None, video_of(command));
+            return super::pg::run_pg(&ctx, algorithm, &config.pg, None, command.video());
         }
         Command::Dapg { .. } => {
             // The expert is planned only if the demonstrations must be recorded.
@@ -592,7 +592,7 @@ pub fn run<T: PlanningTask>(
                 Algorithm::Dapg,
                 &config.pg,
                 needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
-                video_of(command),
+                command.video(),
             );
         }
         Command::Demos { .. } | Command::Dagger { .. } => {
@@ -844,11 +844,3 @@ fn plan_experts<T: PlanningTask>(task: &T, config: &PlanningConfig) -> Result<Pl
 
 /// Which expert kinds exist for a planning task (for `--help` and errors).
 pub const EXPERTS: [ExpertKind; 2] = [ExpertKind::Tvlg, ExpertKind::Mpc];
-
-/// The command's video flags, or none.
-fn video_of(command: &Command) -> &VideoArgs {
-    static NONE: std::sync::OnceLock<VideoArgs> = std::sync::OnceLock::new();
-    command
-        .video()
-        .unwrap_or_else(|| NONE.get_or_init(VideoArgs::default))
-}

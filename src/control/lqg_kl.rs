@@ -74,15 +74,44 @@ impl GaussianController {
         self.gain.len()
     }
 
-    /// The action at step `t` for state `x` (dx) and standard-normal `noise` (du; zeros for
-    /// the mean, or time-smoothed with [`crate::control::tvlg::smooth_noise`]):
-    /// `K x + k + L ε` with `Σ = L Lᵀ`.
+    /// The lower Cholesky factors L_t of the covariances (Σ_t = L_t L_tᵀ), for
+    /// [`GaussianController::act_with`] over many samples.
     ///
-    /// Errors: [`LqgKlError::Dimension`] for wrong lengths or a Σ_t that is not positive
-    /// definite.
-    pub fn act(&self, t: usize, x: &[f64], noise: &[f64]) -> Result<Vec<f64>, LqgKlError> {
-        let (du, dx) = self.gain[t.min(self.steps() - 1)].shape();
+    /// Errors: [`LqgKlError::Dimension`] for a Σ_t that is not positive definite.
+    pub fn noise_factors(&self) -> Result<Vec<DMatrix<f64>>, LqgKlError> {
+        self.cov
+            .iter()
+            .enumerate()
+            .map(|(t, c)| {
+                c.clone().cholesky().map(|l| l.l()).ok_or_else(|| {
+                    LqgKlError::Dimension(format!("Σ at step {t} is not positive definite"))
+                })
+            })
+            .collect()
+    }
+
+    /// The action at step `t` (clamped to the last step) for state `x` (dx) and
+    /// standard-normal `noise` (du; zeros for the mean, or time-smoothed with
+    /// [`crate::control::tvlg::smooth_noise`]): `K x + k + L ε`, with `factors` from
+    /// [`GaussianController::noise_factors`].
+    ///
+    /// Errors: [`LqgKlError::Dimension`] for wrong lengths or an empty controller.
+    pub fn act_with(
+        &self,
+        t: usize,
+        x: &[f64],
+        noise: &[f64],
+        factors: &[DMatrix<f64>],
+    ) -> Result<Vec<f64>, LqgKlError> {
+        if self.steps() == 0 || factors.len() != self.steps() {
+            return Err(LqgKlError::Dimension(format!(
+                "a controller of {} steps with {} noise factors",
+                self.steps(),
+                factors.len()
+            )));
+        }
         let t = t.min(self.steps() - 1);
+        let (du, dx) = self.gain[t].shape();
         if x.len() != dx || noise.len() != du {
             return Err(LqgKlError::Dimension(format!(
                 "a state of {} and noise of {} values; the controller takes {dx} and {du}",
@@ -90,13 +119,17 @@ impl GaussianController {
                 noise.len()
             )));
         }
-        let l = self.cov[t].clone().cholesky().ok_or_else(|| {
-            LqgKlError::Dimension(format!("Σ at step {t} is not positive definite"))
-        })?;
         let u = &self.gain[t] * DVector::from_column_slice(x)
             + &self.bias[t]
-            + l.l() * DVector::from_column_slice(noise);
+            + &factors[t] * DVector::from_column_slice(noise);
         Ok(u.iter().copied().collect())
+    }
+
+    /// [`GaussianController::act_with`] for one call (factors Σ_t itself).
+    ///
+    /// Errors: as [`GaussianController::act_with`] and [`GaussianController::noise_factors`].
+    pub fn act(&self, t: usize, x: &[f64], noise: &[f64]) -> Result<Vec<f64>, LqgKlError> {
+        self.act_with(t, x, noise, &self.noise_factors()?)
     }
 
     /// The absolute form of an iLQG plan's controller (`ū + K (x − x̄)`, Σ its covariance),

@@ -23,18 +23,7 @@ pub fn evaluate<T: Task, P: Policy + Clone + Send + Sync>(
     episodes: usize,
     seed: u64,
 ) -> Result<Evaluation, PolicyError> {
-    if episodes == 0 {
-        return Err(PolicyError::Unavailable(
-            "evaluation needs at least one episode".into(),
-        ));
-    }
-    let summaries = envs.run_episodes(
-        evaluation_seed(seed),
-        EpisodeOptions::new(episodes),
-        |_| Ok(policy.clone()),
-        &|_| {},
-    )?;
-    Ok(Evaluation::of(&summaries))
+    evaluate_until(envs, policy, episodes, seed, &|_| {}, &|| false)
 }
 
 /// [`evaluate`] with a progress callback (`progress(finished)`) that starts no new episode once

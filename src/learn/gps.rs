@@ -187,6 +187,7 @@ pub fn train<T: PlanningTask>(
         let (mut xs, mut us) = (Vec::new(), Vec::new());
         let (mut states, mut ctrls): (Vec<Vec<State>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let mut total_cost = 0.0;
+        let factors = controller.noise_factors()?;
         for i in 0..n {
             let mut rng = crate::seeds::rng(
                 seed,
@@ -201,7 +202,7 @@ pub fn train<T: PlanningTask>(
             let (mut sx, mut su) = (Vec::new(), Vec::new());
             for t in 0..steps {
                 let x = state_vector(&data);
-                let mut u = controller.act(t, &x, &noise[t * du..(t + 1) * du])?;
+                let mut u = controller.act_with(t, &x, &noise[t * du..(t + 1) * du], &factors)?;
                 for (j, v) in u.iter_mut().enumerate() {
                     if let Some((lo, hi)) = ranges[j] {
                         *v = v.clamp(lo, hi);
@@ -266,8 +267,11 @@ pub fn train<T: PlanningTask>(
         // The updated controller without noise.
         data.restore_state(model, &problem.initial_state)?;
         let zeros = vec![0.0; du];
+        let factors = outcome.controller.noise_factors()?;
         for t in 0..steps {
-            let mut u = outcome.controller.act(t, &state_vector(&data), &zeros)?;
+            let mut u = outcome
+                .controller
+                .act_with(t, &state_vector(&data), &zeros, &factors)?;
             for (j, v) in u.iter_mut().enumerate() {
                 if let Some((lo, hi)) = ranges[j] {
                     *v = v.clamp(lo, hi);

@@ -97,3 +97,17 @@ pub fn noisy_ctrl(model: &Model, t: usize, scale: f64, ctrl: &mut [f64]) {
         *c = mid + scale * half * wave;
     }
 }
+
+/// Runs the `pendulum` binary's logic in this process with `args` (the binary name first, as
+/// on a command line), on the project's pendulum model.
+pub fn run_pendulum(args: &[&str]) -> anyhow::Result<()> {
+    use clap::Parser;
+    let cli = apprentice::cli::planning::Cli::try_parse_from(args)?;
+    apprentice::cli::planning::run(
+        "pendulum",
+        models::path("pendulum"),
+        |m| Ok(apprentice::task::pendulum::Pendulum::new(m)?),
+        &cli.common,
+        &cli.command,
+    )
+}
