@@ -17,7 +17,8 @@ fn gps_lowers_the_sampled_cost_and_inserts_the_peg_on_peg2d() {
         eprintln!(
             "iteration {}: samples {}, mean cost {:.2}, KL {:.2}, η {:.3e}, step ×{:.2}, success {}, {:?}",
             r.iteration, r.samples, r.mean_cost, r.kl, r.eta, r.step_mult, r.success, r.measures
-        )
+        );
+        std::ops::ControlFlow::Continue(())
     })
     .unwrap();
     let first = run.history[0].mean_cost;
@@ -36,4 +37,153 @@ fn gps_lowers_the_sampled_cost_and_inserts_the_peg_on_peg2d() {
         "{:?}",
         run.history.last()
     );
+}
+
+#[test]
+fn gps_inserts_the_peg_on_peg3d() {
+    // Before the RK4 fix in the linearizer, the cost's quadratization on this RK4 model was off
+    // by orders of magnitude and GPS never moved the peg.
+    let model = Model::from_xml_path(apprentice::models::path("peg3d")).unwrap();
+    let task = Peg::new(PegKind::Arm3d, model).unwrap();
+    let settings = GpsSettings {
+        iterations: 12,
+        ..GpsSettings::default()
+    };
+    let run = train(&task, &settings, 0, |r| {
+        eprintln!(
+            "iteration {}: mean cost {:.1}, distance {:?}",
+            r.iteration, r.mean_cost, r.distance
+        );
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let last = run.history.last().unwrap();
+    assert!(last.success, "{last:?}");
+    assert!(last.distance.unwrap() < 0.01, "{last:?}");
+    // The fitted dynamics of the last iteration have the model's sizes.
+    let d = run.dynamics.unwrap();
+    assert_eq!((d.dx, d.du, d.fm.len()), (14, 7, 100));
+}
+
+#[test]
+fn the_comparison_counts_samples_to_reach_ilqg() {
+    use apprentice::learn::gps::compare::{CompareSettings, compare};
+    use apprentice::task::PlanningTask;
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let task = Peg::new(PegKind::Planar, model).unwrap();
+    let gps = GpsSettings {
+        iterations: 8,
+        ..GpsSettings::default()
+    };
+    let settings = CompareSettings {
+        budget: 200,
+        ..CompareSettings::default()
+    };
+    let mut seen = Vec::new();
+    let c = compare(&task, &gps, task.ilqg_settings(), &settings, 0, 2, |p| {
+        seen.push(p.method.to_string());
+        std::ops::ControlFlow::Continue(())
+    })
+    .unwrap();
+    let names: Vec<&str> = c.methods.iter().map(|m| m.method).collect();
+    assert_eq!(names, ["ilqg", "gps_prior", "gps_no_prior", "cem", "npg"]);
+    for m in &c.methods {
+        assert!(seen.iter().any(|s| s == m.method));
+        assert_eq!(m.curve[0], (0, c.start), "{}", m.method);
+        if m.model_free {
+            assert!(m.samples <= settings.budget, "{}: {}", m.method, m.samples);
+        }
+    }
+    // iLQG with the model inserts the peg; the threshold sits between the start and it.
+    assert!(c.ilqg < 0.01 && c.start > 1.0, "{c:?}");
+    assert!(c.ilqg < c.reach && c.reach < c.start);
+    // GPS with the prior reaches it within 8 iterations of 5 samples, before GPS without it.
+    let with = c.method("gps_prior").unwrap().samples_to_reach.unwrap();
+    assert!(with <= 40, "{with}");
+    let without = c.method("gps_no_prior").unwrap();
+    assert!(without.samples_to_reach.is_none_or(|n| n > with));
+    // Samples to reach are the first curve point at or below the threshold.
+    for m in &c.methods {
+        if let Some(n) = m.samples_to_reach.filter(|_| m.method != "ilqg") {
+            let first = m
+                .curve
+                .iter()
+                .find(|(s, f)| *s > 0 && *f <= c.reach)
+                .unwrap();
+            assert_eq!(first.0, n);
+        }
+    }
+    // At 200 samples neither CEM nor NPG gets the peg in: the ratio is a lower bound.
+    let r = c.gps_vs_model_free().unwrap();
+    let free_reached = c
+        .methods
+        .iter()
+        .filter(|m| m.model_free)
+        .any(|m| m.samples_to_reach.is_some());
+    assert_eq!(r.lower_bound, !free_reached);
+    if r.lower_bound {
+        assert!((r.value - 200.0 / with as f64).abs() < 1e-9);
+        assert!(r.to_string().starts_with('>'));
+    }
+}
+
+#[test]
+fn the_gps_command_writes_its_run_directory() {
+    use clap::Parser;
+    let dir = std::env::temp_dir().join(format!("apprentice-gps-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("run");
+    let args = [
+        "peg2d",
+        "--out",
+        out.to_str().unwrap(),
+        "gps",
+        "--gps-iterations",
+        "2",
+        "--samples",
+        "4",
+    ];
+    let cli = apprentice::cli::planning::Cli::try_parse_from(args).unwrap();
+    apprentice::cli::planning::run(
+        "peg2d",
+        apprentice::models::path("peg2d"),
+        |m| Ok(Peg::new(PegKind::Planar, m)?),
+        &cli.common,
+        &cli.command,
+    )
+    .unwrap();
+    let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
+    assert_eq!(metrics.lines().count(), 2);
+    let controller: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("controller.json")).unwrap())
+            .unwrap();
+    assert_eq!(controller["gain"].as_array().unwrap().len(), 100);
+    // T × du × dx: peg2d has 3 joints and 3 motors.
+    assert_eq!(controller["gain"][0].as_array().unwrap().len(), 3);
+    assert_eq!(controller["gain"][0][0].as_array().unwrap().len(), 6);
+    let dynamics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("dynamics.json")).unwrap()).unwrap();
+    assert_eq!(dynamics["dx"], 6);
+    let config = std::fs::read_to_string(out.join("config.toml")).unwrap();
+    assert!(
+        config.contains("[gps]") && config.contains("samples = 4"),
+        "{config}"
+    );
+    assert!(out.join("distance.svg").is_file() && out.join("summary.json").is_file());
+    // A bad setting is refused by name.
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[gps]\nkl_stepp = 1.0\n").unwrap();
+    let args = ["peg2d", "--config", bad.to_str().unwrap(), "gps"];
+    let cli = apprentice::cli::planning::Cli::try_parse_from(args).unwrap();
+    let err = apprentice::cli::planning::run(
+        "peg2d",
+        apprentice::models::path("peg2d"),
+        |m| Ok(Peg::new(PegKind::Planar, m)?),
+        &cli.common,
+        &cli.command,
+    )
+    .unwrap_err();
+    assert!(format!("{err:#}").contains("kl_stepp"), "{err:#}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

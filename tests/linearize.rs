@@ -559,3 +559,76 @@ fn kinematic_residual_jacobian_needs_only_the_kinematics() {
         jacobians[0].0[0]
     );
 }
+
+/// A two-link arm without gravity integrated with RK4 (as peg3d is).
+const RK4_ARM: &str = r#"
+<mujoco>
+  <option timestep="0.01" gravity="0 0 0" integrator="RK4"/>
+  <worldbody>
+    <body>
+      <joint name="a" type="hinge" axis="0 0 1" limited="false" damping="0.5"/>
+      <geom type="capsule" fromto="0 0 0 0.5 0 0" size="0.03"/>
+      <body pos="0.5 0 0">
+        <joint name="b" type="hinge" axis="0 0 1" limited="false" damping="0.5"/>
+        <geom type="capsule" fromto="0 0 0 0.4 0 0" size="0.03"/>
+        <site name="tip" pos="0.4 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="a" ctrllimited="true" ctrlrange="-5 5"/>
+    <motor joint="b" ctrllimited="true" ctrlrange="-5 5"/>
+  </actuator>
+</mujoco>"#;
+
+#[test]
+fn rk4_residual_jacobians_do_not_read_another_runs_kinematics() {
+    // RK4 recomputes the kinematics at its intermediate stages: a sweep of one substep that
+    // skipped the position stage read them from the previous run, and the Jacobian of a
+    // kinematic residual came out wrong (by orders of magnitude on peg3d).
+    let model = Model::from_xml_str(RK4_ARM).unwrap();
+    let tip = model.site_id("tip").unwrap();
+    let residual = FnResidual::without_sensors(3, move |_m: &Model, d: &Data, out: &mut [f64]| {
+        out.copy_from_slice(&d.site_pos(tip).unwrap());
+    });
+    let mut lin = Linearizer::new(&model, FdSettings::default()).unwrap();
+    let mut out = Linearization::new(&model, 3);
+    let mut data = Data::new(&model).unwrap();
+    // Visit a few moving states with one workspace, as a trajectory's knots are.
+    for k in 0..4 {
+        data.set_ctrl(&[3.0, -2.0]).unwrap();
+        for _ in 0..10 {
+            data.step(&model).unwrap();
+        }
+        let state = data.state();
+        let ctrl = [1.0 + k as f64, -1.0];
+        lin.linearize(&model, &state, &ctrl, &residual, &mut out)
+            .unwrap();
+        // By hand: the tip's position against each joint angle, from kinematics.
+        let (nv, nx) = (model.nv(), 2 * model.nv());
+        let mut probe = Data::new(&model).unwrap();
+        let at = |probe: &mut Data, q: &[f64]| -> [f64; 3] {
+            let mut s = state.clone();
+            s.qpos.copy_from_slice(q);
+            probe.restore_state(&model, &s).unwrap();
+            probe.forward(&model).unwrap();
+            probe.site_pos(tip).unwrap()
+        };
+        for j in 0..nv {
+            let (mut qp, mut qm) = (state.qpos.clone(), state.qpos.clone());
+            qp[j] += 1e-6;
+            qm[j] -= 1e-6;
+            let (p, m) = (at(&mut probe, &qp), at(&mut probe, &qm));
+            for r in 0..3 {
+                let hand = (p[r] - m[r]) / 2e-6;
+                let ours = out.rx[r * nx + j];
+                assert!(
+                    (ours - hand).abs() < 1e-4,
+                    "knot {k}: d tip[{r}] / d q[{j}]: ours {ours}, by hand {hand}"
+                );
+                // Positions do not depend on velocities.
+                assert!(out.rx[r * nx + nv + j].abs() < 1e-4, "knot {k}");
+            }
+        }
+    }
+}

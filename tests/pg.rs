@@ -295,7 +295,7 @@ fn run(
             4,
             state,
             &|_| {},
-            |m| {
+            |m, _| {
                 if Some(m.iteration) == stop_after {
                     ControlFlow::Break(())
                 } else {
@@ -395,7 +395,7 @@ fn an_interrupted_run_resumes_to_the_numbers_of_an_uninterrupted_one_on_any_thre
             4,
             Some(&dir),
             &|_| {},
-            |_| ControlFlow::Continue(()),
+            |_, _| ControlFlow::Continue(()),
         )
         .unwrap_err();
         assert!(err.to_string().contains("settings differ"), "{err}");

@@ -963,7 +963,7 @@ fn bench_pg(
                 round as u64,
                 None,
                 &|_| {},
-                |_| std::ops::ControlFlow::Continue(()),
+                |_, _| std::ops::ControlFlow::Continue(()),
             )?;
             r.history.last().cloned().context("no iteration")
         })?;

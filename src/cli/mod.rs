@@ -1,13 +1,15 @@
 //! What the binaries share, as library code (tested like the rest): the shared flags
 //! ([`Common`]), the one config loader ([`config`]), logging, `--model` resolution, and the
 //! subcommands themselves — [`learning`] (`demos`, `bc`, `dagger`, `eval` on every task),
-//! [`pg`] (`reinforce`, `npg`, `dapg`, `ppo` on every task),
-//! [`planning`] (the planning tasks' binaries: `plan`, `mpc` and the learning commands) and
+//! [`pg`] (`reinforce`, `npg`, `dapg`, `ppo` on every task), [`gps`] (guided policy search
+//! on the planning tasks),
+//! [`planning`] (the planning tasks' binaries: `plan`, `mpc`, `gps` and the learning commands) and
 //! [`adroit`] (the ADROIT binaries: `mpc` with the sampling expert and the learning
 //! commands). A task binary is a few lines that call [`planning::main`] or [`adroit::main`].
 
 pub mod adroit;
 pub mod config;
+pub mod gps;
 pub mod learning;
 pub mod pg;
 pub mod planning;

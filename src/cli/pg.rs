@@ -289,7 +289,7 @@ fn compare_baselines<T: Task>(ctx: &RunContext<'_, T>, config: &PgConfig) -> Res
             ctx.seed,
             Some(&ctx.run.file(&format!("state_{label}"))),
             &|_| {},
-            |m| {
+            |m, _| {
                 bar.inc(1);
                 bar.set_message(format!(
                     "{label}: iteration {} return {:.1}",
@@ -409,7 +409,7 @@ pub fn run_pg<T: Task>(
         ctx.seed,
         Some(&state),
         &|n| bar.set_position(done.load(std::sync::atomic::Ordering::Relaxed) + n as u64),
-        |m| {
+        |m, _| {
             done.store(
                 m.iteration as u64 * per,
                 std::sync::atomic::Ordering::Relaxed,

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use super::Common;
 use super::config::{self, ConfigError};
+use super::gps::GpsArgs;
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
 use super::pg::{PgArgs, PgConfig};
 use super::video::{Recorder, VideoArgs};
@@ -21,6 +22,8 @@ use crate::env::TaskEnv;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertKind, PlannedExperts};
+use crate::learn::gps::GpsSettings;
+use crate::learn::gps::compare::CompareSettings;
 use crate::learn::mpc::{MpcPolicy, run_disturbed};
 use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
@@ -151,6 +154,21 @@ pub enum Command {
         #[command(flatten)]
         video: VideoArgs,
     },
+    /// Guided policy search with unknown dynamics, trajectory-centric (Levine & Abbeel 2014):
+    /// samples of a linear-Gaussian controller with smoothed noise, dynamics fitted under a
+    /// GMM prior, KL-constrained LQG steps; the controller is the result. On --condition.
+    /// Writes metrics.jsonl, controller.json, dynamics.json, distance.svg / .png,
+    /// summary.json; prints the final rollout's measures, samples:, final_distance:, then
+    /// success:. `--compare` adds the NIPS 2014 comparison (compare.json, compare.svg / .png;
+    /// samples_<method>: and gps_vs_model_free: last). Ctrl-C keeps the iterations done.
+    Gps {
+        /// Planning flags (--iterations: iLQG's, for the comparison).
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// GPS flags.
+        #[command(flatten)]
+        gps: GpsArgs,
+    },
     /// REINFORCE (returns-to-go minus a baseline, Adam) on the neural policy from scratch:
     /// see `npg` for the files and what it prints.
     Reinforce {
@@ -237,6 +255,7 @@ impl Command {
             Command::Npg { .. } => "npg",
             Command::Dapg { .. } => "dapg",
             Command::Ppo { .. } => "ppo",
+            Command::Gps { .. } => "gps",
         }
     }
     fn plan_args(&self) -> Option<&PlanArgs> {
@@ -246,7 +265,8 @@ impl Command {
             | Command::Demos { plan, .. }
             | Command::Bc { plan, .. }
             | Command::Dagger { plan, .. }
-            | Command::Eval { plan, .. } => Some(plan),
+            | Command::Eval { plan, .. }
+            | Command::Gps { plan, .. } => Some(plan),
             _ => None,
         }
     }
@@ -260,7 +280,7 @@ impl Command {
             | Command::Npg { learn, .. }
             | Command::Dapg { learn, .. }
             | Command::Ppo { learn, .. } => Some(learn),
-            Command::Plan { .. } | Command::Mpc { .. } => None,
+            Command::Plan { .. } | Command::Mpc { .. } | Command::Gps { .. } => None,
         }
     }
     /// The policy-gradient learner and its flags, for those commands.
@@ -308,6 +328,8 @@ pub struct RunSettings {
     pub noise: f64,
     /// DAgger: also run BC at the same label budget. Default false.
     pub compare_bc: bool,
+    /// GPS: also run the NIPS 2014 comparison. Default false.
+    pub compare: bool,
     /// The model file (default: the task's own).
     pub model: Option<PathBuf>,
     /// The dataset of `bc` (input) or `demos` (file to extend).
@@ -328,6 +350,7 @@ impl Default for RunSettings {
             push: 0.0,
             noise: 0.0,
             compare_bc: false,
+            compare: false,
             model: None,
             dataset: None,
             checkpoint: None,
@@ -363,6 +386,10 @@ pub struct PlanningConfig {
     pub learn: LearnConfig,
     /// Policy gradients (`reinforce`, `npg`, `dapg`, `ppo`).
     pub pg: PgConfig,
+    /// Guided policy search (`gps`).
+    pub gps: GpsSettings,
+    /// The comparison of `gps --compare`.
+    pub gps_compare: CompareSettings,
 }
 
 impl Default for PlanningConfig {
@@ -375,6 +402,8 @@ impl Default for PlanningConfig {
             covariance_scale: 1.0,
             learn: LearnConfig::default(),
             pg: PgConfig::default(),
+            gps: GpsSettings::default(),
+            gps_compare: CompareSettings::default(),
         }
     }
 }
@@ -458,6 +487,10 @@ impl PlanningConfig {
             }
             Command::Bc { dataset, .. } => run.dataset = Some(dataset.clone()),
             Command::Dagger { compare_bc, .. } => run.compare_bc |= *compare_bc,
+            Command::Gps { gps, .. } => {
+                run.compare |= gps.compare;
+                gps.apply(&mut self.gps, &mut self.gps_compare);
+            }
             Command::Eval { checkpoint, .. } => run.checkpoint = Some(checkpoint.clone()),
             _ => {}
         }
@@ -472,7 +505,14 @@ impl Validate for PlanningConfig {
         self.mpc.validate().map_err(|e| e.within("mpc"))?;
         crate::settings::non_negative("covariance_scale", self.covariance_scale)?;
         self.learn.validate().map_err(|e| e.within("learn"))?;
-        self.pg.validate().map_err(|e| e.within("pg"))
+        self.pg.validate().map_err(|e| e.within("pg"))?;
+        self.gps.validate().map_err(|e| match e {
+            crate::learn::LearnError::Setting(s) => s,
+            other => SettingError::new("gps", "", other.to_string()),
+        })?;
+        self.gps_compare
+            .validate()
+            .map_err(|e| e.within("gps_compare"))
     }
 }
 
@@ -535,7 +575,7 @@ pub fn run<T: PlanningTask>(
     common: &Common,
     command: &Command,
 ) -> Result<()> {
-    common.thread_pool()?;
+    let threads = common.thread_pool()?;
     let model_path = common.model.clone().unwrap_or(default_model);
     let model =
         Model::from_xml_path(&model_path).with_context(|| format!("loading the {name} model"))?;
@@ -560,6 +600,18 @@ pub fn run<T: PlanningTask>(
     };
     match command {
         Command::Plan { .. } | Command::Mpc { .. } => {}
+        Command::Gps { .. } => {
+            task.set_condition(config.run.condition)?;
+            return super::gps::run_gps(
+                &task,
+                &run,
+                config.run.seed,
+                &config.gps,
+                config.run.compare.then_some(&config.gps_compare),
+                config.ilqg,
+                threads,
+            );
+        }
         Command::Bc { dataset, .. } => {
             return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);
         }

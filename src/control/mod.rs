@@ -12,10 +12,12 @@
 //! - [`tvlg`]: time-varying linear-Gaussian controllers (act, sample, save, load);
 //! - [`dynamics`]: fitted time-varying linear-Gaussian dynamics under a GMM prior (GPS);
 //! - [`lqg_kl`]: the KL-constrained LQG step of guided policy search (dual search on η);
+//! - [`cem`]: the cross-entropy method over open-loop controls (GPS's model-free baseline);
 //! - [`norm`]: norms of residuals with analytic gradients and PSD Hessians;
 //! - [`linalg`]: the small dense kernels the per-knot problems use.
 
 pub mod boxqp;
+pub mod cem;
 pub mod cost;
 pub mod dynamics;
 pub mod ilqg;

@@ -165,3 +165,79 @@ pub fn check_condition<T: Task>(task: &T, condition: usize) -> Result<(), TaskEr
         })
     }
 }
+
+/// A task restricted to one of its conditions: every episode resets in `condition` (for a
+/// learner compared with a planner on that condition alone, as `gps --compare` does).
+#[derive(Debug, Clone)]
+pub struct OneCondition<T: Task> {
+    /// The task.
+    pub task: T,
+    /// The condition every episode resets in.
+    pub condition: usize,
+}
+
+impl<T: Task> OneCondition<T> {
+    /// `task` in `condition`. Errors: [`TaskError::Condition`] for a condition it lacks.
+    pub fn new(task: T, condition: usize) -> Result<OneCondition<T>, TaskError> {
+        check_condition(&task, condition)?;
+        Ok(OneCondition { task, condition })
+    }
+}
+
+impl<T: Task> Task for OneCondition<T> {
+    type Scratch = T::Scratch;
+    fn name(&self) -> &'static str {
+        self.task.name()
+    }
+    fn model(&self) -> &Model {
+        self.task.model()
+    }
+    fn obs_dim(&self) -> usize {
+        self.task.obs_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.task.action_dim()
+    }
+    fn frame_skip(&self) -> usize {
+        self.task.frame_skip()
+    }
+    fn horizon(&self) -> usize {
+        self.task.horizon()
+    }
+    fn success_goal_steps(&self) -> usize {
+        self.task.success_goal_steps()
+    }
+    fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
+        self.task.action_to_ctrl(action, ctrl)
+    }
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.task.action_bounds()
+    }
+    /// Resets in the fixed condition whatever `condition` says (there is only one).
+    fn reset(
+        &mut self,
+        _condition: usize,
+        rng: &mut dyn rand::RngCore,
+        data: &mut Data,
+    ) -> Result<(), TaskError> {
+        self.task.reset(self.condition, rng, data)
+    }
+    fn observe(&self, data: &Data, obs: &mut [f64]) {
+        self.task.observe(data, obs)
+    }
+    fn step(
+        &self,
+        scratch: &mut Self::Scratch,
+        data: &mut Data,
+        ctrl: &[f64],
+        last: bool,
+    ) -> Result<StepEval, TaskError> {
+        self.task.step(scratch, data, ctrl, last)
+    }
+    fn params(&self) -> Vec<f64> {
+        self.task.params()
+    }
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        self.task.set_params(params)
+    }
+}

@@ -18,7 +18,7 @@ pub mod pendulum;
 pub mod planning;
 pub mod reach;
 
-pub use environment::{StepEval, Task, TaskError};
+pub use environment::{OneCondition, StepEval, Task, TaskError};
 pub use planning::ResetNoise;
 
 use crate::control::cost::{Residual, Term};
@@ -80,6 +80,12 @@ pub trait PlanningTask: Task {
     fn success(&self, final_state: &State) -> bool;
     /// Named scalar measures of the final state, for reports (distances, angles …).
     fn measures(&self, final_state: &State) -> Vec<(&'static str, f64)>;
+    /// The distance to the target of a final state, lower is better, for the NIPS 2014
+    /// comparison (`gps --compare`; peg: from the peg's bottom to the slot floor's centre, m).
+    /// Default none: the comparison then ranks by the trajectory's planning cost.
+    fn target_distance(&self, _final_state: &State) -> Option<f64> {
+        None
+    }
 
     /// The iLQG problem of this task from its start state (current condition and stage).
     fn problem(&self) -> Result<Problem<'_, Self::Running, Self::Terminal>, ProblemError> {

@@ -413,4 +413,14 @@ impl PlanningTask for Peg {
             ),
         ]
     }
+    fn target_distance(&self, x: &State) -> Option<f64> {
+        let (bottom, _) = self.end_effector(x).ok()?;
+        let floor = self.floor();
+        Some(
+            (0..3)
+                .map(|i| (bottom[i] - floor[i]).powi(2))
+                .sum::<f64>()
+                .sqrt(),
+        )
+    }
 }

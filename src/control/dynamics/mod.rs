@@ -128,7 +128,8 @@ impl Samples<'_> {
 }
 
 /// Settings of [`fit`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FitSettings {
     /// Ridge λ added to the diagonal of the [x, u] covariance (default 1e-6; ≥ 0).
     pub ridge: f64,

@@ -36,7 +36,8 @@ pub struct NiwPrior {
 }
 
 /// Settings of [`DynamicsPrior`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GmmSettings {
     /// Transition points per cluster (default 40).
     pub min_samples_per_cluster: usize,

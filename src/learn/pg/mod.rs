@@ -470,7 +470,7 @@ fn load(
 
 /// Trains `initial` with `algorithm` on `envs`, seeded `seed`: see the module's docs.
 /// `demos` (DAPG) are normalized by the policy's own normalization (set by behaviour cloning).
-/// `progress` sees every iteration's metrics and may stop the run after it
+/// `progress` sees every iteration's metrics and the updated policy, and may stop the run after it
 /// (`ControlFlow::Break`; the state is saved first); `episode_progress` is told of every
 /// finished sampled episode.
 ///
@@ -487,7 +487,7 @@ pub fn train<T: Task>(
     seed: u64,
     state_dir: Option<&Path>,
     episode_progress: &(dyn Fn(usize) + Sync),
-    mut progress: impl FnMut(&IterationMetrics) -> ControlFlow<()>,
+    mut progress: impl FnMut(&IterationMetrics, &GaussianPolicy<f32>) -> ControlFlow<()>,
 ) -> Result<PgResult, LearnError> {
     settings.validate()?;
     let task_name = envs.task().name();
@@ -676,7 +676,7 @@ pub fn train<T: Task>(
             save(dir, identity, settings, &learner)?;
         }
         if let Some(m) = learner.history.last() {
-            if progress(m).is_break() {
+            if progress(m, &learner.policy).is_break() {
                 break;
             }
         }

@@ -274,8 +274,13 @@ impl Linearizer {
         let eps = self.settings.eps;
         let centered = self.settings.centered;
         // Stage skipping is only valid when the Data's stage results are those of the
-        // unperturbed knot state, i.e. with a single substep, and when the step can be split.
-        let single = self.settings.substeps == 1 && model.step_split_supported();
+        // unperturbed knot state, i.e. with a single substep, when the step can be split, and
+        // when the integrator leaves them alone: RK4 recomputes the kinematics at its
+        // intermediate stages, so after a run they belong to another state (skipping there
+        // gave residual Jacobians off by orders of magnitude).
+        let single = self.settings.substeps == 1
+            && model.step_split_supported()
+            && model.integrator() != Integrator::Rk4;
         let skip_vel = if single {
             ffi::mjSTAGE_VEL
         } else {

@@ -1,0 +1,331 @@
+//! The `gps` subcommand of the planning binaries: trajectory-centric guided policy search with
+//! unknown dynamics ([`crate::learn::gps`]) on one condition, and with `--compare` the NIPS 2014
+//! comparison ([`crate::learn::gps::compare`]).
+//!
+//! Run directory: `config.toml`, `metrics.jsonl` (one line per iteration), `controller.json`
+//! (the final time-varying linear-Gaussian controller), `dynamics.json` (the last fitted
+//! dynamics), `distance.svg`/`.png` (the figure against samples), `summary.json`; with
+//! `--compare` also `compare.json` (every method's curve) and `compare.svg`/`.png`.
+
+use std::ops::ControlFlow;
+
+use anyhow::Result;
+use clap::Args;
+use serde::Serialize;
+
+use super::learning::progress_bar;
+use crate::control::dynamics::LinearGaussianDynamics;
+use crate::control::ilqg::IlqgSettings;
+use crate::control::lqg_kl::GaussianController;
+use crate::io::plot::{Series, line_plot};
+use crate::io::run_dir::RunDir;
+use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
+use crate::learn::gps::{GpsSettings, train};
+use crate::task::PlanningTask;
+
+/// Flags of `gps` (each overrides its `[gps]` or `[gps_compare]` entry).
+#[derive(Args, Debug, Clone, Default)]
+pub struct GpsArgs {
+    /// GPS iterations (`[gps] iterations`; default 15).
+    #[arg(long = "gps-iterations", id = "gps_iterations", value_name = "N")]
+    pub iterations: Option<usize>,
+    /// Samples per iteration (`[gps] samples`; default 5).
+    #[arg(long)]
+    pub samples: Option<usize>,
+    /// Fit each iteration's dynamics without the GMM prior (`[gps] prior = false`; give it
+    /// more samples than dim x + dim u, the paper's 20).
+    #[arg(long)]
+    pub no_prior: bool,
+    /// Also run the NIPS 2014 comparison: GPS without the prior, iLQG on the true model, CEM
+    /// and NPG at the model-free budget; prints samples_<method>: and gps_vs_model_free:.
+    #[arg(long)]
+    pub compare: bool,
+    /// The model-free methods' sample budget (`[gps_compare] budget`; default 2000).
+    #[arg(long, value_name = "SAMPLES")]
+    pub budget: Option<usize>,
+}
+
+impl GpsArgs {
+    /// Applies the flags over the settings.
+    pub fn apply(&self, gps: &mut GpsSettings, compare: &mut CompareSettings) {
+        if let Some(n) = self.iterations {
+            gps.iterations = n;
+        }
+        if let Some(n) = self.samples {
+            gps.samples = n;
+        }
+        if self.no_prior {
+            gps.prior = false;
+        }
+        if let Some(b) = self.budget {
+            compare.budget = b;
+        }
+    }
+}
+
+/// A controller as nested arrays (Python: `np.array(json["gain"])` is T × du × dx).
+#[derive(Serialize)]
+struct ControllerFile {
+    steps: usize,
+    dx: usize,
+    du: usize,
+    /// K_t, T × du × dx.
+    gain: Vec<Vec<Vec<f64>>>,
+    /// k_t, T × du.
+    bias: Vec<Vec<f64>>,
+    /// Σ_t, T × du × du.
+    cov: Vec<Vec<Vec<f64>>>,
+}
+
+fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
+    (0..m.nrows())
+        .map(|i| m.row(i).iter().copied().collect())
+        .collect()
+}
+
+fn controller_file(c: &GaussianController) -> ControllerFile {
+    ControllerFile {
+        steps: c.steps(),
+        dx: c.gain.first().map_or(0, |k| k.ncols()),
+        du: c.bias.first().map_or(0, |k| k.len()),
+        gain: c.gain.iter().map(rows).collect(),
+        bias: c.bias.iter().map(|b| b.iter().copied().collect()).collect(),
+        cov: c.cov.iter().map(rows).collect(),
+    }
+}
+
+/// Fitted dynamics as nested arrays: x_{t+1} ~ N(F_t [x_t; u_t] + f_t, W_t).
+#[derive(Serialize)]
+struct DynamicsFile {
+    dx: usize,
+    du: usize,
+    /// F_t, (T − 1) × dx × (dx + du).
+    fm: Vec<Vec<Vec<f64>>>,
+    /// f_t, (T − 1) × dx.
+    fv: Vec<Vec<f64>>,
+    /// W_t, (T − 1) × dx × dx.
+    cov: Vec<Vec<Vec<f64>>>,
+    /// Mean of x_0.
+    x0_mean: Vec<f64>,
+    /// Covariance of x_0.
+    x0_cov: Vec<Vec<f64>>,
+}
+
+fn dynamics_file(d: &LinearGaussianDynamics) -> DynamicsFile {
+    DynamicsFile {
+        dx: d.dx,
+        du: d.du,
+        fm: d.fm.iter().map(rows).collect(),
+        fv: d.fv.iter().map(|v| v.iter().copied().collect()).collect(),
+        cov: d.cov.iter().map(rows).collect(),
+        x0_mean: d.x0_mean.iter().copied().collect(),
+        x0_cov: rows(&d.x0_cov),
+    }
+}
+
+/// Runs `gps` (and with `compare` the comparison) on `task`'s current condition into `run`.
+/// Prints the measures of the final controller's noise-free rollout, `samples:`,
+/// `final_distance:` (or `final_cost:`), then `success:`; with `compare` the comparison's lines
+/// after them. Ctrl-C stops after the current iteration and keeps what is done.
+///
+/// Errors: the settings', the learner's, the files'.
+#[allow(clippy::too_many_arguments)]
+pub fn run_gps<T: PlanningTask>(
+    task: &T,
+    run: &RunDir,
+    seed: u64,
+    settings: &GpsSettings,
+    compare_settings: Option<&CompareSettings>,
+    ilqg: IlqgSettings,
+    threads: usize,
+) -> Result<()> {
+    super::install_interrupt_handler();
+    let name = task.name();
+    let bar = progress_bar(settings.iterations as u64, "GPS");
+    let mut lines = Vec::new();
+    let result = train(task, settings, seed, |it| {
+        bar.inc(1);
+        bar.set_message(format!(
+            "samples {}: cost {:.3}{}",
+            it.samples,
+            it.mean_cost,
+            it.distance
+                .map(|d| format!(", distance {d:.4}"))
+                .unwrap_or_default()
+        ));
+        lines.push(it.clone());
+        if super::interrupted() {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    bar.finish_and_clear();
+    run.write_jsonl("metrics.jsonl", &result.history)?;
+    run.write_json("controller.json", &controller_file(&result.controller))?;
+    if let Some(d) = &result.dynamics {
+        run.write_json("dynamics.json", &dynamics_file(d))?;
+    }
+    let last = result.history.last();
+    let figure_name = if last.is_some_and(|l| l.distance.is_some()) {
+        "distance"
+    } else {
+        "cost"
+    };
+    let points: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .map(|it| (it.samples as f64, it.distance.unwrap_or(it.rollout_cost)))
+        .collect();
+    let summary = serde_json::json!({
+        "task": name,
+        "command": "gps",
+        "condition": task.condition(),
+        "prior": settings.prior,
+        "iterations": result.history.len(),
+        "samples": last.map_or(0, |l| l.samples),
+        "final_distance": last.and_then(|l| l.distance),
+        "final_cost": last.map(|l| l.rollout_cost),
+        "success": last.is_some_and(|l| l.success),
+        "interrupted": result.stopped,
+        "first_success_samples": result.history.iter().find(|l| l.success).map(|l| l.samples),
+    });
+    run.write_json("summary.json", &summary)?;
+    line_plot(
+        &run.file("distance"),
+        &format!("{name}: GPS, {figure_name} of the noise-free rollout"),
+        "samples",
+        figure_name,
+        &[Series {
+            label: if settings.prior {
+                "GPS (GMM prior)"
+            } else {
+                "GPS (no prior)"
+            },
+            points: &points,
+        }],
+    )?;
+    if let Some(l) = last {
+        for (k, v) in &l.measures {
+            println!("{k}: {v:.6}");
+        }
+        println!("samples: {}", l.samples);
+        match l.distance {
+            Some(d) => println!("final_distance: {d:.6}"),
+            None => println!("final_cost: {:.6}", l.rollout_cost),
+        }
+    }
+    println!("run_dir: {}", run.path().display());
+    println!("success: {}", u8::from(last.is_some_and(|l| l.success)));
+    if result.stopped {
+        anyhow::bail!(
+            "interrupted: the {} iterations done are saved in {} (gps does not resume: rerun \
+             with --overwrite to start again)",
+            result.history.len(),
+            run.path().display()
+        );
+    }
+    if let Some(cs) = compare_settings {
+        run_compare(task, run, seed, settings, cs, ilqg, threads)?;
+    }
+    Ok(())
+}
+
+fn run_compare<T: PlanningTask>(
+    task: &T,
+    run: &RunDir,
+    seed: u64,
+    settings: &GpsSettings,
+    cs: &CompareSettings,
+    ilqg: IlqgSettings,
+    threads: usize,
+) -> Result<()> {
+    let bar = progress_bar(0, "comparison");
+    let gps = GpsSettings {
+        prior: true,
+        ..settings.clone()
+    };
+    let comparison: Comparison = compare(task, &gps, ilqg, cs, seed, threads, |p| {
+        bar.set_message(format!(
+            "{}: {} samples, figure {:.4}",
+            p.method, p.samples, p.figure
+        ));
+        bar.tick();
+        if super::interrupted() {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    bar.finish_and_clear();
+    run.write_json("compare.json", &comparison)?;
+    // The curves against log10 of the samples (the iLQG line drawn across).
+    let max_samples = comparison
+        .methods
+        .iter()
+        .filter(|m| m.method != "ilqg")
+        .map(|m| m.samples)
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let curves: Vec<(String, Vec<(f64, f64)>)> = comparison
+        .methods
+        .iter()
+        .map(|m| {
+            let points = if m.method == "ilqg" {
+                vec![
+                    (0.0, comparison.ilqg),
+                    ((max_samples as f64).log10(), comparison.ilqg),
+                ]
+            } else {
+                m.curve
+                    .iter()
+                    .map(|(n, f)| (((*n).max(1) as f64).log10(), *f))
+                    .collect()
+            };
+            (
+                if m.method == "ilqg" {
+                    "ilqg (true model)".to_string()
+                } else {
+                    m.method.to_string()
+                },
+                points,
+            )
+        })
+        .collect();
+    let series: Vec<Series<'_>> = curves
+        .iter()
+        .map(|(label, points)| Series { label, points })
+        .collect();
+    line_plot(
+        &run.file("compare"),
+        &format!("{}: {} against samples", task.name(), comparison.figure),
+        "log10 samples",
+        comparison.figure,
+        &series,
+    )?;
+    println!("compare_figure: {}", comparison.figure);
+    println!("start: {:.6}", comparison.start);
+    println!("ilqg_true_model: {:.6}", comparison.ilqg);
+    println!("reach: {:.6}", comparison.reach);
+    for m in &comparison.methods {
+        println!("final_{}: {:.6}", m.method, m.final_figure);
+    }
+    for m in &comparison.methods {
+        match m.samples_to_reach {
+            Some(s) => println!("samples_{}: {s}", m.method),
+            None => println!("samples_{}: >{}", m.method, m.samples),
+        }
+    }
+    match comparison.gps_vs_model_free() {
+        Some(r) => println!("gps_vs_model_free: {r}"),
+        None => println!("gps_vs_model_free: none (GPS with the prior did not reach)"),
+    }
+    if comparison.methods.len() < 5 {
+        anyhow::bail!(
+            "interrupted: the comparison's finished methods are saved in {}",
+            run.path().display()
+        );
+    }
+    Ok(())
+}
