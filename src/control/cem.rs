@@ -160,6 +160,8 @@ mod tests {
             3,
             2,
             CemSettings {
+                population: 40,
+                elites: 8,
                 smoothing: 0.0,
                 ..CemSettings::default()
             },
@@ -172,8 +174,7 @@ mod tests {
             let costs: Vec<f64> = c.iter().map(|u| f(u)).collect();
             cem.update(&c, &costs);
         }
-        // (Elites of 4 in 20 shrink σ fast: CEM stops near, not at, the minimizer.)
-        assert!(f(&cem.mean) < 0.02 * before, "{:?}", cem.mean);
+        assert!(f(&cem.mean) < 1e-3 * before, "{:?}", cem.mean);
         assert!(cem.std.iter().all(|s| *s < 0.5), "{:?}", cem.std);
     }
 }
