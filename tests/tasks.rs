@@ -105,6 +105,20 @@ fn peg_environments_and_planning_costs_agree_in_every_condition() {
     agree(peg3d, 0.05);
 }
 
+#[test]
+fn swimmer_walker_and_octopus_environments_and_planning_costs_agree() {
+    use apprentice::task::{octopus::Octopus, swimmer::Swimmer, walker::Walker};
+    let mut swimmer = Swimmer::new(common::project_model("swimmer")).unwrap();
+    swimmer.set_horizon(40);
+    agree(swimmer, 0.2);
+    let mut walker = Walker::new(common::project_model("walker")).unwrap();
+    walker.set_horizon(30);
+    agree(walker, 0.1);
+    let mut octopus = Octopus::new(common::project_model("octopus")).unwrap();
+    octopus.set_horizon(20);
+    agree(octopus, 0.2);
+}
+
 /// The success predicate is not vacuous: a planned pendulum swing-up succeeds as an episode,
 /// and the same episode from a start the plan was not made for does not.
 #[test]

@@ -7,16 +7,21 @@
 //! - [`planning`]: what planning tasks share as environments (reset noise, reward = − cost);
 //! - [`pendulum`] and [`cartpole`]: swing-up and balance;
 //! - [`peg`]: 2D and 3D peg insertion (GPS's benchmark), with hole offsets as conditions;
+//! - [`swimmer`], [`walker`], [`octopus`]: GPS's swimming, walking and octopus-arm reaching
+//!   tasks (NIPS 2014) on our own models;
 //! - [`reach`]: DMP tracking on arms (episodic movement-primitive tasks);
 //! - [`adroit`]: the four ADROIT hand tasks of the DAPG paper.
 
 pub mod adroit;
 pub mod cartpole;
 pub mod environment;
+pub mod octopus;
 pub mod peg;
 pub mod pendulum;
 pub mod planning;
 pub mod reach;
+pub mod swimmer;
+pub mod walker;
 
 pub use environment::{OneCondition, StepEval, Task, TaskError};
 pub use planning::ResetNoise;

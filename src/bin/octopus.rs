@@ -1,0 +1,10 @@
+//! `octopus`: GPS's octopus task on models/octopus.xml (see `apprentice::task::octopus`) — `plan`, `mpc`,
+//! `gps`, `demos`, `bc`, `dagger`, `eval` and the policy-gradient learners. `--help` lists the
+//! flags.
+use apprentice::task::octopus::Octopus;
+
+fn main() -> anyhow::Result<()> {
+    apprentice::cli::planning::main("octopus", apprentice::models::path("octopus"), |m| {
+        Ok(Octopus::new(m)?)
+    })
+}

@@ -1,0 +1,10 @@
+//! `swimmer`: GPS's swimmer task on models/swimmer.xml (see `apprentice::task::swimmer`) — `plan`, `mpc`,
+//! `gps`, `demos`, `bc`, `dagger`, `eval` and the policy-gradient learners. `--help` lists the
+//! flags.
+use apprentice::task::swimmer::Swimmer;
+
+fn main() -> anyhow::Result<()> {
+    apprentice::cli::planning::main("swimmer", apprentice::models::path("swimmer"), |m| {
+        Ok(Swimmer::new(m)?)
+    })
+}

@@ -1,0 +1,10 @@
+//! `walker`: GPS's walker task on models/walker.xml (see `apprentice::task::walker`) — `plan`, `mpc`,
+//! `gps`, `demos`, `bc`, `dagger`, `eval` and the policy-gradient learners. `--help` lists the
+//! flags.
+use apprentice::task::walker::Walker;
+
+fn main() -> anyhow::Result<()> {
+    apprentice::cli::planning::main("walker", apprentice::models::path("walker"), |m| {
+        Ok(Walker::new(m)?)
+    })
+}
