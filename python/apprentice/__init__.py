@@ -1,9 +1,9 @@
 """apprentice from Python.
 
-Every task of the Rust library (pendulum, cartpole, peg2d, peg3d, reach and the ADROIT hand:
-relocate, door, hammer, pen) as a Gymnasium environment and as a Gymnasium vector
-environment stepped by the library's VecEnv on its own threads with the GIL released; the
-experts as label functions; readers of the library's datasets and checkpoints.
+Every task of the Rust library (pendulum, cartpole, peg2d, peg3d, swimmer, walker, octopus,
+reach and the ADROIT hand: relocate, door, hammer, pen) as a Gymnasium environment and as a
+Gymnasium vector environment stepped by the library's VecEnv on its own threads with the GIL
+released; the experts as label functions; readers of the library's datasets and checkpoints.
 
     import apprentice
     env = apprentice.make("relocate")              # gymnasium.Env

@@ -21,17 +21,21 @@ use apprentice::sim::Model;
 use apprentice::task::Task;
 use apprentice::task::adroit::{Adroit, AdroitKind};
 use apprentice::task::cartpole::Cartpole;
+use apprentice::task::octopus::Octopus;
 use apprentice::task::peg::{Peg, PegKind};
 use apprentice::task::pendulum::Pendulum;
 use apprentice::task::reach::DmpArmTask;
+use apprentice::task::swimmer::Swimmer;
+use apprentice::task::walker::Walker;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// The task names the package knows.
-const TASKS: [&str; 9] = [
-    "pendulum", "cartpole", "peg2d", "peg3d", "reach", "relocate", "door", "hammer", "pen",
+const TASKS: [&str; 12] = [
+    "pendulum", "cartpole", "peg2d", "peg3d", "swimmer", "walker", "octopus", "reach", "relocate",
+    "door", "hammer", "pen",
 ];
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
@@ -57,6 +61,9 @@ enum AnyTask {
     Pendulum(Pendulum),
     Cartpole(Cartpole),
     Peg(Peg),
+    Swimmer(Swimmer),
+    Walker(Walker),
+    Octopus(Octopus),
     Reach(DmpArmTask),
     Adroit(Adroit),
 }
@@ -68,6 +75,9 @@ macro_rules! dispatch {
             $enum::Pendulum($t) => $body,
             $enum::Cartpole($t) => $body,
             $enum::Peg($t) => $body,
+            $enum::Swimmer($t) => $body,
+            $enum::Walker($t) => $body,
+            $enum::Octopus($t) => $body,
             $enum::Reach($t) => $body,
             $enum::Adroit($t) => $body,
         }
@@ -89,6 +99,9 @@ impl AnyTask {
             "peg2d" => {
                 AnyTask::Peg(Peg::new(PegKind::Planar, model_of(name)?).map_err(value_error)?)
             }
+            "swimmer" => AnyTask::Swimmer(Swimmer::new(model_of(name)?).map_err(value_error)?),
+            "walker" => AnyTask::Walker(Walker::new(model_of(name)?).map_err(value_error)?),
+            "octopus" => AnyTask::Octopus(Octopus::new(model_of(name)?).map_err(value_error)?),
             "reach" => AnyTask::Reach(DmpArmTask::standard(model_of(name)?).map_err(value_error)?),
             "peg3d" => {
                 AnyTask::Peg(Peg::new(PegKind::Arm3d, model_of(name)?).map_err(value_error)?)
@@ -118,6 +131,9 @@ enum AnyVec {
     Pendulum(VecEnv<Pendulum>),
     Cartpole(VecEnv<Cartpole>),
     Peg(VecEnv<Peg>),
+    Swimmer(VecEnv<Swimmer>),
+    Walker(VecEnv<Walker>),
+    Octopus(VecEnv<Octopus>),
     Reach(VecEnv<DmpArmTask>),
     Adroit(VecEnv<Adroit>),
 }
@@ -128,6 +144,9 @@ impl AnyVec {
             AnyTask::Pendulum(t) => AnyVec::Pendulum(VecEnv::new(t, count)?),
             AnyTask::Cartpole(t) => AnyVec::Cartpole(VecEnv::new(t, count)?),
             AnyTask::Peg(t) => AnyVec::Peg(VecEnv::new(t, count)?),
+            AnyTask::Swimmer(t) => AnyVec::Swimmer(VecEnv::new(t, count)?),
+            AnyTask::Walker(t) => AnyVec::Walker(VecEnv::new(t, count)?),
+            AnyTask::Octopus(t) => AnyVec::Octopus(VecEnv::new(t, count)?),
             AnyTask::Reach(t) => AnyVec::Reach(VecEnv::new(t, count)?),
             AnyTask::Adroit(t) => AnyVec::Adroit(VecEnv::new(t, count)?),
         })
@@ -191,8 +210,9 @@ impl PyVecEnv {
 #[pymethods]
 impl PyVecEnv {
     /// `VecEnv(task, num_envs=1, threads=None, model=None)`: `task` one of pendulum,
-    /// cartpole, peg2d, peg3d, reach, relocate, door, hammer, pen; `threads` worker threads (default:
-    /// min(num_envs, cores)); `model` an MJCF file of the same task to swap in.
+    /// cartpole, peg2d, peg3d, swimmer, walker, octopus, reach, relocate, door, hammer, pen;
+    /// `threads` worker threads (default: min(num_envs, cores)); `model` an MJCF file of the
+    /// same task to swap in.
     #[new]
     #[pyo3(signature = (task, num_envs = 1, threads = None, model = None))]
     fn new(
@@ -402,6 +422,9 @@ enum AnyEnv {
     Pendulum(TaskEnv<Pendulum>),
     Cartpole(TaskEnv<Cartpole>),
     Peg(TaskEnv<Peg>),
+    Swimmer(TaskEnv<Swimmer>),
+    Walker(TaskEnv<Walker>),
+    Octopus(TaskEnv<Octopus>),
     // Reach has no expert, so this is never built; `dispatch!` names every task's variant.
     #[allow(dead_code)]
     Reach(TaskEnv<DmpArmTask>),
@@ -444,6 +467,9 @@ macro_rules! mpc_cell {
 mpc_cell!(PendulumMpc, Pendulum);
 mpc_cell!(CartpoleMpc, Cartpole);
 mpc_cell!(PegMpc, Peg);
+mpc_cell!(SwimmerMpc, Swimmer);
+mpc_cell!(WalkerMpc, Walker);
+mpc_cell!(OctopusMpc, Octopus);
 
 /// The planned experts of a planning task (iLQG plans per condition, planned now).
 fn planned<T: apprentice::task::PlanningTask>(task: &T) -> Result<PlannedExperts<T>, String> {
@@ -483,6 +509,15 @@ fn planned_mpc(task: &AnyTask) -> Result<Box<dyn Policy + Send>, String> {
         ),
         AnyTask::Peg(t) => Box::new(
             PegMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc)).map_err(|e| mpc(&e))?,
+        ),
+        AnyTask::Swimmer(t) => Box::new(
+            SwimmerMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc)).map_err(|e| mpc(&e))?,
+        ),
+        AnyTask::Walker(t) => Box::new(
+            WalkerMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc)).map_err(|e| mpc(&e))?,
+        ),
+        AnyTask::Octopus(t) => Box::new(
+            OctopusMpc::try_new(planned(t)?, |e| e.policy(ExpertKind::Mpc)).map_err(|e| mpc(&e))?,
         ),
         AnyTask::Reach(_) | AnyTask::Adroit(_) => {
             return Err("not a planning task".into());
@@ -542,6 +577,9 @@ impl PyExpert {
                             AnyTask::Pendulum(t) => planned_tvlg(t),
                             AnyTask::Cartpole(t) => planned_tvlg(t),
                             AnyTask::Peg(t) => planned_tvlg(t),
+                            AnyTask::Swimmer(t) => planned_tvlg(t),
+                            AnyTask::Walker(t) => planned_tvlg(t),
+                            AnyTask::Octopus(t) => planned_tvlg(t),
                             AnyTask::Reach(_) | AnyTask::Adroit(_) => {
                                 unreachable!("handled above")
                             }
@@ -556,6 +594,9 @@ impl PyExpert {
                             AnyEnv::Cartpole(TaskEnv::new(t).map_err(env_error)?)
                         }
                         AnyTask::Peg(t) => AnyEnv::Peg(TaskEnv::new(t).map_err(env_error)?),
+                        AnyTask::Swimmer(t) => AnyEnv::Swimmer(TaskEnv::new(t).map_err(env_error)?),
+                        AnyTask::Walker(t) => AnyEnv::Walker(TaskEnv::new(t).map_err(env_error)?),
+                        AnyTask::Octopus(t) => AnyEnv::Octopus(TaskEnv::new(t).map_err(env_error)?),
                         AnyTask::Reach(_) | AnyTask::Adroit(_) => unreachable!("handled above"),
                     };
                     (env, policy, kind)

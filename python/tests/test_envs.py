@@ -97,7 +97,7 @@ def test_vector_env_matches_single_envs_and_autoresets():
 
 def test_bad_input_is_a_value_error_naming_it():
     with pytest.raises(ValueError, match="unknown task"):
-        apprentice.make("walker")
+        apprentice.make("humanoid")
     env = apprentice.make_vec("pendulum", 2)
     env.reset(seed=0)
     with pytest.raises(ValueError, match="shape"):
