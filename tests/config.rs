@@ -254,3 +254,28 @@ fn a_non_resumable_rerun_is_refused_without_overwrite_and_demos_number_on() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_tasks_tuned_gps_settings_survive_a_partial_gps_table() {
+    let swimmer =
+        apprentice::task::swimmer::Swimmer::new(common::project_model("swimmer")).unwrap();
+    let defaults = PlanningConfig::defaults_for(&swimmer);
+    assert_eq!(
+        defaults.gps.iterations, 60,
+        "the swimmer's tuned iterations"
+    );
+    assert_eq!(defaults.gps.init_var, 0.1);
+    assert_eq!(defaults.gps.smoothing, 0.0);
+    assert_eq!(
+        PlanningConfig::defaults_for(&peg2d()).gps,
+        apprentice::learn::gps::GpsSettings::default(),
+        "peg keeps the generic GPS defaults"
+    );
+    let c = merge_text(&defaults, "[gps]\nsamples = 7\n", Path::new("test.toml")).unwrap();
+    assert_eq!(c.gps.samples, 7);
+    assert_eq!(
+        (c.gps.iterations, c.gps.init_var, c.gps.smoothing),
+        (60, 0.1, 0.0),
+        "the file's table merges over the swimmer's defaults, not the generic ones"
+    );
+}

@@ -1,7 +1,7 @@
 //! Guided policy search with unknown dynamics (trajectory-centric): the sampled cost falls
 //! over iterations under the fitted dynamics and the KL-constrained steps, and the peg goes in.
 
-use apprentice::learn::gps::{GpsSettings, train};
+use apprentice::learn::gps::{GpsSettings, InitKind, train};
 use apprentice::sim::Model;
 use apprentice::task::peg::{Peg, PegKind};
 
@@ -36,6 +36,33 @@ fn gps_lowers_the_sampled_cost_and_inserts_the_peg_on_peg2d() {
         first_success.is_some_and(|i| i <= 6),
         "{:?}",
         run.history.last()
+    );
+}
+
+#[test]
+fn the_plan_init_starts_from_the_true_models_plan() {
+    // `init = "plan"`: the first iteration's noise-free rollout is the iLQG plan's feedback
+    // law, which swings the pendulum up; from zero gains around the (zero) initial controls,
+    // one iteration does not.
+    let model = Model::from_xml_path(apprentice::models::path("pendulum")).unwrap();
+    let task = apprentice::task::pendulum::Pendulum::new(model).unwrap();
+    let first = |init| {
+        let settings = GpsSettings {
+            iterations: 1,
+            init,
+            init_var: 0.01,
+            ..GpsSettings::default()
+        };
+        let run = train(&task, &settings, 0, |_| std::ops::ControlFlow::Continue(())).unwrap();
+        run.history[0].clone()
+    };
+    let planned = first(InitKind::Plan);
+    let zero = first(InitKind::Zero);
+    assert!(planned.success, "{planned:?}");
+    assert!(!zero.success, "{zero:?}");
+    assert!(
+        planned.rollout_cost < 0.5 * zero.rollout_cost,
+        "{planned:?} {zero:?}"
     );
 }
 

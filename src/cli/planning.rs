@@ -421,6 +421,7 @@ impl PlanningConfig {
                 ..MpcSettings::default()
             },
             reset: task.reset_noise(),
+            gps: GpsSettings::for_task(task.name()),
             ..PlanningConfig::default()
         }
     }

@@ -108,6 +108,25 @@ impl Default for GpsSettings {
 }
 
 impl GpsSettings {
+    /// The defaults with the exploration tuned for the task named `task` (measured with
+    /// `<task> gps`, seed 0; the figures are in docs/results.md). Swimmer: 60 iterations,
+    /// `init_var` 0.1, white noise (`smoothing` 0): the defaults' torque noise (σ 1 against
+    /// motors clamped at ±1, smoothed over 2 steps) drowns the travelling wave the controller
+    /// starts from, and the swimmer ended 0.49 m from the target after 75 samples; with these
+    /// it is within 0.1 m after 275. Every other task keeps [`GpsSettings::default`].
+    pub fn for_task(task: &str) -> GpsSettings {
+        let defaults = GpsSettings::default();
+        match task {
+            "swimmer" => GpsSettings {
+                iterations: 60,
+                init_var: 0.1,
+                smoothing: 0.0,
+                ..defaults
+            },
+            _ => defaults,
+        }
+    }
+
     /// Errors: [`LearnError::Setting`] naming a value out of range; the prior's and the
     /// fit's settings as [`LearnError::Dynamics`].
     pub fn validate(&self) -> Result<(), LearnError> {
@@ -155,6 +174,11 @@ pub enum InitKind {
     Lqr,
     /// `init_pd`: a PD servo to the start state ([`lqg_kl::init_pd`]) plus the initial controls.
     Pd,
+    /// A demonstration: the feedback controller of an iLQG plan on the true model with the
+    /// task's own iLQG settings ([`crate::task::plan`]), `u = ū_t + K_t (x − x̄_t)`, with
+    /// `init_var`·I (NIPS 2014 started the walker from a demonstration with a stabilizing
+    /// controller). The plan's model rollouts are not counted as samples.
+    Plan,
 }
 
 /// One iteration's figures (a row of the `gps` run's `metrics.jsonl`).
@@ -376,8 +400,34 @@ pub fn train<T: PlanningTask>(
             settings.init_pd_vel_mult,
             settings.init_var,
         )?,
+        InitKind::Plan => {
+            let mut planned = task.clone();
+            let plan =
+                crate::task::plan(&mut planned, task.ilqg_settings(), 1.0).map_err(|source| {
+                    LearnError::Plan {
+                        condition: task.condition(),
+                        source,
+                    }
+                })?;
+            if plan.controller.horizon != steps || plan.controller.nq != sizes.nq {
+                return Err(LearnError::Setting(crate::settings::SettingError::new(
+                    "gps.init",
+                    "plan",
+                    format!(
+                        "a plan of {steps} steps over nq {} (the plan has {} over nq {})",
+                        sizes.nq, plan.controller.horizon, plan.controller.nq
+                    ),
+                )));
+            }
+            let mut c = GaussianController::from_tvlg(&plan.controller)?;
+            for cov in &mut c.cov {
+                *cov = nalgebra::DMatrix::identity(du, du) * settings.init_var;
+            }
+            c
+        }
     };
-    for t in 0..steps {
+    // The plan's controller already holds its controls.
+    for t in (0..steps).filter(|_| settings.init != InitKind::Plan) {
         for j in 0..du {
             controller.bias[t][j] += problem
                 .initial_ctrls
