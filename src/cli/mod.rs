@@ -45,8 +45,8 @@ pub struct Common {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, global = true, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub threads: Option<u64>,
-    /// Let a command that does not resume (`plan`, `mpc`, `bc`, `eval`) replace the results
-    /// of an earlier run in `--out`; without it such a rerun is refused.
+    /// Let a command that does not resume (`plan`, `mpc`, `gps`, `bc`, `eval`) replace the
+    /// results of an earlier run in `--out`; without it such a rerun is refused.
     #[arg(long, global = true)]
     pub overwrite: bool,
 }
