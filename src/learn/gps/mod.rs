@@ -427,13 +427,15 @@ pub fn train<T: PlanningTask>(
         }
     };
     // The plan's controller already holds its controls.
-    for t in (0..steps).filter(|_| settings.init != InitKind::Plan) {
-        for j in 0..du {
-            controller.bias[t][j] += problem
-                .initial_ctrls
-                .get(t * du + j)
-                .copied()
-                .unwrap_or(0.0);
+    if settings.init != InitKind::Plan {
+        for (t, bias) in controller.bias.iter_mut().enumerate() {
+            for j in 0..du {
+                bias[j] += problem
+                    .initial_ctrls
+                    .get(t * du + j)
+                    .copied()
+                    .unwrap_or(0.0);
+            }
         }
     }
     let mut prior = if settings.prior {
