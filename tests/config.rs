@@ -94,6 +94,14 @@ fn flags_are_validated_like_the_file() {
         ),
         (vec!["peg2d", "mpc", "--noise", "NaN"], "run.noise"),
         (
+            vec!["peg2d", "demos", "--demo-noise", "-0.1"],
+            "learn.demo_noise.std",
+        ),
+        (
+            vec!["peg2d", "dapg", "--demo-noise-correlation", "1"],
+            "learn.demo_noise.correlation",
+        ),
+        (
             vec!["peg2d", "mpc", "--iterations", "0"],
             "ilqg.max_iterations",
         ),
@@ -252,6 +260,53 @@ fn a_non_resumable_rerun_is_refused_without_overwrite_and_demos_number_on() {
             assert_ne!(starts[i], starts[j], "episodes {j} and {i} start alike");
         }
     }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `demos --demo-noise`: the noise moves the states the demonstrations visit while the labels
+/// stay the expert's; a file recorded with one noise is not extended with another.
+#[test]
+fn noisy_demonstrations_keep_the_experts_labels_and_their_noise_in_the_file() {
+    let dir = std::env::temp_dir().join(format!("apprentice-dart-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let record = |name: &str, noise: &str| {
+        let out = dir.join(name);
+        common::run_pendulum(&[
+            "pendulum",
+            "demos",
+            "--expert",
+            "tvlg",
+            "--episodes",
+            "2",
+            "--demo-noise",
+            noise,
+            "--demo-noise-correlation",
+            "0.5",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .map(|()| apprentice::io::dataset::Dataset::load(&out.join("demos.npz")).unwrap())
+    };
+    let clean = record("clean", "0").unwrap();
+    let noisy = record("noisy", "0.5").unwrap();
+    assert_eq!(noisy.metadata["demo_noise"]["std"], 0.5);
+    for (c, n) in clean.episodes().iter().zip(noisy.episodes()) {
+        assert_eq!(
+            c.initial_state, n.initial_state,
+            "the same seeds, the same starts"
+        );
+        let (o, a) = (clean.obs_dim, clean.act_dim);
+        assert_eq!(c.observations[..o], n.observations[..o]);
+        // The first label is the expert's action at the same state: unchanged by the noise.
+        assert_eq!(c.actions[..a], n.actions[..a]);
+        // The executed noise moves the states after it.
+        let last = c.observations.len() - o;
+        assert_ne!(c.observations[last..], n.observations[last..]);
+    }
+    let e = record("noisy", "0.2")
+        .expect_err("extending a σ 0.5 file with σ 0.2")
+        .to_string();
+    assert!(e.contains("demo noise"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

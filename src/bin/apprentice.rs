@@ -133,6 +133,8 @@ fn pipeline(p: Pipeline) -> Result<()> {
             init_noise: None,
             eval_episodes: None,
             loss: None,
+            demo_noise: None,
+            demo_noise_correlation: None,
         },
         video: p.video,
     };

@@ -77,6 +77,9 @@ pub enum Command {
         /// Task flags.
         #[command(flatten)]
         task: AdroitArgs,
+        /// Learning flags (`--demo-noise`, `--demo-noise-correlation`).
+        #[command(flatten)]
+        learn: LearnArgs,
         /// Dataset file to append to (default: demos.npz in the run directory). An existing
         /// file is extended (the episode numbering, and so the seeds, continue after its
         /// episodes); it is replaced only once the new file is complete. Ctrl-C keeps the
@@ -365,7 +368,8 @@ impl AdroitConfig {
                 self.learn.apply(learn);
                 self.run.compare_bc |= *compare_bc;
             }
-            Command::Demos { dataset, .. } => {
+            Command::Demos { dataset, learn, .. } => {
+                self.learn.apply(learn);
                 if let Some(d) = dataset {
                     self.run.dataset = Some(d.clone());
                 }
@@ -486,6 +490,7 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
                 &make_expert,
                 config.run.episodes,
                 config.run.dataset.as_deref(),
+                config.learn.demo_noise,
             );
         }
         Command::Bc { dataset, .. } => {
@@ -511,6 +516,7 @@ pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
                 algorithm,
                 &config.pg,
                 Some(&make_expert),
+                config.learn.demo_noise,
                 command.video(),
             );
         }

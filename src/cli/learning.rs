@@ -19,7 +19,7 @@ use crate::io::run_dir::RunDir;
 use crate::learn::bc::{BcSettings, new_policy, train, training_arrays};
 use crate::learn::dagger::{DaggerSettings, IterationReport, dagger};
 use crate::learn::evaluate::{evaluate, evaluate_until};
-use crate::learn::experts::ExpertKind;
+use crate::learn::experts::{DemoNoise, ExpertKind, NoisyExpert};
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::BcTrainer;
 use crate::seeds::{self, Stream};
@@ -49,6 +49,16 @@ pub struct LearnArgs {
     /// which also fits log σ).
     #[arg(long, value_enum)]
     pub loss: Option<LossArg>,
+    /// Noise injected into the expert's executed actions while it records demonstrations
+    /// (`demos`, and the demonstrations `dapg` records): the standard deviation σ in action
+    /// units; the label stays the expert's clean action (DART). Overrides
+    /// `[learn.demo_noise] std` (default 0: clean demonstrations).
+    #[arg(long, allow_negative_numbers = true, value_name = "STD")]
+    pub demo_noise: Option<f64>,
+    /// The correlation ρ in [0, 1) of consecutive noise values (0: white noise). Overrides
+    /// `[learn.demo_noise] correlation` (default 0).
+    #[arg(long, allow_negative_numbers = true, value_name = "RHO")]
+    pub demo_noise_correlation: Option<f64>,
 }
 
 /// `--loss` values.
@@ -81,6 +91,9 @@ pub struct LearnConfig {
     pub bc: BcSettings,
     /// Evaluation episodes of `bc` and `eval`. Default 20.
     pub eval_episodes: usize,
+    /// Noise injected into the expert's actions while it records demonstrations (`demos`,
+    /// DAPG's recorded demonstrations). Default none.
+    pub demo_noise: DemoNoise,
 }
 
 impl Default for LearnConfig {
@@ -89,6 +102,7 @@ impl Default for LearnConfig {
             dagger: DaggerSettings::default(),
             bc: BcSettings::default(),
             eval_episodes: 20,
+            demo_noise: DemoNoise::default(),
         }
     }
 }
@@ -103,6 +117,12 @@ impl LearnConfig {
         if let Some(l) = args.loss {
             self.dagger.bc.loss = l.loss();
             self.bc.loss = l.loss();
+        }
+        if let Some(s) = args.demo_noise {
+            self.demo_noise.std = s;
+        }
+        if let Some(r) = args.demo_noise_correlation {
+            self.demo_noise.correlation = r;
         }
     }
 }
@@ -155,13 +175,26 @@ pub fn demos<T: Task>(
     make_expert: &ExpertFactory<'_>,
     episodes: usize,
     dataset: Option<&Path>,
+    noise: DemoNoise,
 ) -> Result<()> {
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     super::install_interrupt_handler();
     let path = dataset.map_or_else(|| ctx.run.file("demos.npz"), Path::to_path_buf);
-    let name = make_expert()?.name();
+    // With noise, the expert's sampled action is executed and its clean action recorded.
+    let make = || -> Result<Box<dyn Policy + Send + '_>, PolicyError> {
+        let expert = make_expert()?;
+        Ok(if noise.is_active() {
+            Box::new(
+                NoisyExpert::new(expert, noise)
+                    .map_err(|e| PolicyError::Unavailable(format!("learn.demo_noise: {e}")))?,
+            )
+        } else {
+            expert
+        })
+    };
+    let name = make()?.name();
     println!("expert: {name}");
     // Appending continues the episode numbering from the file's `next_episode` (episodes
     // that failed are not recorded but their numbers are used), so a rerun adds new
@@ -172,6 +205,22 @@ pub fn demos<T: Task>(
     } else {
         None
     };
+    if let Some(d) = &existing {
+        let saved = d.metadata.get("demo_noise");
+        let (std, correlation) = saved.map_or((0.0, 0.0), |v| {
+            let get = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
+            (get("std"), get("correlation"))
+        });
+        if (std, correlation) != (noise.std, noise.correlation) {
+            bail!(
+                "{} was recorded with demo noise σ {std} ρ {correlation}, this run asks for σ {} \
+                 ρ {}: give another --dataset, or the same noise",
+                path.display(),
+                noise.std,
+                noise.correlation
+            );
+        }
+    }
     let first = existing.as_ref().map_or(0, |d| {
         d.metadata
             .get(NEXT_EPISODE)
@@ -180,10 +229,15 @@ pub fn demos<T: Task>(
     });
     let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
     let mut envs = ctx.envs()?;
+    let options = EpisodeOptions::new(episodes).starting_at(first).recorded();
     let summaries = envs.run_episodes_until(
         ctx.seed,
-        EpisodeOptions::new(episodes).starting_at(first).recorded(),
-        |_| make_expert(),
+        if noise.is_active() {
+            options.sampled()
+        } else {
+            options
+        },
+        |_| make(),
         &|done| bar.set_position(done as u64),
         &super::interrupted,
     )?;
@@ -191,6 +245,7 @@ pub fn demos<T: Task>(
     let meta = serde_json::json!({
         "task": ctx.task.name(),
         "expert": name,
+        "demo_noise": {"std": noise.std, "correlation": noise.correlation},
         "seed": ctx.seed,
         "model": ctx.task.model().source(),
         "initial_state_layout": "State::to_flat (time, qpos, qvel, act, ctrl, qacc_warmstart, \
@@ -522,6 +577,9 @@ impl crate::settings::Validate for LearnConfig {
     fn validate(&self) -> Result<(), crate::settings::SettingError> {
         self.dagger.validate().map_err(|e| e.within("dagger"))?;
         self.bc.validate().map_err(|e| e.within("bc"))?;
-        crate::settings::at_least("eval_episodes", self.eval_episodes, 1)
+        crate::settings::at_least("eval_episodes", self.eval_episodes, 1)?;
+        self.demo_noise
+            .validate()
+            .map_err(|e| e.within("demo_noise"))
     }
 }

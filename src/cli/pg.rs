@@ -22,6 +22,7 @@ use crate::io::dataset::Dataset;
 use crate::io::plot::{Series, line_plot};
 use crate::learn::bc::{BcSettings, fit};
 use crate::learn::evaluate::evaluate;
+use crate::learn::experts::DemoNoise;
 use crate::learn::pg::{self, Algorithm, BaselineKind, DapgVariant, Demos, PgSettings};
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::{AdamSettings, BcLoss};
@@ -209,6 +210,7 @@ fn demonstrations<T: Task>(
     ctx: &RunContext<'_, T>,
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
+    noise: DemoNoise,
 ) -> Result<(Dataset, PathBuf)> {
     let path = match &config.demos {
         Some(p) => p.clone(),
@@ -227,7 +229,13 @@ fn demonstrations<T: Task>(
                     0
                 };
                 if have < config.demo_episodes {
-                    super::learning::demos(ctx, make, config.demo_episodes - have, Some(&partial))?;
+                    super::learning::demos(
+                        ctx,
+                        make,
+                        config.demo_episodes - have,
+                        Some(&partial),
+                        noise,
+                    )?;
                 }
                 std::fs::rename(&partial, &p).with_context(|| {
                     format!("renaming {} to {}", partial.display(), p.display())
@@ -326,12 +334,13 @@ fn compare_baselines<T: Task>(ctx: &RunContext<'_, T>, config: &PgConfig) -> Res
 }
 
 /// Runs `algorithm` with `config` in the run directory of `ctx`; `make_expert` records DAPG's
-/// demonstrations when no file is given.
+/// demonstrations when no file is given, with `demo_noise` injected into its actions.
 pub fn run_pg<T: Task>(
     ctx: &RunContext<'_, T>,
     algorithm: Algorithm,
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
+    demo_noise: DemoNoise,
     video: Option<&VideoArgs>,
 ) -> Result<()> {
     if config.compare_baselines {
@@ -352,7 +361,7 @@ pub fn run_pg<T: Task>(
     let settings = &config.learner;
     let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;
     let (initial, demos) = if algorithm == Algorithm::Dapg {
-        let (data, path) = demonstrations(ctx, config, make_expert)?;
+        let (data, path) = demonstrations(ctx, config, make_expert, demo_noise)?;
         let (obs, act) = data.flat();
         let mut rng = seeds::rng(ctx.seed, Stream::Init, 0);
         let (policy, _) = fit(

@@ -623,7 +623,14 @@ pub fn run<T: PlanningTask>(
         }
         Command::Reinforce { .. } | Command::Npg { .. } | Command::Ppo { .. } => {
             let (algorithm, _) = command.pg().context("a policy-gradient command")?;
-            return super::pg::run_pg(&ctx, algorithm, &config.pg, None, command.video());
+            return super::pg::run_pg(
+                &ctx,
+                algorithm,
+                &config.pg,
+                None,
+                config.learn.demo_noise,
+                command.video(),
+            );
         }
         Command::Dapg { .. } => {
             // The expert is planned only if the demonstrations must be recorded.
@@ -645,6 +652,7 @@ pub fn run<T: PlanningTask>(
                 Algorithm::Dapg,
                 &config.pg,
                 needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
+                config.learn.demo_noise,
                 command.video(),
             );
         }
@@ -658,6 +666,7 @@ pub fn run<T: PlanningTask>(
                     &make_expert,
                     config.run.episodes,
                     config.run.dataset.as_deref(),
+                    config.learn.demo_noise,
                 ),
                 _ => learning::run_dagger(
                     &ctx,

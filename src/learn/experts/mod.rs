@@ -5,7 +5,9 @@
 //!   controller); [`PlannedExperts::policy`] makes a fresh expert of either kind (one per
 //!   worker of the episode runner);
 //! - [`planned`]: those experts as policies ([`TvlgExpert`], [`MpcExpert`]);
-//! - [`adroit`]: the ADROIT hand's sampling-MPC expert ([`SamplingExpert`]).
+//! - [`adroit`]: the ADROIT hand's sampling-MPC expert ([`SamplingExpert`]);
+//! - [`noisy`]: any expert with noise injected into its executed actions and its clean action
+//!   as the label (DART demonstrations, [`NoisyExpert`], [`DemoNoise`]).
 //!
 //! The ADROIT expert lives here, beside the other experts, rather than beside its tasks in
 //! `task::adroit`: an expert is a [`Policy`] over MPC ([`super::mpc::MpcPolicy`]), both in
@@ -13,9 +15,11 @@
 //! are in `task::adroit`.
 
 pub mod adroit;
+pub mod noisy;
 pub mod planned;
 
 pub use adroit::{ExpertSettings, SamplingExpert};
+pub use noisy::{DemoNoise, NoisyExpert};
 pub use planned::{MpcExpert, TvlgExpert};
 
 use crate::control::ilqg::IlqgSettings;
