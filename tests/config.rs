@@ -67,6 +67,14 @@ fn non_finite_and_out_of_range_values_are_refused_with_the_setting_name() {
             "learn.bc.adam.learning_rate",
         ),
         ("[run]\nepisodes = 0\n", "run.episodes"),
+        (
+            "[pg.learner.dapg]\nbc_std_scale = 0.0\n",
+            "pg.learner.dapg.bc_std_scale",
+        ),
+        (
+            "[learn.demo_noise]\ncorrelation = 1.5\n",
+            "learn.demo_noise.correlation",
+        ),
     ] {
         let e = load(text).expect_err(text);
         assert!(e.contains(name), "{text:?} → {e}");

@@ -364,7 +364,7 @@ pub fn run_pg<T: Task>(
         let (data, path) = demonstrations(ctx, config, make_expert, demo_noise)?;
         let (obs, act) = data.flat();
         let mut rng = seeds::rng(ctx.seed, Stream::Init, 0);
-        let (policy, _) = fit(
+        let (mut policy, _) = fit(
             &obs,
             &act,
             data.obs_dim,
@@ -372,6 +372,7 @@ pub fn run_pg<T: Task>(
             &pretraining(settings),
             &mut rng,
         )?;
+        pg::dapg::scale_exploration(&mut policy, settings.dapg.bc_std_scale);
         let bc = evaluate(
             &mut envs,
             &NeuralPolicy::new(policy.clone()),

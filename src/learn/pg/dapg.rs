@@ -40,6 +40,10 @@ pub struct DapgSettings {
     pub bc_batch_size: usize,
     /// Behaviour-cloning learning rate. Default 1e-3.
     pub bc_learning_rate: f64,
+    /// The exploration σ after behaviour cloning, as a multiple of the demonstrations'
+    /// per-dimension action standard deviation (mjrl's log σ = log std(demo actions) is 1).
+    /// Default 1; must be finite and > 0.
+    pub bc_std_scale: f64,
 }
 
 impl Default for DapgSettings {
@@ -51,6 +55,7 @@ impl Default for DapgSettings {
             bc_epochs: 5,
             bc_batch_size: 32,
             bc_learning_rate: 1e-3,
+            bc_std_scale: 1.0,
         }
     }
 }
@@ -61,7 +66,8 @@ impl crate::settings::Validate for DapgSettings {
         non_negative("lambda0", self.lambda0)?;
         within("lambda1", self.lambda1, 0.0, 1.0)?;
         at_least("bc_batch_size", self.bc_batch_size, 1)?;
-        positive("bc_learning_rate", self.bc_learning_rate)
+        positive("bc_learning_rate", self.bc_learning_rate)?;
+        positive("bc_std_scale", self.bc_std_scale)
     }
 }
 
@@ -74,5 +80,42 @@ pub fn demo_weight(settings: &DapgSettings, k: usize, advantages: &[f64]) -> f64
             let max = advantages.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             base * max.max(0.0)
         }
+    }
+}
+
+/// Multiplies the exploration σ of a behaviour-cloned policy by `scale` ([`DapgSettings::
+/// bc_std_scale`]): log σ += ln scale in every action dimension, then the floor of log σ.
+pub fn scale_exploration(policy: &mut crate::nn::GaussianPolicy<f32>, scale: f64) {
+    if scale == 1.0 {
+        return;
+    }
+    let shift = scale.ln() as f32;
+    for l in policy.log_std_mut() {
+        *l += shift;
+    }
+    policy.clamp_log_std();
+}
+
+#[cfg(test)]
+mod scale_tests {
+    use super::*;
+    use crate::nn::{Activation, GaussianPolicy};
+    use rand::SeedableRng;
+
+    #[test]
+    fn the_exploration_scale_multiplies_sigma_and_keeps_the_floor() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let mut p =
+            GaussianPolicy::<f32>::new(3, 2, &[4], Activation::Tanh, -1.0, &mut rng).unwrap();
+        let mean_before = p.params.clone();
+        scale_exploration(&mut p, 0.5);
+        for l in p.log_std() {
+            assert!((l - (-1.0 + 0.5f32.ln())).abs() < 1e-6, "log σ {l}");
+        }
+        // Only log σ moved.
+        let n = mean_before.len() - 2;
+        assert_eq!(p.params[..n], mean_before[..n]);
+        scale_exploration(&mut p, 1e-3);
+        assert!(p.log_std().iter().all(|&l| l == -3.0), "{:?}", p.log_std());
     }
 }
