@@ -110,6 +110,10 @@ fn flags_are_validated_like_the_file() {
             "learn.demo_noise.correlation",
         ),
         (
+            vec!["peg2d", "dapg", "--bc-std-scale", "0"],
+            "pg.learner.dapg.bc_std_scale",
+        ),
+        (
             vec!["peg2d", "mpc", "--iterations", "0"],
             "ilqg.max_iterations",
         ),

@@ -55,6 +55,11 @@ pub struct PgArgs {
     /// λ0 λ1^k max Â (default code).
     #[arg(long, value_enum)]
     pub variant: Option<VariantArg>,
+    /// DAPG: the exploration σ after behaviour cloning as a multiple of the demonstrations'
+    /// action standard deviation (default 1, mjrl's; below 1 the sampled rollouts explore
+    /// less). Overrides `[pg.learner.dapg] bc_std_scale`.
+    #[arg(long, value_name = "SCALE")]
+    pub bc_std_scale: Option<f64>,
     /// DAPG: the demonstrations (an .npz dataset from `demos`). Default: `demo_episodes`
     /// episodes of the task's expert recorded into the run directory (reused on a rerun).
     #[arg(long, value_name = "FILE.npz")]
@@ -158,6 +163,9 @@ impl PgConfig {
         }
         if let Some(v) = args.lambda1 {
             l.dapg.lambda1 = v;
+        }
+        if let Some(s) = args.bc_std_scale {
+            l.dapg.bc_std_scale = s;
         }
         if let Some(v) = args.variant {
             l.dapg.variant = match v {
