@@ -167,6 +167,9 @@ fn print_eval(prefix: &str, e: &Evaluation) {
 /// The dataset metadata key holding the number of the next episode `demos` records into it.
 const NEXT_EPISODE: &str = "next_episode";
 
+/// The dataset metadata key holding the [`DemoNoise`] the demonstrations were recorded with.
+const DEMO_NOISE: &str = "demo_noise";
+
 /// `demos`: `episodes` expert episodes to an .npz dataset (appended to `dataset` if it names
 /// an existing file; default `demos.npz` in the run directory). Prints the file, its episode
 /// count and the expert's success rate. Episodes that failed are reported and not recorded.
@@ -206,16 +209,19 @@ pub fn demos<T: Task>(
         None
     };
     if let Some(d) = &existing {
-        let saved = d.metadata.get("demo_noise");
-        let (std, correlation) = saved.map_or((0.0, 0.0), |v| {
-            let get = |k: &str| v.get(k).and_then(serde_json::Value::as_f64).unwrap_or(0.0);
-            (get("std"), get("correlation"))
-        });
-        if (std, correlation) != (noise.std, noise.correlation) {
+        // A file without the key was recorded clean (before the setting existed).
+        let saved: DemoNoise = match d.metadata.get(DEMO_NOISE) {
+            Some(v) => serde_json::from_value(v.clone())
+                .with_context(|| format!("{}: metadata {DEMO_NOISE}", path.display()))?,
+            None => DemoNoise::default(),
+        };
+        if saved != noise {
             bail!(
-                "{} was recorded with demo noise σ {std} ρ {correlation}, this run asks for σ {} \
-                 ρ {}: give another --dataset, or the same noise",
+                "{} was recorded with demo noise σ {} ρ {}, this run asks for σ {} ρ {}: give \
+                 another --dataset, or the same noise",
                 path.display(),
+                saved.std,
+                saved.correlation,
                 noise.std,
                 noise.correlation
             );
@@ -245,7 +251,7 @@ pub fn demos<T: Task>(
     let meta = serde_json::json!({
         "task": ctx.task.name(),
         "expert": name,
-        "demo_noise": {"std": noise.std, "correlation": noise.correlation},
+        DEMO_NOISE: noise,
         "seed": ctx.seed,
         "model": ctx.task.model().source(),
         "initial_state_layout": "State::to_flat (time, qpos, qvel, act, ctrl, qacc_warmstart, \

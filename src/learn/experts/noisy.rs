@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
 use crate::settings::{SettingError, Validate};
 
-/// The noise injected into demonstrations (`[demos]` in an ADROIT config).
+/// The noise injected into demonstrations (`[learn.demo_noise]` in every task's config).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DemoNoise {
@@ -121,15 +121,13 @@ impl<P: Policy> Policy for NoisyExpert<P> {
     ) -> Result<(), PolicyError> {
         self.act(input, action)?;
         let (sigma, rho) = (self.noise.std, self.noise.correlation);
-        let fresh = self.state.len() != action.len();
-        if fresh {
-            self.state = vec![0.0; action.len()];
-        }
-        let keep = if fresh { 0.0 } else { rho };
-        let scale = if fresh {
-            sigma
+        // The first step of an episode draws e_0 = σ ξ_0; later steps continue the AR(1).
+        let (keep, scale) = if self.state.len() == action.len() {
+            (rho, (1.0 - rho * rho).sqrt() * sigma)
         } else {
-            (1.0 - rho * rho).sqrt() * sigma
+            self.state.clear();
+            self.state.resize(action.len(), 0.0);
+            (0.0, sigma)
         };
         for (e, a) in self.state.iter_mut().zip(action.iter_mut()) {
             let xi: f64 = StandardNormal.sample(rng);
