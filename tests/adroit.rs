@@ -614,3 +614,45 @@ fn hammer_planning_cost_pays_for_lining_the_head_up_behind_the_nail() {
     let goal_norm = goal.iter().map(|v| v * v).sum::<f64>().sqrt();
     assert!((goal_norm - 0.111).abs() < 1e-6, "{goal_norm}");
 }
+
+/// The arm-speed residual holds the velocities of the task's `AR*` joints (relocate six,
+/// hammer two) and zeros after them; the cost term it feeds is off by default.
+#[test]
+fn arm_speed_residual_reads_the_arm_joint_velocities() {
+    use apprentice::control::cost::Residual;
+    use apprentice::task::adroit::cost::{AdroitResidual, CostWeights};
+    assert_eq!(CostWeights::default().arm_speed, 0.0);
+    let slot = 3 + 14 + 3 + 3;
+    for (kind, joints) in [(AdroitKind::Relocate, 6), (AdroitKind::Hammer, 2)] {
+        let mut e = env(kind, AdroitSettings::default());
+        e.reset(1).unwrap();
+        let weights = CostWeights {
+            arm_speed: 1.0,
+            ..CostWeights::for_task(kind)
+        };
+        let residual = AdroitResidual::new(e.task(), weights).unwrap();
+        let term = residual
+            .terms()
+            .into_iter()
+            .position(|t| t.name == "arm_speed")
+            .unwrap();
+        assert_eq!(term, 6, "{kind:?}: the seventh term");
+        edited(&mut e, |s| {
+            for (j, v) in s.physics.qvel.iter_mut().enumerate() {
+                *v = 0.1 * (j + 1) as f64;
+            }
+        });
+        let mut out = vec![f64::NAN; residual.dim()];
+        residual.eval(e.task().model(), e.data(), &mut out);
+        let speed = &out[slot..slot + 6];
+        for (j, v) in speed.iter().enumerate() {
+            let want = if j < joints {
+                0.1 * (j + 1) as f64
+            } else {
+                0.0
+            };
+            assert!((v - want).abs() < 1e-12, "{kind:?}: {speed:?}");
+        }
+        assert!(out.iter().all(|v| v.is_finite()), "{kind:?}");
+    }
+}

@@ -56,6 +56,10 @@ pub struct CostWeights {
     pub hammer_on_table: f64,
     /// Pen only: scale of the pen's speed in the lift slot (s). Default 0 (off).
     pub pen_damping: f64,
+    /// The arm's joint velocities (the `AR*` joints: m/s for the slides, rad/s for the
+    /// rotations), a quadratic term that slows the arm down (slower, more clonable
+    /// demonstrations). Default 0 (off).
+    pub arm_speed: f64,
 }
 
 impl Default for CostWeights {
@@ -71,6 +75,7 @@ impl Default for CostWeights {
             orient: 0.5,
             hammer_on_table: 0.0,
             pen_damping: 0.0,
+            arm_speed: 0.0,
         }
     }
 }
@@ -98,12 +103,18 @@ impl CostWeights {
     }
 }
 
+/// At most this many arm joints (`AR*`) enter the arm-speed residual (relocate has six).
+const ARM_JOINTS: usize = 6;
+
 /// The running residual of an ADROIT planning cost. Components: reach (3), grasp
-/// (14 flexion actions), goal (3), lift (1), progress (1), orient (1), effort (nu).
+/// (14 flexion actions), goal (3), lift (1), progress (1), orient (1), arm speed (6; zero
+/// beyond the task's arm joints), effort (nu).
 #[derive(Debug, Clone)]
 pub struct AdroitResidual {
     spec: Spec,
     palm: usize,
+    /// The dof addresses of the arm joints (`AR*`), at most [`ARM_JOINTS`].
+    arm_dofs: Vec<usize>,
     weights: CostWeights,
     grasp_actuators: Vec<usize>,
     action_map: ActionMap,
@@ -134,9 +145,16 @@ impl AdroitResidual {
             .iter()
             .map(|name| task.model().actuator_id(name))
             .collect::<Result<_, _>>()?;
+        let mut arm_dofs = Vec::new();
+        for name in ["ARTx", "ARTy", "ARTz", "ARRx", "ARRy", "ARRz"] {
+            if let Ok(joint) = task.model().joint_id(name) {
+                arm_dofs.push(task.model().joint_dof_address(joint)?);
+            }
+        }
         Ok(AdroitResidual {
             spec: task.spec().clone(),
             palm: task.palm_site(),
+            arm_dofs,
             weights,
             grasp_actuators,
             action_map: task.action_map().clone(),
@@ -154,6 +172,7 @@ impl AdroitResidual {
             Term::new("lift", 1, distance, w.lift),
             Term::new("progress", 1, distance, w.goal),
             Term::new("orient", 1, distance, w.orient),
+            Term::new("arm_speed", ARM_JOINTS, Norm::Quadratic, w.arm_speed),
             Term::new(
                 "effort",
                 self.action_map.mid.len(),
@@ -265,7 +284,7 @@ impl AdroitResidual {
 
 impl Residual for AdroitResidual {
     fn dim(&self) -> usize {
-        3 + GRASP_ACTUATORS.len() + 3 + 3 + self.action_map.mid.len()
+        3 + GRASP_ACTUATORS.len() + 3 + 3 + ARM_JOINTS + self.action_map.mid.len()
     }
 
     fn needs_sensors(&self) -> bool {
@@ -298,7 +317,13 @@ impl Residual for AdroitResidual {
         out[g + 3] = errors.lift;
         out[g + 4] = errors.progress;
         out[g + 5] = errors.orient;
-        for ((o, c), (mid, half)) in out[g + 6..]
+        let speed = &mut out[g + 6..g + 6 + ARM_JOINTS];
+        speed.fill(0.0);
+        let qvel = data.qvel();
+        for (o, &dof) in speed.iter_mut().zip(&self.arm_dofs) {
+            *o = qvel[dof];
+        }
+        for ((o, c), (mid, half)) in out[g + 6 + ARM_JOINTS..]
             .iter_mut()
             .zip(ctrl)
             .zip(map.mid.iter().zip(&map.half_range))
@@ -320,6 +345,7 @@ impl crate::settings::Validate for CostWeights {
             ("effort", self.effort),
             ("orient", self.orient),
             ("pen_damping", self.pen_damping),
+            ("arm_speed", self.arm_speed),
         ] {
             non_negative(name, w)?;
         }
