@@ -656,3 +656,32 @@ fn arm_speed_residual_reads_the_arm_joint_velocities() {
         assert!(out.iter().all(|v| v.is_finite()), "{kind:?}");
     }
 }
+
+/// `velocities` appends qvel to the observation and leaves its first part unchanged.
+#[test]
+fn the_velocities_option_appends_qvel_to_the_observation() {
+    for kind in AdroitKind::ALL {
+        let mut plain = env(kind, AdroitSettings::default());
+        let mut with = env(
+            kind,
+            AdroitSettings {
+                velocities: true,
+                ..Default::default()
+            },
+        );
+        let base = kind.dims().2;
+        let nv = plain.task().model().nv();
+        assert_eq!(with.obs_dim(), base + nv, "{kind:?}");
+        plain.reset(5).unwrap();
+        with.reset(5).unwrap();
+        let action = vec![0.5; plain.action_dim()];
+        for _ in 0..3 {
+            plain.step(&action).unwrap();
+            with.step(&action).unwrap();
+        }
+        let obs = with.observation().to_vec();
+        assert_eq!(&obs[..base], plain.observation(), "{kind:?}");
+        assert_eq!(&obs[base..], with.data().qvel(), "{kind:?}");
+        assert!(obs[base..].iter().any(|v| *v != 0.0), "{kind:?}: moving");
+    }
+}

@@ -36,6 +36,10 @@ pub struct AdroitArgs {
     /// Dense (shaped) or sparse (+10 / −0.1) reward. Overrides `[task] reward`.
     #[arg(long, value_enum)]
     pub reward: Option<RewardArg>,
+    /// Append the joint velocities (qvel) to the observation (mj_envs' observation has
+    /// positions only). Sets `[task] velocities`; a dataset or checkpoint made with it needs it.
+    #[arg(long)]
+    pub velocities: bool,
 }
 
 /// `--horizon` values.
@@ -356,6 +360,9 @@ impl AdroitConfig {
                 RewardArg::Dense => RewardKind::Dense,
                 RewardArg::Sparse => RewardKind::Sparse,
             };
+        }
+        if t.velocities {
+            self.task.velocities = true;
         }
         match command {
             Command::Bc { learn, dataset, .. } => {

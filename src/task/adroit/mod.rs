@@ -121,6 +121,10 @@ pub struct AdroitSettings {
     pub horizon: HorizonMode,
     /// Dense or sparse reward (default `dense`).
     pub reward: RewardKind,
+    /// Append every joint velocity (`qvel`, nv entries: arm, hand and object, in m/s and
+    /// rad/s) to the observation, which then has the task's size plus nv. Default `false`
+    /// (mj_envs' observation: positions only).
+    pub velocities: bool,
 }
 
 /// Physics steps per control step in every ADROIT task.
@@ -341,7 +345,12 @@ impl Task for Adroit {
     }
 
     fn obs_dim(&self) -> usize {
-        self.kind.dims().2
+        let velocities = if self.settings.velocities {
+            self.model.nv()
+        } else {
+            0
+        };
+        self.kind.dims().2 + velocities
     }
 
     fn action_dim(&self) -> usize {
@@ -409,6 +418,10 @@ impl Task for Adroit {
             Spec::Hammer(h) => h.observe(&self.model, data, palm, obs),
             Spec::Pen(p) => p.observe(data, obs),
             Spec::Relocate(r) => r.observe(data, palm, obs),
+        }
+        if self.settings.velocities {
+            let base = self.kind.dims().2;
+            obs[base..base + self.model.nv()].copy_from_slice(data.qvel());
         }
     }
 
