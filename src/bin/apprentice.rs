@@ -1,7 +1,8 @@
 //! The main job: the whole pipeline on an ADROIT task (default relocate): 25 demonstrations by
 //! the sampling-MPC expert → behaviour cloning → DAPG until 90 % sampled success (or its
 //! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
-//! last. `throughput` keeps the physics-throughput check.
+//! last. Its DAPG explores with σ × 0.3 after cloning (pen: mjrl's σ), and keeps
+//! relocate's demonstrations longer (λ1 0.99). `throughput` keeps the physics-throughput check.
 //!
 //! `cargo run --release --bin apprentice` · `… -- --task door` · `… -- throughput`
 use std::path::PathBuf;
@@ -56,6 +57,16 @@ struct Pipeline {
     /// Expert demonstrations.
     #[arg(long, default_value_t = 25)]
     demo_episodes: usize,
+    /// The exploration σ after behaviour cloning as a multiple of the demonstrations' action
+    /// standard deviation (`relocate dapg --bc-std-scale`; mjrl's is 1). Default 0.3 on
+    /// relocate, door and hammer, where it reached 90 % sooner or ended higher; 1 on pen,
+    /// which needs the exploration to turn the pen (docs/results.md).
+    #[arg(long)]
+    bc_std_scale: Option<f64>,
+    /// DAPG's λ1, the decay of the demonstrations' weight per iteration (default 0.99 on
+    /// relocate, whose first sampled successes come late; 0.95, mjrl's, on the others).
+    #[arg(long)]
+    lambda1: Option<f64>,
     /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -126,6 +137,14 @@ fn pipeline(p: Pipeline) -> Result<()> {
         pg: PgArgs {
             iterations: Some(p.iterations),
             demo_episodes: Some(p.demo_episodes),
+            bc_std_scale: Some(p.bc_std_scale.unwrap_or(match kind {
+                AdroitKind::Pen => 1.0,
+                _ => 0.3,
+            })),
+            lambda1: Some(p.lambda1.unwrap_or(match kind {
+                AdroitKind::Relocate => 0.99,
+                _ => 0.95,
+            })),
             ..PgArgs::default()
         },
         learn: LearnArgs {

@@ -248,6 +248,7 @@ fn demonstrations<T: Task>(
                 std::fs::rename(&partial, &p).with_context(|| {
                     format!("renaming {} to {}", partial.display(), p.display())
                 })?;
+                println!("demonstrations_file: {}", p.display());
             } else {
                 eprintln!("reusing the demonstrations in {}", p.display());
             }

@@ -47,7 +47,8 @@ pub struct CostWeights {
     pub goal: f64,
     /// Lifting the object clear of the table (relocate, hammer). Default 1.
     pub lift: f64,
-    /// Normalized actions away from the action at reset (effort). Default 0.001.
+    /// Normalized actions away from the action at reset (effort). Default 0.001 (relocate
+    /// 0.2).
     pub effort: f64,
     /// The orientation residual (hammer: the head's face toward the nail). Default 0.5.
     pub orient: f64,
@@ -83,9 +84,15 @@ impl Default for CostWeights {
 impl CostWeights {
     /// The defaults tuned for `kind`: the door's handle is thinner than the ball, so the palm
     /// stops farther from it and the grasp term acts within 5 cm (3 cm elsewhere); the hammer
-    /// asks for a firmer grip (closure 0.6), lift weight 5 and `hammer_on_table` 0.1.
+    /// asks for a firmer grip (closure 0.6), lift weight 5 and `hammer_on_table` 0.1;
+    /// relocate weighs effort at 0.2 (steadier actions that a policy can clone: its label at a
+    /// state varies about 4× less across planner seeds than at 0.001; docs/results.md).
     pub fn for_task(kind: AdroitKind) -> CostWeights {
         match kind {
+            AdroitKind::Relocate => CostWeights {
+                effort: 0.2,
+                ..CostWeights::default()
+            },
             AdroitKind::Door => CostWeights {
                 grasp_radius: 0.05,
                 ..CostWeights::default()
