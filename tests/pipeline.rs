@@ -21,7 +21,11 @@ fn bad_pipeline_settings_are_refused_by_name_before_anything_is_written() {
     let out = dir.to_str().unwrap();
     for (flag, value, setting) in [
         ("--bc-std-scale", "-1", "pg.learner.dapg.bc_std_scale = -1"),
-        ("--bc-std-scale", "NaN", "pg.learner.dapg.bc_std_scale = NaN"),
+        (
+            "--bc-std-scale",
+            "NaN",
+            "pg.learner.dapg.bc_std_scale = NaN",
+        ),
         ("--lambda1", "1.5", "pg.learner.dapg.lambda1 = 1.5"),
     ] {
         let arg = format!("{flag}={value}");
