@@ -35,3 +35,49 @@ fn bad_pipeline_settings_are_refused_by_name_before_anything_is_written() {
         assert!(!dir.exists(), "{arg} created {out}");
     }
 }
+
+#[test]
+fn the_main_jobs_tuned_dapg_sits_under_a_config_file_and_the_flags() {
+    use apprentice::cli::adroit::{Cli, load_config_over, main_job_defaults};
+    use apprentice::task::adroit::AdroitKind;
+    use clap::Parser;
+
+    let dir = std::env::temp_dir().join(format!("apprentice-pipeline-cfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("c.toml");
+    std::fs::write(&file, "[pg.learner.dapg]\nbc_std_scale = 0.5\n").unwrap();
+    let file = file.to_str().unwrap();
+    let load = |kind: AdroitKind, args: &[&str]| {
+        let cli = Cli::try_parse_from(args).unwrap();
+        let defaults = main_job_defaults(kind, &cli.command);
+        load_config_over(&defaults, &cli.common, &cli.command)
+            .unwrap()
+            .pg
+            .learner
+            .dapg
+    };
+    // The tuned defaults alone.
+    let d = load(AdroitKind::Relocate, &["relocate", "dapg"]);
+    assert_eq!((d.bc_std_scale, d.lambda1), (0.3, 0.99));
+    let d = load(AdroitKind::Pen, &["pen", "dapg"]);
+    assert_eq!((d.bc_std_scale, d.lambda1), (1.0, 0.95));
+    // A config file goes over them (and keeps the rest), a flag over the file.
+    let d = load(
+        AdroitKind::Relocate,
+        &["relocate", "--config", file, "dapg"],
+    );
+    assert_eq!((d.bc_std_scale, d.lambda1), (0.5, 0.99));
+    let d = load(
+        AdroitKind::Relocate,
+        &[
+            "relocate",
+            "--config",
+            file,
+            "dapg",
+            "--bc-std-scale",
+            "0.7",
+        ],
+    );
+    assert_eq!(d.bc_std_scale, 0.7);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -60,7 +60,8 @@ struct Pipeline {
     /// The exploration σ after behaviour cloning as a multiple of the demonstrations' action
     /// standard deviation (`relocate dapg --bc-std-scale`; mjrl's is 1). Default 0.3 on
     /// relocate, door and hammer, where it reached 90 % sooner or ended higher; 1 on pen,
-    /// which needs the exploration to turn the pen (docs/results.md).
+    /// which needs the exploration to turn the pen (docs/results.md). The defaults sit under
+    /// a `--config` file's `[pg.learner.dapg]`; this flag goes over it.
     #[arg(long)]
     bc_std_scale: Option<f64>,
     /// DAPG's λ1, the decay of the demonstrations' weight per iteration (default 0.99 on
@@ -137,14 +138,8 @@ fn pipeline(p: Pipeline) -> Result<()> {
         pg: PgArgs {
             iterations: Some(p.iterations),
             demo_episodes: Some(p.demo_episodes),
-            bc_std_scale: Some(p.bc_std_scale.unwrap_or(match kind {
-                AdroitKind::Pen => 1.0,
-                _ => 0.3,
-            })),
-            lambda1: Some(p.lambda1.unwrap_or(match kind {
-                AdroitKind::Relocate => 0.99,
-                _ => 0.95,
-            })),
+            bc_std_scale: p.bc_std_scale,
+            lambda1: p.lambda1,
             ..PgArgs::default()
         },
         learn: LearnArgs {
@@ -157,7 +152,9 @@ fn pipeline(p: Pipeline) -> Result<()> {
         },
         video: p.video,
     };
-    apprentice::cli::adroit::run(kind, &common, &command)
+    // The pipeline's tuned DAPG, as defaults: a --config file and the flags go over them.
+    let defaults = apprentice::cli::adroit::main_job_defaults(kind, &command);
+    apprentice::cli::adroit::run_over(kind, &defaults, &common, &command)
 }
 
 fn main() -> Result<()> {

@@ -413,11 +413,43 @@ pub fn load_config(
     common: &Common,
     command: &Command,
 ) -> Result<AdroitConfig, ConfigError> {
+    load_config_over(&command_defaults(kind, command), common, command)
+}
+
+/// The defaults a command starts from: the task's ([`AdroitConfig::defaults_for`]), with the
+/// learner's defaults for a policy-gradient command.
+pub fn command_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
     let mut defaults = AdroitConfig::defaults_for(kind);
     if let Some((algorithm, _, _)) = command.pg() {
         defaults.pg = PgConfig::defaults_for(algorithm);
     }
-    let mut config = config::load(&defaults, common.config.as_deref())?;
+    defaults
+}
+
+/// The main job's defaults (`apprentice` with no subcommand): [`command_defaults`] with
+/// DAPG's exploration σ at 0.3 × the demonstrations' after cloning (pen: 1, mjrl's) and, on
+/// relocate, λ1 0.99 (docs/results.md has the runs that chose them).
+pub fn main_job_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
+    let mut defaults = command_defaults(kind, command);
+    let dapg = &mut defaults.pg.learner.dapg;
+    dapg.bc_std_scale = match kind {
+        AdroitKind::Pen => 1.0,
+        _ => 0.3,
+    };
+    if kind == AdroitKind::Relocate {
+        dapg.lambda1 = 0.99;
+    }
+    defaults
+}
+
+/// [`load_config`] from other `defaults` (the main job's tuned DAPG): the file merged over
+/// them, the flags over that, all validated.
+pub fn load_config_over(
+    defaults: &AdroitConfig,
+    common: &Common,
+    command: &Command,
+) -> Result<AdroitConfig, ConfigError> {
+    let mut config = config::load(defaults, common.config.as_deref())?;
     config.apply(common, command);
     config.validate().map_err(|source| ConfigError::Setting {
         path: PathBuf::from("<flags>"),
@@ -460,8 +492,18 @@ pub fn main(kind: AdroitKind) -> Result<()> {
 
 /// [`main`] on parsed arguments.
 pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
+    run_over(kind, &command_defaults(kind, command), common, command)
+}
+
+/// [`run`] from other `defaults` (see [`load_config_over`]).
+pub fn run_over(
+    kind: AdroitKind,
+    defaults: &AdroitConfig,
+    common: &Common,
+    command: &Command,
+) -> Result<()> {
     let threads = common.thread_pool()?;
-    let config = load_config(kind, common, command)?;
+    let config = load_config_over(defaults, common, command)?;
     let task = match &config.run.model {
         Some(path) => {
             let model = Model::from_xml_path(path)
