@@ -172,7 +172,10 @@ enum Command_ {
     /// Our Python package's vectorized ADROIT environment (random actions, 8 environments on 2
     /// worker threads) against gymnasium-robotics' environment, both driven from Python in one
     /// process, interleaved (python/bench/pyenv_vs_gymnasium.py). Prints `pyenv_vs_gymnasium`
-    /// (targets ≥ 1.3 on MuJoCo 2.2.2, ≥ 2.3 on 4.0.1). Needs the peers' environment with our
+    /// (targets ≥ 1.3 on MuJoCo 2.2.2, ≥ 2.3 on 4.0.1) and, beside it in the same rounds,
+    /// `raw_bound_vs_gymnasium`: the peer's engine stepping the peer's model alone in
+    /// `--threads` processes, over the peer (the most any environment running that engine on
+    /// that many cores can reach against it). Needs the peers' environment with our
     /// package in it: `bash ../shared/peers/setup.sh` then
     /// `~/.cache/apprentice/peers-venv/bin/pip install ./python` (on MuJoCo 4.0.1:
     /// `MATURIN_PEP517_ARGS="--features mujoco4"` before the pip command); the engine measured
