@@ -143,6 +143,13 @@ impl<T: Task> RunContext<'_, T> {
         Ok(VecEnv::new(self.task, rayon::current_num_threads())?)
     }
 
+    /// What the task would say about a dataset's or checkpoint's observation size
+    /// `found_obs_dim` that is not its own: a hint when the difference is the model's velocity
+    /// count (the file was made with or without `--velocities`), else nothing.
+    pub(crate) fn obs_dim_hint(&self, found_obs_dim: usize) -> &'static str {
+        velocities_hint(found_obs_dim, self.task.obs_dim(), self.task.model().nv())
+    }
+
     fn state_dim(&self) -> usize {
         State::flat_len(&self.task.model().sizes()) + self.task.params().len()
     }
@@ -157,6 +164,18 @@ pub fn progress_bar(len: u64, message: &str) -> ProgressBar {
     );
     bar.set_message(message.to_string());
     bar
+}
+
+/// The hint of [`RunContext::obs_dim_hint`]: `found` observations against the task's
+/// `expected`, whose model has `nv` velocities.
+fn velocities_hint(found: usize, expected: usize, nv: usize) -> &'static str {
+    if nv > 0 && found == expected + nv {
+        " (it holds the joint velocities too: it was made with --velocities; pass --velocities)"
+    } else if nv > 0 && found + nv == expected {
+        " (it was made without --velocities; drop --velocities)"
+    } else {
+        ""
+    }
 }
 
 fn print_eval(prefix: &str, e: &Evaluation) {
@@ -314,12 +333,13 @@ pub fn bc<T: Task>(
     let data = Dataset::load(dataset_path)?;
     if (data.obs_dim, data.act_dim) != (ctx.task.obs_dim(), ctx.task.action_dim()) {
         bail!(
-            "{} has obs_dim {} / act_dim {}, the {name} task needs {} / {}",
+            "{} has obs_dim {} / act_dim {}, the {name} task needs {} / {}{}",
             dataset_path.display(),
             data.obs_dim,
             data.act_dim,
             ctx.task.obs_dim(),
-            ctx.task.action_dim()
+            ctx.task.action_dim(),
+            ctx.obs_dim_hint(data.obs_dim)
         );
     }
     let (obs, act) = data.flat();
@@ -413,13 +433,14 @@ pub fn eval<T: Task>(
     let (policy, _) = load_policy(checkpoint)?;
     if policy.obs_dim() != ctx.task.obs_dim() || policy.act_dim() != ctx.task.action_dim() {
         bail!(
-            "{}: the checkpoint maps {} observations to {} actions; {} has {} and {}",
+            "{}: the checkpoint maps {} observations to {} actions; {} has {} and {}{}",
             checkpoint.display(),
             policy.obs_dim(),
             policy.act_dim(),
             ctx.task.name(),
             ctx.task.obs_dim(),
-            ctx.task.action_dim()
+            ctx.task.action_dim(),
+            ctx.obs_dim_hint(policy.obs_dim())
         );
     }
     let neural = NeuralPolicy::new(policy);
@@ -587,5 +608,19 @@ impl crate::settings::Validate for LearnConfig {
         self.demo_noise
             .validate()
             .map_err(|e| e.within("demo_noise"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::velocities_hint;
+
+    #[test]
+    fn a_velocity_sized_mismatch_names_the_flag() {
+        // relocate: 39 observations, 36 velocities.
+        assert!(velocities_hint(75, 39, 36).contains("pass --velocities"));
+        assert!(velocities_hint(39, 75, 36).contains("drop --velocities"));
+        assert_eq!(velocities_hint(40, 39, 36), "");
+        assert_eq!(velocities_hint(39, 39, 0), "");
     }
 }
