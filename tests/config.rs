@@ -322,6 +322,68 @@ fn noisy_demonstrations_keep_the_experts_labels_and_their_noise_in_the_file() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `demos --successful-only` records exactly the episodes of a plain run that met the success
+/// rule (the same starts, in order), runs on until it has as many as asked for, and a file
+/// recorded one way is not extended the other way.
+#[test]
+fn successful_only_demonstrations_are_the_successful_episodes_of_a_plain_run() {
+    let dir = std::env::temp_dir().join(format!("apprentice-successful-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let record = |name: &str, episodes: usize, successful_only: bool| {
+        let out = dir.join(name);
+        let episodes = episodes.to_string();
+        let mut args = vec![
+            "pendulum",
+            "demos",
+            "--expert",
+            "tvlg",
+            "--init-noise",
+            "0.5",
+            "--episodes",
+            &episodes,
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if successful_only {
+            args.push("--successful-only");
+        }
+        common::run_pendulum(&args)
+            .map(|()| apprentice::io::dataset::Dataset::load(&out.join("demos.npz")).unwrap())
+    };
+    let all = record("all", 6, false).unwrap();
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("all").join("summary.json")).unwrap(),
+    )
+    .unwrap();
+    let successes: Vec<bool> = serde_json::from_value(summary["successes"].clone()).unwrap();
+    let wins: Vec<usize> = (0..6).filter(|&i| successes[i]).collect();
+    assert!(
+        !wins.is_empty() && wins.len() < 6,
+        "the start noise must make some episodes fail and some succeed: {successes:?}"
+    );
+    let kept = record("kept", wins.len(), true).unwrap();
+    assert_eq!(kept.metadata["successful_only"], true);
+    assert_eq!(kept.episodes().len(), wins.len());
+    assert_eq!(kept.metadata["next_episode"], wins.last().unwrap() + 1);
+    for (k, &i) in kept.episodes().iter().zip(&wins) {
+        assert_eq!(
+            k.initial_state,
+            all.episodes()[i].initial_state,
+            "episode {i}"
+        );
+        assert_eq!(k.actions, all.episodes()[i].actions, "episode {i}");
+    }
+    let e = record("kept", 1, false)
+        .expect_err("extending a successful-only file with every episode")
+        .to_string();
+    assert!(e.contains("--successful-only"), "{e}");
+    let e = record("all", 1, true)
+        .expect_err("extending a plain file with successful episodes only")
+        .to_string();
+    assert!(e.contains("--successful-only"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_tasks_tuned_gps_settings_survive_a_partial_gps_table() {
     let swimmer =

@@ -27,6 +27,7 @@ fn bad_pipeline_settings_are_refused_by_name_before_anything_is_written() {
             "pg.learner.dapg.bc_std_scale = NaN",
         ),
         ("--lambda1", "1.5", "pg.learner.dapg.lambda1 = 1.5"),
+        ("--step-size", "-0.1", "pg.learner.npg.step_size = -0.1"),
     ] {
         let arg = format!("{flag}={value}");
         let (code, stderr) = run(&[&arg, "--out", out]);

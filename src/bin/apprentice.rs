@@ -68,6 +68,14 @@ struct Pipeline {
     /// relocate, whose first sampled successes come late; 0.95, mjrl's, on the others).
     #[arg(long)]
     lambda1: Option<f64>,
+    /// NPG/DAPG normalized step δ (twice the KL aimed at per update; default 0.05, mjrl's;
+    /// the paper's is 0.1).
+    #[arg(long)]
+    step_size: Option<f64>,
+    /// Record only the expert's successful episodes as demonstrations (episodes run until
+    /// `--demo-episodes` succeeded, at most 4 × as many).
+    #[arg(long)]
+    successful_only: bool,
     /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -140,6 +148,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
             demo_episodes: Some(p.demo_episodes),
             bc_std_scale: p.bc_std_scale,
             lambda1: p.lambda1,
+            step_size: p.step_size,
             ..PgArgs::default()
         },
         learn: LearnArgs {
@@ -149,6 +158,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
             loss: None,
             demo_noise: None,
             demo_noise_correlation: None,
+            successful_only: p.successful_only,
         },
         video: p.video,
     };

@@ -539,7 +539,7 @@ pub fn run_over(
                 &make_expert,
                 config.run.episodes,
                 config.run.dataset.as_deref(),
-                config.learn.demo_noise,
+                config.learn.recording(),
             );
         }
         Command::Bc { dataset, .. } => {
@@ -565,7 +565,7 @@ pub fn run_over(
                 algorithm,
                 &config.pg,
                 Some(&make_expert),
-                config.learn.demo_noise,
+                config.learn.recording(),
                 command.video(),
             );
         }

@@ -59,6 +59,12 @@ pub struct LearnArgs {
     /// `[learn.demo_noise] correlation` (default 0).
     #[arg(long, allow_negative_numbers = true, value_name = "RHO")]
     pub demo_noise_correlation: Option<f64>,
+    /// Record only the expert's successful episodes (`demos`, and the demonstrations `dapg`
+    /// and the main job record): episodes are run until that many succeeded, at most 4 ×
+    /// as many in all. Sets `[learn] demos_successful_only` (default false: every episode
+    /// that ran without an error is recorded).
+    #[arg(long)]
+    pub successful_only: bool,
 }
 
 /// `--loss` values.
@@ -94,6 +100,18 @@ pub struct LearnConfig {
     /// Noise injected into the expert's actions while it records demonstrations (`demos`,
     /// DAPG's recorded demonstrations). Default none.
     pub demo_noise: DemoNoise,
+    /// Whether the demonstrations keep only the expert's successful episodes. Default false.
+    pub demos_successful_only: bool,
+}
+
+/// How the expert's demonstrations are recorded: the noise on its executed actions, and
+/// whether only its successful episodes are kept.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DemoRecording {
+    /// Noise injected into the executed actions (the labels stay clean).
+    pub noise: DemoNoise,
+    /// Keep only the episodes that met the task's success rule.
+    pub successful_only: bool,
 }
 
 impl Default for LearnConfig {
@@ -103,6 +121,7 @@ impl Default for LearnConfig {
             bc: BcSettings::default(),
             eval_episodes: 20,
             demo_noise: DemoNoise::default(),
+            demos_successful_only: false,
         }
     }
 }
@@ -123,6 +142,17 @@ impl LearnConfig {
         }
         if let Some(r) = args.demo_noise_correlation {
             self.demo_noise.correlation = r;
+        }
+        if args.successful_only {
+            self.demos_successful_only = true;
+        }
+    }
+
+    /// How demonstrations are recorded under this config.
+    pub fn recording(&self) -> DemoRecording {
+        DemoRecording {
+            noise: self.demo_noise,
+            successful_only: self.demos_successful_only,
         }
     }
 }
@@ -189,16 +219,31 @@ const NEXT_EPISODE: &str = "next_episode";
 /// The dataset metadata key holding the [`DemoNoise`] the demonstrations were recorded with.
 const DEMO_NOISE: &str = "demo_noise";
 
+/// The dataset metadata key saying whether only the expert's successful episodes were kept.
+const SUCCESSFUL_ONLY: &str = "successful_only";
+
+/// With `successful_only`, how many episodes `demos` tries per demonstration asked for
+/// before it gives up on an expert that rarely succeeds.
+const ATTEMPTS_PER_DEMO: usize = 4;
+
 /// `demos`: `episodes` expert episodes to an .npz dataset (appended to `dataset` if it names
 /// an existing file; default `demos.npz` in the run directory). Prints the file, its episode
-/// count and the expert's success rate. Episodes that failed are reported and not recorded.
+/// count and the expert's success rate (over every episode run). Episodes that failed with an
+/// error are reported and not recorded; with `successful_only`, neither are those that did
+/// not meet the task's success rule, and episodes are run until `episodes` successful ones
+/// are recorded (at most [`ATTEMPTS_PER_DEMO`] × `episodes` in all, else an error; the file
+/// keeps those recorded). The file is saved after every batch.
 pub fn demos<T: Task>(
     ctx: &RunContext<'_, T>,
     make_expert: &ExpertFactory<'_>,
     episodes: usize,
     dataset: Option<&Path>,
-    noise: DemoNoise,
+    recording: DemoRecording,
 ) -> Result<()> {
+    let DemoRecording {
+        noise,
+        successful_only,
+    } = recording;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
@@ -219,15 +264,15 @@ pub fn demos<T: Task>(
     let name = make()?.name();
     println!("expert: {name}");
     // Appending continues the episode numbering from the file's `next_episode` (episodes
-    // that failed are not recorded but their numbers are used), so a rerun adds new
-    // episodes, never the same ones twice. (A failed episode is not retried: with the same
-    // seed and expert it fails again.)
-    let existing = if path.exists() {
+    // that failed or were not kept are not recorded but their numbers are used), so a rerun
+    // adds new episodes, never the same ones twice. (A failed episode is not retried: with
+    // the same seed and expert it fails again.)
+    let mut total = if path.exists() {
         Some(Dataset::load(&path)?)
     } else {
         None
     };
-    if let Some(d) = &existing {
+    if let Some(d) = &total {
         // A file without the key was recorded clean (before the setting existed).
         let saved: DemoNoise = match d.metadata.get(DEMO_NOISE) {
             Some(v) => serde_json::from_value(v.clone())
@@ -245,77 +290,143 @@ pub fn demos<T: Task>(
                 noise.correlation
             );
         }
+        let saved = d
+            .metadata
+            .get(SUCCESSFUL_ONLY)
+            .and_then(serde_json::Value::as_bool)
+            .unwrap_or(false);
+        if saved != successful_only {
+            bail!(
+                "{} was recorded {} the expert's unsuccessful episodes, this run asks {}: give \
+                 another --dataset, or {} --successful-only",
+                path.display(),
+                if saved { "without" } else { "with" },
+                if successful_only {
+                    "for successful ones only"
+                } else {
+                    "for all"
+                },
+                if saved { "pass" } else { "drop" }
+            );
+        }
     }
-    let first = existing.as_ref().map_or(0, |d| {
+    let mut next = total.as_ref().map_or(0, |d| {
         d.metadata
             .get(NEXT_EPISODE)
             .and_then(serde_json::Value::as_u64)
             .map_or(d.episodes().len(), |n| n as usize)
     });
-    let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
-    let mut envs = ctx.envs()?;
-    let options = EpisodeOptions::new(episodes).starting_at(first).recorded();
-    let summaries = envs.run_episodes_until(
-        ctx.seed,
-        if noise.is_active() {
-            options.sampled()
-        } else {
-            options
-        },
-        |_| make(),
-        &|done| bar.set_position(done as u64),
-        &super::interrupted,
-    )?;
-    bar.finish_and_clear();
     let meta = serde_json::json!({
         "task": ctx.task.name(),
         "expert": name,
         DEMO_NOISE: noise,
+        SUCCESSFUL_ONLY: successful_only,
         "seed": ctx.seed,
         "model": ctx.task.model().source(),
         "initial_state_layout": "State::to_flat (time, qpos, qvel, act, ctrl, qacc_warmstart, \
             mocap, userdata, applied forces, extra) followed by the task's reset parameters",
     });
-    let mut data = Dataset::new(
-        ctx.task.obs_dim(),
-        ctx.task.action_dim(),
-        ctx.state_dim(),
-        meta,
-    );
-    for s in &summaries {
-        match (&s.error, &s.record) {
-            (None, Some(r)) => data.push(r.clone())?,
-            (Some(e), _) => eprintln!("episode {} failed and is not recorded: {e}", s.episode),
-            (None, None) => unreachable!("recorded"),
-        }
-    }
-    let mut total = match existing {
-        Some(mut file) => {
-            file.append(&data, &path)?;
-            file
-        }
-        None => data,
+    let max_attempts = if successful_only {
+        ATTEMPTS_PER_DEMO * episodes
+    } else {
+        episodes
     };
-    if let Some(meta) = total.metadata.as_object_mut() {
-        meta.insert(NEXT_EPISODE.into(), (first + summaries.len()).into());
+    let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
+    let mut envs = ctx.envs()?;
+    let mut summaries: Vec<crate::env::EpisodeSummary> = Vec::new();
+    let mut kept = 0;
+    let mut interrupted = false;
+    while kept < episodes && summaries.len() < max_attempts && !interrupted {
+        let batch = (episodes - kept).min(max_attempts - summaries.len());
+        let options = EpisodeOptions::new(batch).starting_at(next).recorded();
+        let done = envs.run_episodes_until(
+            ctx.seed,
+            if noise.is_active() {
+                options.sampled()
+            } else {
+                options
+            },
+            |_| make(),
+            &|done| bar.set_position((kept + done) as u64),
+            &super::interrupted,
+        )?;
+        interrupted = done.len() < batch;
+        let mut data = Dataset::new(
+            ctx.task.obs_dim(),
+            ctx.task.action_dim(),
+            ctx.state_dim(),
+            meta.clone(),
+        );
+        for s in &done {
+            match (&s.error, &s.record) {
+                (Some(e), _) => eprintln!("episode {} failed and is not recorded: {e}", s.episode),
+                (None, Some(_)) if successful_only && !s.success => bar.suspend(|| {
+                    eprintln!(
+                        "episode {} did not succeed ({} goal steps) and is not recorded",
+                        s.episode, s.goal_steps
+                    );
+                }),
+                (None, Some(r)) => {
+                    data.push(r.clone())?;
+                    kept += 1;
+                }
+                (None, None) => unreachable!("recorded"),
+            }
+        }
+        next += done.len();
+        summaries.extend(done);
+        let mut file = match total.take() {
+            Some(mut file) => {
+                file.append(&data, &path)?;
+                file
+            }
+            None => data,
+        };
+        if let Some(m) = file.metadata.as_object_mut() {
+            m.insert(NEXT_EPISODE.into(), next.into());
+        }
+        file.save(&path)?;
+        total = Some(file);
     }
-    total.save(&path)?;
+    bar.finish_and_clear();
+    let total = total.expect("at least one batch ran");
     let eval = Evaluation::of(&summaries);
     ctx.run.write_json("summary.json", &eval)?;
-    if summaries.len() < episodes {
+    let remaining = if successful_only {
+        episodes - kept
+    } else {
+        episodes - summaries.len()
+    };
+    if interrupted {
         bail!(
-            "interrupted after {} of {episodes} episodes: they are saved in {} ({} episodes in \
-             the file); rerun with --episodes {} --dataset {} to add the rest",
+            "interrupted after {} episodes ({kept} of the {episodes} recorded): they are saved in \
+             {} ({} episodes in the file); rerun with --episodes {} --dataset {} to add the rest",
             summaries.len(),
             path.display(),
             total.episodes().len(),
-            episodes - summaries.len(),
+            remaining,
             path.display()
+        );
+    }
+    if successful_only && kept < episodes {
+        bail!(
+            "the expert succeeded in {kept} of {} episodes, short of the {episodes} asked for: \
+             they are saved in {} ({} episodes in the file); rerun to try more, or drop \
+             --successful-only",
+            summaries.len(),
+            path.display(),
+            total.episodes().len()
         );
     }
     println!("dataset: {}", path.display());
     println!("episodes_in_file: {}", total.episodes().len());
     println!("failed_episodes: {}", eval.failed_episodes);
+    if successful_only {
+        println!(
+            "unsuccessful_not_recorded: {}",
+            summaries.len() - eval.failed_episodes - kept
+        );
+    }
     println!("mean_return: {:.4}", eval.mean_return);
     println!("expert_success_rate: {:.3}", eval.success_rate);
     Ok(())

@@ -15,6 +15,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde::{Deserialize, Serialize};
 
+use super::learning::DemoRecording;
 use super::learning::{ExpertFactory, RunContext, progress_bar};
 use crate::env::VecEnv;
 use crate::io::checkpoint::save_policy;
@@ -22,7 +23,6 @@ use crate::io::dataset::Dataset;
 use crate::io::plot::{Series, line_plot};
 use crate::learn::bc::{BcSettings, fit};
 use crate::learn::evaluate::evaluate;
-use crate::learn::experts::DemoNoise;
 use crate::learn::pg::{self, Algorithm, BaselineKind, DapgVariant, Demos, PgSettings};
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::{AdamSettings, BcLoss};
@@ -218,7 +218,7 @@ fn demonstrations<T: Task>(
     ctx: &RunContext<'_, T>,
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
-    noise: DemoNoise,
+    recording: DemoRecording,
 ) -> Result<(Dataset, PathBuf)> {
     let path = match &config.demos {
         Some(p) => p.clone(),
@@ -242,7 +242,7 @@ fn demonstrations<T: Task>(
                         make,
                         config.demo_episodes - have,
                         Some(&partial),
-                        noise,
+                        recording,
                     )?;
                 }
                 std::fs::rename(&partial, &p).with_context(|| {
@@ -344,13 +344,14 @@ fn compare_baselines<T: Task>(ctx: &RunContext<'_, T>, config: &PgConfig) -> Res
 }
 
 /// Runs `algorithm` with `config` in the run directory of `ctx`; `make_expert` records DAPG's
-/// demonstrations when no file is given, with `demo_noise` injected into its actions.
+/// demonstrations when no file is given, recorded as `recording` says (noise on the executed
+/// actions, successful episodes only).
 pub fn run_pg<T: Task>(
     ctx: &RunContext<'_, T>,
     algorithm: Algorithm,
     config: &PgConfig,
     make_expert: Option<&ExpertFactory<'_>>,
-    demo_noise: DemoNoise,
+    recording: DemoRecording,
     video: Option<&VideoArgs>,
 ) -> Result<()> {
     if config.compare_baselines {
@@ -371,7 +372,7 @@ pub fn run_pg<T: Task>(
     let settings = &config.learner;
     let mut envs = VecEnv::new(ctx.task, rayon::current_num_threads())?;
     let (initial, demos) = if algorithm == Algorithm::Dapg {
-        let (data, path) = demonstrations(ctx, config, make_expert, demo_noise)?;
+        let (data, path) = demonstrations(ctx, config, make_expert, recording)?;
         let (obs, act) = data.flat();
         let mut rng = seeds::rng(ctx.seed, Stream::Init, 0);
         let (mut policy, _) = fit(

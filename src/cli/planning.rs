@@ -628,7 +628,7 @@ pub fn run<T: PlanningTask>(
                 algorithm,
                 &config.pg,
                 None,
-                config.learn.demo_noise,
+                config.learn.recording(),
                 command.video(),
             );
         }
@@ -652,7 +652,7 @@ pub fn run<T: PlanningTask>(
                 Algorithm::Dapg,
                 &config.pg,
                 needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
-                config.learn.demo_noise,
+                config.learn.recording(),
                 command.video(),
             );
         }
@@ -666,7 +666,7 @@ pub fn run<T: PlanningTask>(
                     &make_expert,
                     config.run.episodes,
                     config.run.dataset.as_deref(),
-                    config.learn.demo_noise,
+                    config.learn.recording(),
                 ),
                 _ => learning::run_dagger(
                     &ctx,
