@@ -60,6 +60,15 @@ fn the_main_jobs_tuned_dapg_sits_under_a_config_file_and_the_flags() {
     // The tuned defaults alone.
     let d = load(AdroitKind::Relocate, &["relocate", "dapg"]);
     assert_eq!((d.bc_std_scale, d.lambda1), (0.3, 0.99));
+    let cli = Cli::try_parse_from(["door", "dapg"]).unwrap();
+    let c = load_config_over(
+        &main_job_defaults(AdroitKind::Door, &cli.command),
+        &cli.common,
+        &cli.command,
+    )
+    .unwrap();
+    assert!(c.learn.demos_successful_only);
+    assert_eq!(c.pg.learner.npg.step_size, 0.1);
     let d = load(AdroitKind::Pen, &["pen", "dapg"]);
     assert_eq!((d.bc_std_scale, d.lambda1), (1.0, 0.95));
     // A config file goes over them (and keeps the rest), a flag over the file.

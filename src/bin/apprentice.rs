@@ -1,8 +1,9 @@
 //! The main job: the whole pipeline on an ADROIT task (default relocate): 25 demonstrations by
 //! the sampling-MPC expert → behaviour cloning → DAPG until 90 % sampled success (or its
 //! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
-//! last. Its DAPG explores with σ × 0.3 after cloning (pen: mjrl's σ), and keeps
-//! relocate's demonstrations longer (λ1 0.99). `throughput` keeps the physics-throughput check.
+//! last. Its demonstrations are the expert's successful episodes; its DAPG takes the paper's
+//! step δ 0.1, explores with σ × 0.3 after cloning (pen: mjrl's σ), and keeps relocate's
+//! demonstrations longer (λ1 0.99). `throughput` keeps the physics-throughput check.
 //!
 //! `cargo run --release --bin apprentice` · `… -- --task door` · `… -- throughput`
 use std::path::PathBuf;
@@ -54,7 +55,9 @@ struct Pipeline {
     /// 2 cores on relocate: ~6 min of demonstrations, ~14 s per iteration).
     #[arg(long = "pg-iterations", default_value_t = 70)]
     iterations: usize,
-    /// Expert demonstrations.
+    /// Expert demonstrations: the expert's successful episodes, run until this many succeeded
+    /// (at most 4 × as many; `[learn] demos_successful_only = false` in a `--config` file
+    /// keeps the unsuccessful ones too).
     #[arg(long, default_value_t = 25)]
     demo_episodes: usize,
     /// The exploration σ after behaviour cloning as a multiple of the demonstrations' action
@@ -68,14 +71,10 @@ struct Pipeline {
     /// relocate, whose first sampled successes come late; 0.95, mjrl's, on the others).
     #[arg(long)]
     lambda1: Option<f64>,
-    /// NPG/DAPG normalized step δ (twice the KL aimed at per update; default 0.05, mjrl's;
-    /// the paper's is 0.1).
+    /// NPG/DAPG normalized step δ (twice the KL aimed at per update; default 0.1, the
+    /// paper's, which reached 90 % sooner on door; mjrl's is 0.05).
     #[arg(long)]
     step_size: Option<f64>,
-    /// Record only the expert's successful episodes as demonstrations (episodes run until
-    /// `--demo-episodes` succeeded, at most 4 × as many).
-    #[arg(long)]
-    successful_only: bool,
     /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
@@ -158,7 +157,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
             loss: None,
             demo_noise: None,
             demo_noise_correlation: None,
-            successful_only: p.successful_only,
+            successful_only: false,
         },
         video: p.video,
     };

@@ -427,10 +427,13 @@ pub fn command_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
 }
 
 /// The main job's defaults (`apprentice` with no subcommand): [`command_defaults`] with
-/// DAPG's exploration σ at 0.3 × the demonstrations' after cloning (pen: 1, mjrl's) and, on
-/// relocate, λ1 0.99 (docs/results.md has the runs that chose them).
+/// DAPG's exploration σ at 0.3 × the demonstrations' after cloning (pen: 1, mjrl's), the
+/// paper's step δ 0.1 (mjrl's default is 0.05), only the expert's successful episodes as
+/// demonstrations, and, on relocate, λ1 0.99 (docs/results.md has the runs that chose them).
 pub fn main_job_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
     let mut defaults = command_defaults(kind, command);
+    defaults.learn.demos_successful_only = true;
+    defaults.pg.learner.npg.step_size = 0.1;
     let dapg = &mut defaults.pg.learner.dapg;
     dapg.bc_std_scale = match kind {
         AdroitKind::Pen => 1.0,
