@@ -48,25 +48,16 @@ fn the_main_jobs_tuned_dapg_sits_under_a_config_file_and_the_flags() {
     let file = dir.join("c.toml");
     std::fs::write(&file, "[pg.learner.dapg]\nbc_std_scale = 0.5\n").unwrap();
     let file = file.to_str().unwrap();
-    let load = |kind: AdroitKind, args: &[&str]| {
+    let config = |kind: AdroitKind, args: &[&str]| {
         let cli = Cli::try_parse_from(args).unwrap();
         let defaults = main_job_defaults(kind, &cli.command);
-        load_config_over(&defaults, &cli.common, &cli.command)
-            .unwrap()
-            .pg
-            .learner
-            .dapg
+        load_config_over(&defaults, &cli.common, &cli.command).unwrap()
     };
+    let load = |kind: AdroitKind, args: &[&str]| config(kind, args).pg.learner.dapg;
     // The tuned defaults alone.
     let d = load(AdroitKind::Relocate, &["relocate", "dapg"]);
     assert_eq!((d.bc_std_scale, d.lambda1), (0.3, 0.99));
-    let cli = Cli::try_parse_from(["door", "dapg"]).unwrap();
-    let c = load_config_over(
-        &main_job_defaults(AdroitKind::Door, &cli.command),
-        &cli.common,
-        &cli.command,
-    )
-    .unwrap();
+    let c = config(AdroitKind::Door, &["door", "dapg"]);
     assert!(c.learn.demos_successful_only);
     assert_eq!(c.pg.learner.npg.step_size, 0.1);
     let d = load(AdroitKind::Pen, &["pen", "dapg"]);

@@ -180,6 +180,24 @@ impl<T: Task> RunContext<'_, T> {
         velocities_hint(found_obs_dim, self.task.obs_dim(), self.task.model().nv())
     }
 
+    /// Refuses a dataset whose observation or action size is not the task's, naming the
+    /// file, both sizes and, when the difference is the velocity count, the flag to change.
+    pub(crate) fn check_dataset_dims(&self, data: &Dataset, path: &Path) -> Result<()> {
+        if (data.obs_dim, data.act_dim) != (self.task.obs_dim(), self.task.action_dim()) {
+            bail!(
+                "{} has obs_dim {} / act_dim {}, the {} task needs {} / {}{}",
+                path.display(),
+                data.obs_dim,
+                data.act_dim,
+                self.task.name(),
+                self.task.obs_dim(),
+                self.task.action_dim(),
+                self.obs_dim_hint(data.obs_dim)
+            );
+        }
+        Ok(())
+    }
+
     fn state_dim(&self) -> usize {
         State::flat_len(&self.task.model().sizes()) + self.task.params().len()
     }
@@ -442,17 +460,7 @@ pub fn bc<T: Task>(
 ) -> Result<()> {
     let name = ctx.task.name();
     let data = Dataset::load(dataset_path)?;
-    if (data.obs_dim, data.act_dim) != (ctx.task.obs_dim(), ctx.task.action_dim()) {
-        bail!(
-            "{} has obs_dim {} / act_dim {}, the {name} task needs {} / {}{}",
-            dataset_path.display(),
-            data.obs_dim,
-            data.act_dim,
-            ctx.task.obs_dim(),
-            ctx.task.action_dim(),
-            ctx.obs_dim_hint(data.obs_dim)
-        );
-    }
+    ctx.check_dataset_dims(&data, dataset_path)?;
     let (obs, act) = data.flat();
     super::install_interrupt_handler();
     // `learn::bc::fit` epoch by epoch, so that Ctrl-C keeps the last complete epoch.

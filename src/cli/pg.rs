@@ -256,18 +256,7 @@ fn demonstrations<T: Task>(
         }
     };
     let data = Dataset::load(&path).with_context(|| format!("loading {}", path.display()))?;
-    if (data.obs_dim, data.act_dim) != (ctx.task.obs_dim(), ctx.task.action_dim()) {
-        bail!(
-            "{} has obs_dim {} / act_dim {}, the {} task needs {} / {}{}",
-            path.display(),
-            data.obs_dim,
-            data.act_dim,
-            ctx.task.name(),
-            ctx.task.obs_dim(),
-            ctx.task.action_dim(),
-            ctx.obs_dim_hint(data.obs_dim)
-        );
-    }
+    ctx.check_dataset_dims(&data, &path)?;
     if data.steps() == 0 {
         bail!("{} holds no samples", path.display());
     }
