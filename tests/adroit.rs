@@ -2,7 +2,9 @@
 //! the S_grasp anchors, rewards and goals at hand-built states, exact mid-episode restores,
 //! thread-count independence of the VecEnv, horizons and termination, and bad input.
 
-use apprentice::env::{Env, EnvError, EnvState, EpisodeOptions, FnPolicy, TaskEnv, VecEnv};
+use apprentice::env::{
+    Env, EnvError, EnvState, EpisodeOptions, FnPolicy, Lockstep, TaskEnv, TeamSettings, VecEnv,
+};
 use apprentice::seeds::uniform;
 use apprentice::task::adroit::{
     Adroit, AdroitKind, AdroitSettings, HorizonMode, RewardKind, rotations,
@@ -426,21 +428,36 @@ fn vec_env_results_do_not_depend_on_the_thread_count() {
     }
     assert_ne!(one[0].initial_state.params, one[1].initial_state.params);
     // The batched interface gives the same first steps as the episode runner.
-    let mut vec_env = VecEnv::new(&t, 2).unwrap();
-    let seeds = [one[0].seed, one[1].seed];
-    let mut obs = vec![0.0; 2 * 46];
-    vec_env.reset_all(&seeds, &mut obs).unwrap();
-    let mut actions = vec![0.0; 2 * 26];
-    for (k, row) in actions.chunks_mut(26).enumerate() {
-        noise_action(seeds[k], 0, row);
-    }
-    let steps = vec_env.step_all(&actions, &mut obs).unwrap();
-    for k in 0..2 {
-        assert_eq!(steps[k].0, one[k].record.as_ref().unwrap().rewards[0]);
-        assert_eq!(
-            &obs[k * 46..(k + 1) * 46],
-            &one[k].record.as_ref().unwrap().observations[46..92]
-        );
+    // The same steps through the batched interface, on one thread and on two.
+    for threads in [1, 2] {
+        let settings = TeamSettings {
+            threads,
+            ..TeamSettings::default()
+        };
+        let mut lockstep = Lockstep::new(&t, 2, settings).unwrap();
+        assert_eq!(lockstep.threads(), threads);
+        let seeds = [one[0].seed, one[1].seed];
+        let mut obs = vec![0.0; 2 * 46];
+        lockstep.reset_all(&seeds, &mut obs).unwrap();
+        let mut actions = vec![0.0; 2 * 26];
+        for step in 0..5 {
+            for (k, row) in actions.chunks_mut(26).enumerate() {
+                noise_action(seeds[k], step, row);
+            }
+            let steps = lockstep.step_all(&actions, &mut obs).unwrap();
+            for k in 0..2 {
+                let record = one[k].record.as_ref().unwrap();
+                assert_eq!(
+                    steps[k].0, record.rewards[step],
+                    "threads {threads} step {step}"
+                );
+                assert_eq!(steps[k].3.step, step + 1);
+                assert_eq!(
+                    &obs[k * 46..(k + 1) * 46],
+                    &record.observations[(step + 1) * 46..(step + 2) * 46]
+                );
+            }
+        }
     }
 }
 

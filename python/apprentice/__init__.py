@@ -2,7 +2,7 @@
 
 Every task of the Rust library (pendulum, cartpole, peg2d, peg3d, swimmer, walker, octopus,
 reach and the ADROIT hand: relocate, door, hammer, pen) as a Gymnasium environment and as a
-Gymnasium vector environment stepped by the library's VecEnv on its own threads with the GIL
+Gymnasium vector environment stepped by the library's Lockstep on its own threads with the GIL
 released; the experts as label functions; readers of the library's datasets and checkpoints.
 
     import apprentice

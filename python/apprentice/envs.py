@@ -1,4 +1,4 @@
-"""Gymnasium classes over the native VecEnv."""
+"""Gymnasium classes over the native VecEnv (the library's Lockstep)."""
 
 from __future__ import annotations
 
@@ -62,8 +62,9 @@ class ApprenticeEnv(gymnasium.Env):
 
 
 class ApprenticeVectorEnv(VectorEnv):
-    """``num_envs`` environments of a task stepped together by the library's VecEnv on
-    ``threads`` Rust threads (the GIL released while they step).
+    """``num_envs`` environments of a task stepped together by the library's Lockstep on
+    ``threads`` threads (the caller and ``threads - 1`` Rust workers that spin about 2 ms
+    between calls, then park; the GIL released while they step).
 
     Autoreset is Gymnasium's next-step mode: the step after an episode ends resets that
     environment (its action is ignored; reward 0, not terminated, not truncated). ``infos``

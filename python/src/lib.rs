@@ -1,6 +1,6 @@
 //! The native core of the `apprentice` Python package (`apprentice._apprentice`): every task
-//! as a vectorized environment stepped by the library's `VecEnv` on its own threads with the
-//! GIL released, the experts as label functions, and the readers of our datasets and
+//! as a vectorized environment stepped by the library's `Lockstep` (the calling thread and
+//! workers that spin between calls) with the GIL released, the experts as label functions, and the readers of our datasets and
 //! checkpoints. The Gymnasium classes are written in Python on top (`python/apprentice`).
 //!
 //! Arrays cross as numpy float64 (observations, actions, states) and bool; errors are Python
@@ -13,7 +13,8 @@ use std::sync::Mutex;
 use apprentice::cli::adroit::AdroitConfig;
 use apprentice::cli::planning::PlanningConfig;
 use apprentice::env::{
-    Env, EnvError, EnvState, EpisodeStart, Policy, PolicyError, PolicyInput, TaskEnv, VecEnv,
+    Env, EnvError, EnvState, EpisodeStart, Lockstep, Policy, PolicyError, PolicyInput, TaskEnv,
+    TeamSettings,
 };
 use apprentice::learn::experts::{ExpertKind, PlannedExperts, SamplingExpert, TvlgExpert};
 use apprentice::nn::{GaussianPolicy, PolicyWorkspace};
@@ -48,7 +49,7 @@ fn runtime_error(e: impl std::fmt::Display) -> PyErr {
 
 fn env_error(e: EnvError) -> PyErr {
     match e {
-        EnvError::Sim(_) => runtime_error(e),
+        EnvError::Sim(_) | EnvError::Team(_) => runtime_error(e),
         _ => value_error(e),
     }
 }
@@ -128,27 +129,27 @@ impl AnyTask {
 
 /// Vectorized environments of any task.
 enum AnyVec {
-    Pendulum(VecEnv<Pendulum>),
-    Cartpole(VecEnv<Cartpole>),
-    Peg(VecEnv<Peg>),
-    Swimmer(VecEnv<Swimmer>),
-    Walker(VecEnv<Walker>),
-    Octopus(VecEnv<Octopus>),
-    Reach(VecEnv<DmpArmTask>),
-    Adroit(VecEnv<Adroit>),
+    Pendulum(Lockstep<Pendulum>),
+    Cartpole(Lockstep<Cartpole>),
+    Peg(Lockstep<Peg>),
+    Swimmer(Lockstep<Swimmer>),
+    Walker(Lockstep<Walker>),
+    Octopus(Lockstep<Octopus>),
+    Reach(Lockstep<DmpArmTask>),
+    Adroit(Lockstep<Adroit>),
 }
 
 impl AnyVec {
-    fn new(task: &AnyTask, count: usize) -> Result<AnyVec, EnvError> {
+    fn new(task: &AnyTask, count: usize, settings: TeamSettings) -> Result<AnyVec, EnvError> {
         Ok(match task {
-            AnyTask::Pendulum(t) => AnyVec::Pendulum(VecEnv::new(t, count)?),
-            AnyTask::Cartpole(t) => AnyVec::Cartpole(VecEnv::new(t, count)?),
-            AnyTask::Peg(t) => AnyVec::Peg(VecEnv::new(t, count)?),
-            AnyTask::Swimmer(t) => AnyVec::Swimmer(VecEnv::new(t, count)?),
-            AnyTask::Walker(t) => AnyVec::Walker(VecEnv::new(t, count)?),
-            AnyTask::Octopus(t) => AnyVec::Octopus(VecEnv::new(t, count)?),
-            AnyTask::Reach(t) => AnyVec::Reach(VecEnv::new(t, count)?),
-            AnyTask::Adroit(t) => AnyVec::Adroit(VecEnv::new(t, count)?),
+            AnyTask::Pendulum(t) => AnyVec::Pendulum(Lockstep::new(t, count, settings)?),
+            AnyTask::Cartpole(t) => AnyVec::Cartpole(Lockstep::new(t, count, settings)?),
+            AnyTask::Peg(t) => AnyVec::Peg(Lockstep::new(t, count, settings)?),
+            AnyTask::Swimmer(t) => AnyVec::Swimmer(Lockstep::new(t, count, settings)?),
+            AnyTask::Walker(t) => AnyVec::Walker(Lockstep::new(t, count, settings)?),
+            AnyTask::Octopus(t) => AnyVec::Octopus(Lockstep::new(t, count, settings)?),
+            AnyTask::Reach(t) => AnyVec::Reach(Lockstep::new(t, count, settings)?),
+            AnyTask::Adroit(t) => AnyVec::Adroit(Lockstep::new(t, count, settings)?),
         })
     }
 }
@@ -163,14 +164,14 @@ struct Stepped {
     episode_success: Vec<bool>,
 }
 
-/// `num_envs` environments of one task, stepped together in parallel on `threads` worker
-/// threads of their own (the GIL released). Episodes do not reset themselves: after an
+/// `num_envs` environments of one task, stepped together in parallel by `threads` threads
+/// (the calling thread and `threads − 1` workers of their own that spin for about 2 ms
+/// between calls, then park; the GIL released while they step). Episodes do not reset themselves: after an
 /// episode ends, call `reset_one` (the Python `VectorEnv` does, as Gymnasium's next-step
 /// autoreset).
 #[pyclass(name = "VecEnv", module = "apprentice._apprentice")]
 struct PyVecEnv {
     inner: Mutex<AnyVec>,
-    pool: rayon::ThreadPool,
     task: AnyTask,
     #[pyo3(get)]
     name: String,
@@ -196,13 +197,11 @@ struct PyVecEnv {
 impl PyVecEnv {
     fn run<R: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut AnyVec) -> R + Send) -> R {
         let inner = &self.inner;
-        let pool = &self.pool;
         py.detach(|| {
             let mut guard = inner
                 .lock()
                 .unwrap_or_else(|poisoned| poisoned.into_inner());
-            let envs: &mut AnyVec = &mut guard;
-            pool.install(|| f(envs))
+            f(&mut guard)
         })
     }
 }
@@ -234,12 +233,11 @@ impl PyVecEnv {
             )));
         }
         let any = AnyTask::load(task, model)?;
-        let inner = AnyVec::new(&any, num_envs).map_err(env_error)?;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .thread_name(|i| format!("apprentice-env-{i}"))
-            .build()
-            .map_err(runtime_error)?;
+        let settings = TeamSettings {
+            threads,
+            ..TeamSettings::default()
+        };
+        let inner = AnyVec::new(&any, num_envs, settings).map_err(env_error)?;
         let (obs_dim, action_dim, horizon, conditions, (low, high), state_dim, control_dt) = dispatch!(&any, AnyTask, t => (
             t.obs_dim(),
             t.action_dim(),
@@ -251,7 +249,6 @@ impl PyVecEnv {
         ));
         Ok(PyVecEnv {
             inner: Mutex::new(inner),
-            pool,
             task: any,
             name: task.to_string(),
             num_envs,
@@ -306,10 +303,10 @@ impl PyVecEnv {
         seed: u64,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let obs = self
-            .run(
-                py,
-                |v| dispatch!(v, AnyVec, e => e.reset_one(index, seed).map(<[f64]>::to_vec)),
-            )
+            .run(py, |v| {
+                let mut obs = vec![0.0; self.obs_dim];
+                dispatch!(v, AnyVec, e => e.reset_one(index, seed, &mut obs)).map(|()| obs)
+            })
             .map_err(env_error)?;
         Ok(PyArray1::from_vec(py, obs))
     }
@@ -374,7 +371,7 @@ impl PyVecEnv {
     fn get_state<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let flat = self.run(
             py,
-            |v| dispatch!(v, AnyVec, e => e.envs().get(index).map(|env| env.state().to_flat())),
+            |v| dispatch!(v, AnyVec, e => e.state(index).map(|state| state.to_flat())),
         );
         let flat = flat
             .ok_or_else(|| value_error(format!("no environment {index} of {}", self.num_envs)))?;
@@ -385,7 +382,7 @@ impl PyVecEnv {
     fn steps_taken(&self, py: Python<'_>, index: usize) -> PyResult<usize> {
         self.run(
             py,
-            |v| dispatch!(v, AnyVec, e => e.envs().get(index).map(TaskEnv::steps_taken)),
+            |v| dispatch!(v, AnyVec, e => e.with_env(index, TaskEnv::steps_taken)),
         )
         .ok_or_else(|| value_error(format!("no environment {index} of {}", self.num_envs)))
     }

@@ -128,6 +128,30 @@ enum Command_ {
         #[arg(long, default_value = "../shared/peers")]
         peers: PathBuf,
     },
+    /// The batched step (every environment one step per call, from the calling thread, as the
+    /// Python `VectorEnv` drives it) on relocate: the `Lockstep` (the caller and spinning
+    /// workers) and a rayon pool entered per call (the executor before it), against raw
+    /// mj_step over the same threads, in interleaved rounds (the caller busy `--gap-us`
+    /// between calls, as a Python caller is). Prints per round and then, as medians of the
+    /// per-round ratios, `lockstep_vs_raw` (target ≥ 0.9), `pool_vs_raw` and
+    /// `lockstep_vs_pool`.
+    Batched {
+        /// Threads (the caller included for the lockstep; default: all cores).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Environments stepped per call.
+        #[arg(long, default_value_t = 8)]
+        envs: usize,
+        /// Calls per round and executor.
+        #[arg(long, default_value_t = 400)]
+        calls: usize,
+        /// Microseconds the caller is busy between calls.
+        #[arg(long, default_value_t = 100)]
+        gap_us: u64,
+        /// Interleaved rounds.
+        #[arg(long, default_value_t = 7)]
+        rounds: usize,
+    },
     /// The ADROIT sampling expert: wall time per control step against its ideal (candidates ×
     /// horizon × planning substeps physics steps at the raw FFI mj_step rate of the planning
     /// model from the states the expert visits, over the threads), with the split of where the
@@ -510,6 +534,13 @@ fn main() -> Result<()> {
             peers,
         ),
         Command_::Qp { problems } => bench_qp(*problems),
+        Command_::Batched {
+            threads,
+            envs,
+            calls,
+            gap_us,
+            rounds,
+        } => bench_batched(*threads, *envs, *calls, *gap_us, *rounds),
         Command_::Env {
             threads,
             episodes,
@@ -860,6 +891,55 @@ fn bench_nn(
     }
     println!("infer_vs_torch: {:.1}", best_infer / infer);
     Ok(())
+}
+
+fn bench_batched(
+    threads: Option<usize>,
+    envs: usize,
+    calls: usize,
+    gap_us: u64,
+    rounds: usize,
+) -> Result<()> {
+    use apprentice::perf::env::{Batched, batched_rate, raw_rate};
+    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
+    let (threads, pool) = engine_and_pool(threads)?;
+    let task = Adroit::load(
+        AdroitKind::Relocate,
+        AdroitSettings {
+            horizon: HorizonMode::Gymnasium,
+            ..Default::default()
+        },
+    )?;
+    let gap = std::time::Duration::from_micros(gap_us);
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let (mut to_raw, mut pool_to_raw, mut to_pool) = (Vec::new(), Vec::new(), Vec::new());
+    println!(
+        "relocate, {envs} environments, {threads} threads, {calls} calls a round, caller busy {gap_us} us between calls"
+    );
+    for round in 0..rounds.max(1) {
+        let seed = round as u64;
+        let lockstep = batched_rate(&task, Batched::Lockstep, envs, threads, calls, gap, seed)?;
+        let raw = pool.install(|| raw_rate(&task, 4, seed))? / task_frame_skip(&task);
+        let pooled = batched_rate(&task, Batched::Pool, envs, threads, calls, gap, seed)?;
+        println!(
+            "round {round}: lockstep {lockstep:.0}, pool {pooled:.0}, raw {raw:.0} env steps/s"
+        );
+        to_raw.push(lockstep / raw);
+        pool_to_raw.push(pooled / raw);
+        to_pool.push(lockstep / pooled);
+    }
+    println!("lockstep_vs_raw: {:.3}", median(to_raw));
+    println!("pool_vs_raw: {:.3}", median(pool_to_raw));
+    println!("lockstep_vs_pool: {:.3}", median(to_pool));
+    Ok(())
+}
+
+fn task_frame_skip(task: &apprentice::task::adroit::Adroit) -> f64 {
+    use apprentice::task::Task;
+    task.frame_skip() as f64
 }
 
 fn bench_env(

@@ -114,6 +114,28 @@ pub struct DemoRecording {
     pub successful_only: bool,
 }
 
+impl DemoRecording {
+    /// How the demonstrations in `data` (loaded from `path`) were recorded, from its metadata
+    /// (`demo_noise`, `successful_only`; a file without them was recorded clean, every
+    /// episode kept). Errors: a `demo_noise` entry that is not a noise setting.
+    pub fn of(data: &Dataset, path: &Path) -> Result<DemoRecording> {
+        let noise = match data.metadata.get(DEMO_NOISE) {
+            Some(v) => serde_json::from_value(v.clone())
+                .with_context(|| format!("{}: metadata {DEMO_NOISE}", path.display()))?,
+            None => DemoNoise::default(),
+        };
+        let successful_only = data
+            .metadata
+            .get(SUCCESSFUL_ONLY)
+            .and_then(serde_json::Value::as_bool)
+            .unwrap_or(false);
+        Ok(DemoRecording {
+            noise,
+            successful_only,
+        })
+    }
+}
+
 impl Default for LearnConfig {
     fn default() -> Self {
         LearnConfig {
@@ -291,40 +313,38 @@ pub fn demos<T: Task>(
         None
     };
     if let Some(d) = &total {
-        // A file without the key was recorded clean (before the setting existed).
-        let saved: DemoNoise = match d.metadata.get(DEMO_NOISE) {
-            Some(v) => serde_json::from_value(v.clone())
-                .with_context(|| format!("{}: metadata {DEMO_NOISE}", path.display()))?,
-            None => DemoNoise::default(),
-        };
-        if saved != noise {
+        let saved = DemoRecording::of(d, &path)?;
+        if saved.noise != noise {
             bail!(
                 "{} was recorded with demo noise σ {} ρ {}, this run asks for σ {} ρ {}: give \
                  another --dataset, or the same noise",
                 path.display(),
-                saved.std,
-                saved.correlation,
+                saved.noise.std,
+                saved.noise.correlation,
                 noise.std,
                 noise.correlation
             );
         }
-        let saved = d
-            .metadata
-            .get(SUCCESSFUL_ONLY)
-            .and_then(serde_json::Value::as_bool)
-            .unwrap_or(false);
-        if saved != successful_only {
+        if saved.successful_only != successful_only {
             bail!(
                 "{} was recorded {} the expert's unsuccessful episodes, this run asks {}: give \
                  another --dataset, or {} --successful-only",
                 path.display(),
-                if saved { "without" } else { "with" },
+                if saved.successful_only {
+                    "without"
+                } else {
+                    "with"
+                },
                 if successful_only {
                     "for successful ones only"
                 } else {
                     "for all"
                 },
-                if saved { "pass" } else { "drop" }
+                if saved.successful_only {
+                    "pass"
+                } else {
+                    "drop"
+                }
             );
         }
     }
@@ -732,7 +752,27 @@ impl crate::settings::Validate for LearnConfig {
 
 #[cfg(test)]
 mod tests {
-    use super::velocities_hint;
+    use super::{DemoRecording, velocities_hint};
+    use crate::io::dataset::Dataset;
+    use crate::learn::experts::DemoNoise;
+
+    #[test]
+    fn a_files_recording_settings_are_read_from_its_metadata() {
+        let path = std::path::Path::new("demos.npz");
+        let of = |meta| DemoRecording::of(&Dataset::new(1, 1, 1, meta), path);
+        // A file from before the settings existed: clean, every episode.
+        assert_eq!(of(serde_json::json!({})).unwrap(), DemoRecording::default());
+        let r = of(serde_json::json!({
+            "successful_only": true,
+            "demo_noise": {"std": 0.2, "correlation": 0.5},
+        }))
+        .unwrap();
+        assert!(r.successful_only);
+        assert_eq!((r.noise.std, r.noise.correlation), (0.2, 0.5));
+        assert_ne!(r.noise, DemoNoise::default());
+        let e = of(serde_json::json!({"demo_noise": "loud"})).unwrap_err();
+        assert!(format!("{e:#}").contains("metadata demo_noise"), "{e:#}");
+    }
 
     #[test]
     fn a_velocity_sized_mismatch_names_the_flag() {

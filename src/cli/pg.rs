@@ -257,6 +257,24 @@ fn demonstrations<T: Task>(
     };
     let data = Dataset::load(&path).with_context(|| format!("loading {}", path.display()))?;
     ctx.check_dataset_dims(&data, &path)?;
+    if config.demos.is_some() {
+        // The recording settings describe a recording; a given file was recorded already.
+        let saved = DemoRecording::of(&data, &path)?;
+        if saved != recording {
+            eprintln!(
+                "note: {} was recorded with demo noise σ {} ρ {} and successful_only = {}; \
+                 this run's [learn] demo_noise (σ {} ρ {}) and demos_successful_only ({}) only \
+                 shape demonstrations it records, and with --demos it records none",
+                path.display(),
+                saved.noise.std,
+                saved.noise.correlation,
+                saved.successful_only,
+                recording.noise.std,
+                recording.noise.correlation,
+                recording.successful_only
+            );
+        }
+    }
     if data.steps() == 0 {
         bail!("{} holds no samples", path.display());
     }

@@ -6,9 +6,14 @@
 //! - [`policy`]: the [`Policy`] trait every expert and learner implements;
 //! - [`vec_env::VecEnv`]: one environment per rayon worker, whole episodes per worker,
 //!   deterministic per-episode seeds (results do not depend on the thread count), episodes
-//!   recorded as the dataset's [`crate::io::dataset::EpisodeRecord`].
+//!   recorded as the dataset's [`crate::io::dataset::EpisodeRecord`];
+//! - [`lockstep::Lockstep`]: the Gymnasium-style batched interface (every environment one
+//!   step per call) on a [`team::Team`] (the calling thread and workers that spin between
+//!   calls), for callers that step from outside at a high rate (the Python `VectorEnv`).
 
+pub mod lockstep;
 pub mod policy;
+pub mod team;
 pub mod vec_env;
 
 use rand::{Rng, SeedableRng};
@@ -16,7 +21,9 @@ use rand::{Rng, SeedableRng};
 use crate::sim::{Data, SimError, State};
 use crate::task::{Task, TaskError};
 
+pub use lockstep::{Lockstep, StepRow};
 pub use policy::{EpisodeStart, FnPolicy, Policy, PolicyError, PolicyInput};
+pub use team::{Team, TeamError, TeamSettings};
 pub use vec_env::{EpisodeOptions, EpisodeSummary, Evaluation, VecEnv, episode_seed};
 
 /// Errors of an environment.
@@ -50,6 +57,9 @@ pub enum EnvError {
     /// The task refused (a condition out of range, a bad reset setting).
     #[error(transparent)]
     Task(#[from] TaskError),
+    /// The team stepping a [`Lockstep`] failed (bad settings, a thread refused, a panic).
+    #[error(transparent)]
+    Team(#[from] TeamError),
 }
 
 /// What a step reports beside observation and reward.

@@ -7,8 +7,8 @@
 //! whatever the thread count, as long as the policy's action depends only on the episode (its
 //! index, seed and what it observes), not on which worker runs it. Sampled actions draw from
 //! a generator seeded by the episode's seed ([`crate::seeds::Stream::Exploration`]).
-//! [`VecEnv::reset_all`] / [`VecEnv::step_all`] give the Gymnasium-style batched interface
-//! (one step of every environment per call) on top of the same environments.
+//! The Gymnasium-style batched interface (one step of every environment per call) is
+//! [`super::Lockstep`].
 
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -16,7 +16,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::policy::{EpisodeStart, Policy, PolicyError, PolicyInput};
-use super::{Env, EnvError, EnvState, StepInfo, TaskEnv};
+use super::{Env, EnvError, EnvState, TaskEnv};
 use crate::io::dataset::EpisodeRecord;
 use crate::seeds::{self, Stream};
 use crate::sim::State;
@@ -260,104 +260,6 @@ impl<T: Task> VecEnv<T> {
             .into_iter()
             .map_while(|s| s)
             .collect())
-    }
-
-    /// Resets environment `k` with `seeds[k]` (one seed per environment), in parallel; writes
-    /// the observations row by row into `obs` (len × obs_dim). Errors: the first failing
-    /// environment's; [`EnvError::StateMismatch`] if the lengths do not fit.
-    pub fn reset_all(&mut self, seeds: &[u64], obs: &mut [f64]) -> Result<(), EnvError> {
-        let obs_dim = self.envs[0].obs_dim();
-        if seeds.len() != self.envs.len() || obs.len() != self.envs.len() * obs_dim {
-            return Err(EnvError::StateMismatch(format!(
-                "reset_all: {} environments, {} seeds, {} observation entries",
-                self.envs.len(),
-                seeds.len(),
-                obs.len()
-            )));
-        }
-        self.envs
-            .par_iter_mut()
-            .zip(seeds)
-            .zip(obs.par_chunks_mut(obs_dim))
-            .try_for_each(|((env, seed), row)| {
-                row.copy_from_slice(env.reset(*seed)?);
-                Ok(())
-            })
-    }
-
-    /// Steps every environment with its row of `actions` (len × action_dim), in parallel;
-    /// writes the observations into `obs` and returns (reward, terminated, truncated, info)
-    /// per environment. An environment whose episode has ended is an [`EnvError::NeedsReset`]
-    /// (reset it with [`VecEnv::reset_one`]).
-    pub fn step_all(
-        &mut self,
-        actions: &[f64],
-        obs: &mut [f64],
-    ) -> Result<Vec<(f64, bool, bool, StepInfo)>, EnvError> {
-        self.step_where(actions, None, obs)
-    }
-
-    /// [`VecEnv::step_all`] for the environments whose `active` entry is true (all if
-    /// `None`); an inactive one does not step: its observation row is left as it is and its
-    /// result is (0, false, false, the default info). Gymnasium's next-step autoreset steps
-    /// the others while it resets the ones whose episode ended.
-    ///
-    /// Errors: as [`VecEnv::step_all`]; [`EnvError::StateMismatch`] if `active` does not have
-    /// one entry per environment.
-    pub fn step_where(
-        &mut self,
-        actions: &[f64],
-        active: Option<&[bool]>,
-        obs: &mut [f64],
-    ) -> Result<Vec<(f64, bool, bool, StepInfo)>, EnvError> {
-        if let Some(a) = active
-            && a.len() != self.envs.len()
-        {
-            return Err(EnvError::StateMismatch(format!(
-                "step_where: {} active flags for {} environments",
-                a.len(),
-                self.envs.len()
-            )));
-        }
-        let obs_dim = self.envs[0].obs_dim();
-        let action_dim = self.envs[0].action_dim();
-        if actions.len() != self.envs.len() * action_dim {
-            return Err(EnvError::ActionDimension {
-                expected: self.envs.len() * action_dim,
-                got: actions.len(),
-            });
-        }
-        if obs.len() != self.envs.len() * obs_dim {
-            return Err(EnvError::StateMismatch(format!(
-                "step_all: {} observation entries for {} environments",
-                obs.len(),
-                self.envs.len()
-            )));
-        }
-        self.envs
-            .par_iter_mut()
-            .enumerate()
-            .zip(actions.par_chunks(action_dim))
-            .zip(obs.par_chunks_mut(obs_dim))
-            .map(|(((k, env), action), row)| {
-                if active.is_some_and(|a| !a[k]) {
-                    return Ok((0.0, false, false, StepInfo::default()));
-                }
-                let t = env.step(action)?;
-                row.copy_from_slice(t.obs);
-                Ok((t.reward, t.terminated, t.truncated, t.info))
-            })
-            .collect()
-    }
-
-    /// Resets environment `index` alone; returns its observation.
-    pub fn reset_one(&mut self, index: usize, seed: u64) -> Result<&[f64], EnvError> {
-        let n = self.envs.len();
-        let env = self
-            .envs
-            .get_mut(index)
-            .ok_or_else(|| EnvError::StateMismatch(format!("no environment {index} of {n}")))?;
-        env.reset(seed)
     }
 }
 

@@ -80,3 +80,124 @@ pub fn raw_rate(task: &Adroit, episodes_per_thread: usize, seed: u64) -> SimResu
     }
     Ok(total as f64 / seconds)
 }
+
+/// How the batched-step benchmark drives its environments ([`batched_rate`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Batched {
+    /// A [`crate::env::Lockstep`]: the caller and `threads − 1` spinning workers.
+    Lockstep,
+    /// A rayon pool of `threads` workers entered from the caller for every call
+    /// (`pool.install` + a parallel iterator over the environments, the caller parked
+    /// meanwhile; a reset is a call of its own): the Python package's executor before the
+    /// lockstep.
+    Pool,
+}
+
+/// Environment steps per second of `envs` environments stepped together, one call per step,
+/// from the calling thread (as the Python `VectorEnv` does): random actions, the caller busy
+/// for `gap` between calls (the work a Python caller does between steps), an environment
+/// whose episode ended reset before the next call, `calls` calls after 20 warm-up calls.
+/// Errors: the environments'.
+pub fn batched_rate(
+    task: &Adroit,
+    how: Batched,
+    envs: usize,
+    threads: usize,
+    calls: usize,
+    gap: std::time::Duration,
+    seed: u64,
+) -> Result<f64, crate::env::EnvError> {
+    use crate::env::{Env, Lockstep, TaskEnv, TeamSettings};
+    let n = envs.max(1);
+    let (obs_dim, action_dim) = (task.obs_dim(), task.action_dim());
+    let mut obs = vec![0.0; n * obs_dim];
+    let mut row = vec![0.0; obs_dim];
+    let mut actions = vec![0.0; n * action_dim];
+    let busy = |since: std::time::Instant| {
+        while since.elapsed() < gap {
+            std::hint::spin_loop();
+        }
+    };
+    let seeds: Vec<u64> = (0..n as u64).map(|k| seed * 1000 + k).collect();
+    let mut episode = n as u64;
+    let started;
+    let mut steps = 0usize;
+    match how {
+        Batched::Lockstep => {
+            let settings = TeamSettings {
+                threads,
+                ..TeamSettings::default()
+            };
+            let mut lockstep = Lockstep::new(task, n, settings)?;
+            lockstep.reset_all(&seeds, &mut obs)?;
+            let mut t0 = std::time::Instant::now();
+            for call in 0..calls + 20 {
+                if call == 20 {
+                    t0 = std::time::Instant::now();
+                    steps = 0;
+                }
+                let since = std::time::Instant::now();
+                for (k, a) in actions.chunks_mut(action_dim).enumerate() {
+                    random_action(seeds[k] ^ episode, call, a);
+                }
+                busy(since);
+                let rows = lockstep.step_all(&actions, &mut obs)?;
+                steps += n;
+                for (k, r) in rows.iter().enumerate() {
+                    if r.1 || r.2 {
+                        episode += 1;
+                        lockstep.reset_one(k, seed ^ episode, &mut row)?;
+                    }
+                }
+            }
+            started = t0;
+        }
+        Batched::Pool => {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads.max(1))
+                .build()
+                .map_err(|e| crate::env::EnvError::StateMismatch(e.to_string()))?;
+            let mut all: Vec<TaskEnv<Adroit>> = (0..n)
+                .map(|_| TaskEnv::new(task.clone()))
+                .collect::<Result<_, _>>()?;
+            pool.install(|| {
+                all.par_iter_mut()
+                    .zip(&seeds)
+                    .try_for_each(|(e, &s)| e.reset(s).map(|_| ()))
+            })?;
+            let mut t0 = std::time::Instant::now();
+            for call in 0..calls + 20 {
+                if call == 20 {
+                    t0 = std::time::Instant::now();
+                    steps = 0;
+                }
+                let since = std::time::Instant::now();
+                for (k, a) in actions.chunks_mut(action_dim).enumerate() {
+                    random_action(seeds[k] ^ episode, call, a);
+                }
+                busy(since);
+                let ends: Vec<bool> = pool.install(|| {
+                    all.par_iter_mut()
+                        .zip(actions.par_chunks(action_dim))
+                        .zip(obs.par_chunks_mut(obs_dim))
+                        .map(|((e, a), o)| {
+                            let t = e.step(a)?;
+                            o.copy_from_slice(t.obs);
+                            Ok(t.terminated || t.truncated)
+                        })
+                        .collect::<Result<_, crate::env::EnvError>>()
+                })?;
+                steps += n;
+                for (k, end) in ends.into_iter().enumerate() {
+                    if end {
+                        episode += 1;
+                        let e = &mut all[k];
+                        pool.install(|| e.reset(seed ^ episode).map(|_| ()))?;
+                    }
+                }
+            }
+            started = t0;
+        }
+    }
+    Ok(steps as f64 / started.elapsed().as_secs_f64())
+}
