@@ -350,7 +350,20 @@ mod tests {
     fn parked_workers_wake_for_the_next_call_and_take_part() {
         // A zero spin parks the worker after every call: each call must wake it (no lost
         // wake-up, or the worker never works again and the caller does everything).
-        let mut t = team(64, 2, Duration::ZERO);
+        fn slow(c: &mut Counter) {
+            // 20 µs an item, 1.3 ms a call: time for a parked worker to wake and take some.
+            let start = Instant::now();
+            while start.elapsed() < Duration::from_micros(20) {
+                std::hint::spin_loop();
+            }
+            square(c);
+        }
+        let items = (0..64).map(|_| Counter::default()).collect();
+        let settings = TeamSettings {
+            threads: 2,
+            spin: Duration::ZERO,
+        };
+        let mut t = Team::new(items, slow, settings).unwrap();
         let caller = std::thread::current().id();
         let mut worker_took_part = 0;
         for _ in 0..50 {
