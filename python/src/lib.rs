@@ -226,17 +226,12 @@ impl PyVecEnv {
             )));
         }
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let threads = threads.unwrap_or(num_envs.min(cores));
-        if !(1..=1024).contains(&threads) {
-            return Err(value_error(format!(
-                "threads {threads} (expected 1 to 1024)"
-            )));
-        }
-        let any = AnyTask::load(task, model)?;
         let settings = TeamSettings {
-            threads,
+            threads: threads.unwrap_or(num_envs.min(cores)),
             ..TeamSettings::default()
         };
+        settings.validate().map_err(value_error)?;
+        let any = AnyTask::load(task, model)?;
         let inner = AnyVec::new(&any, num_envs, settings).map_err(env_error)?;
         let (obs_dim, action_dim, horizon, conditions, (low, high), state_dim, control_dt) = dispatch!(&any, AnyTask, t => (
             t.obs_dim(),

@@ -901,15 +901,10 @@ fn bench_batched(
     rounds: usize,
 ) -> Result<()> {
     use apprentice::perf::env::{Batched, batched_rate, raw_rate};
-    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
+    use apprentice::task::Task;
+    use apprentice::task::adroit::AdroitKind;
     let (threads, pool) = engine_and_pool(threads)?;
-    let task = Adroit::load(
-        AdroitKind::Relocate,
-        AdroitSettings {
-            horizon: HorizonMode::Gymnasium,
-            ..Default::default()
-        },
-    )?;
+    let task = gymnasium_task(AdroitKind::Relocate)?;
     let gap = std::time::Duration::from_micros(gap_us);
     let median = |mut v: Vec<f64>| {
         v.sort_by(f64::total_cmp);
@@ -922,7 +917,7 @@ fn bench_batched(
     for round in 0..rounds.max(1) {
         let seed = round as u64;
         let lockstep = batched_rate(&task, Batched::Lockstep, envs, threads, calls, gap, seed)?;
-        let raw = pool.install(|| raw_rate(&task, 4, seed))? / task_frame_skip(&task);
+        let raw = pool.install(|| raw_rate(&task, 4, seed))? / task.frame_skip() as f64;
         let pooled = batched_rate(&task, Batched::Pool, envs, threads, calls, gap, seed)?;
         println!(
             "round {round}: lockstep {lockstep:.0}, pool {pooled:.0}, raw {raw:.0} env steps/s"
@@ -937,9 +932,17 @@ fn bench_batched(
     Ok(())
 }
 
-fn task_frame_skip(task: &apprentice::task::adroit::Adroit) -> f64 {
-    use apprentice::task::Task;
-    task.frame_skip() as f64
+/// An ADROIT task with Gymnasium's horizons (200 steps everywhere, no termination), like the
+/// peers.
+fn gymnasium_task(
+    kind: apprentice::task::adroit::AdroitKind,
+) -> Result<apprentice::task::adroit::Adroit> {
+    use apprentice::task::adroit::{Adroit, AdroitSettings, HorizonMode};
+    let settings = AdroitSettings {
+        horizon: HorizonMode::Gymnasium,
+        ..Default::default()
+    };
+    Ok(Adroit::load(kind, settings)?)
 }
 
 fn bench_env(
@@ -950,18 +953,13 @@ fn bench_env(
     python: Option<&PathBuf>,
     peers: &std::path::Path,
 ) -> Result<()> {
-    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
+    use apprentice::task::adroit::AdroitKind;
     let (_, pool) = engine_and_pool(threads)?;
     let python = peer_python(python);
     let (mut worst_raw, mut worst_gym): (f64, Option<f64>) = (f64::INFINITY, None);
     let mut gym_note = None;
     for kind in AdroitKind::ALL {
-        // Gymnasium's horizons (200 steps everywhere, no termination), like the peer.
-        let settings = AdroitSettings {
-            horizon: HorizonMode::Gymnasium,
-            ..Default::default()
-        };
-        let task = Adroit::load(kind, settings)?;
+        let task = gymnasium_task(kind)?;
         let (mut raw, mut env) = (0.0f64, 0.0f64);
         for round in 0..rounds.max(1) {
             let seed = round as u64;
@@ -1010,16 +1008,10 @@ fn bench_pg(
     use apprentice::env::VecEnv;
     use apprentice::learn::pg::{self, Algorithm, PgSettings, PolicySettings};
     use apprentice::task::Task;
-    use apprentice::task::adroit::{Adroit, AdroitKind, AdroitSettings, HorizonMode};
+    use apprentice::task::adroit::AdroitKind;
     let (threads, pool) = engine_and_pool(threads)?;
     let python = peer_python(python);
-    let task = Adroit::load(
-        AdroitKind::Relocate,
-        AdroitSettings {
-            horizon: HorizonMode::Gymnasium,
-            ..Default::default()
-        },
-    )?;
+    let task = gymnasium_task(AdroitKind::Relocate)?;
     let settings = PgSettings {
         iterations: 1,
         trajectories,

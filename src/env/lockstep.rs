@@ -104,27 +104,26 @@ impl<T: Task + 'static> Lockstep<T> {
         self.with_env(index, TaskEnv::state)
     }
 
-    /// Runs the commands written into the slots; returns each slot's outcome (None where
-    /// there was no command) and copies the observations of the slots that ran into `obs`.
-    fn run(&mut self, obs: &mut [f64]) -> Result<Vec<Option<StepRow>>, EnvError> {
+    /// Runs the commands written into the slots; returns each slot's outcome (a default row
+    /// where there was no command) and copies the observations of the slots that ran into
+    /// `obs` (zeros for the others).
+    fn run(&mut self, obs: &mut [f64]) -> Result<Vec<StepRow>, EnvError> {
         self.team.run()?;
         let mut rows = Vec::with_capacity(self.len());
         let mut first_error = None;
         for (k, row) in obs.chunks_mut(self.obs_dim).enumerate() {
             let mut slot = self.team.item(k);
             match slot.outcome.take() {
-                None => {
-                    row.fill(0.0);
-                    rows.push(None);
-                }
                 Some(Ok(step)) => {
                     row.copy_from_slice(slot.env.observation());
-                    rows.push(Some(step));
+                    rows.push(step);
                 }
-                Some(Err(e)) => {
+                other => {
                     row.fill(0.0);
-                    rows.push(None);
-                    first_error.get_or_insert(e);
+                    rows.push(StepRow::default());
+                    if let Some(Err(e)) = other {
+                        first_error.get_or_insert(e);
+                    }
                 }
             }
         }
@@ -222,10 +221,6 @@ impl<T: Task + 'static> Lockstep<T> {
                 slot.command = Command::Idle;
             }
         }
-        Ok(self
-            .run(obs)?
-            .into_iter()
-            .map(Option::unwrap_or_default)
-            .collect())
+        self.run(obs)
     }
 }

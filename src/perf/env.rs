@@ -81,6 +81,11 @@ pub fn raw_rate(task: &Adroit, episodes_per_thread: usize, seed: u64) -> SimResu
     Ok(total as f64 / seconds)
 }
 
+/// One call of a [`batched_rate`] executor: (environment, seed) resets, then a step of every
+/// environment with its row of the actions, the observations written; which episodes ended.
+type BatchedCall =
+    dyn FnMut(&[(usize, u64)], &[f64], &mut [f64]) -> Result<Vec<bool>, crate::env::EnvError>;
+
 /// How the batched-step benchmark drives its environments ([`batched_rate`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Batched {
@@ -107,22 +112,14 @@ pub fn batched_rate(
     gap: std::time::Duration,
     seed: u64,
 ) -> Result<f64, crate::env::EnvError> {
-    use crate::env::{Env, Lockstep, TaskEnv, TeamSettings};
+    use crate::env::{Env, EnvError, Lockstep, TaskEnv, TeamSettings};
     let n = envs.max(1);
     let (obs_dim, action_dim) = (task.obs_dim(), task.action_dim());
     let mut obs = vec![0.0; n * obs_dim];
-    let mut row = vec![0.0; obs_dim];
-    let mut actions = vec![0.0; n * action_dim];
-    let busy = |since: std::time::Instant| {
-        while since.elapsed() < gap {
-            std::hint::spin_loop();
-        }
-    };
     let seeds: Vec<u64> = (0..n as u64).map(|k| seed * 1000 + k).collect();
-    let mut episode = n as u64;
-    let started;
-    let mut steps = 0usize;
-    match how {
+    // One call of the executor: the resets the last call asked for, then a step of every
+    // environment; returns which episodes ended.
+    let mut call: Box<BatchedCall> = match how {
         Batched::Lockstep => {
             let settings = TeamSettings {
                 threads,
@@ -130,33 +127,20 @@ pub fn batched_rate(
             };
             let mut lockstep = Lockstep::new(task, n, settings)?;
             lockstep.reset_all(&seeds, &mut obs)?;
-            let mut t0 = std::time::Instant::now();
-            for call in 0..calls + 20 {
-                if call == 20 {
-                    t0 = std::time::Instant::now();
-                    steps = 0;
+            let mut row = vec![0.0; obs_dim];
+            Box::new(move |resets, actions, obs| {
+                for &(k, s) in resets {
+                    lockstep.reset_one(k, s, &mut row)?;
                 }
-                let since = std::time::Instant::now();
-                for (k, a) in actions.chunks_mut(action_dim).enumerate() {
-                    random_action(seeds[k] ^ episode, call, a);
-                }
-                busy(since);
-                let rows = lockstep.step_all(&actions, &mut obs)?;
-                steps += n;
-                for (k, r) in rows.iter().enumerate() {
-                    if r.1 || r.2 {
-                        episode += 1;
-                        lockstep.reset_one(k, seed ^ episode, &mut row)?;
-                    }
-                }
-            }
-            started = t0;
+                let rows = lockstep.step_all(actions, obs)?;
+                Ok(rows.iter().map(|r| r.1 || r.2).collect())
+            })
         }
         Batched::Pool => {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.max(1))
                 .build()
-                .map_err(|e| crate::env::EnvError::StateMismatch(e.to_string()))?;
+                .map_err(|e| EnvError::StateMismatch(format!("a pool of {threads}: {e}")))?;
             let mut all: Vec<TaskEnv<Adroit>> = (0..n)
                 .map(|_| TaskEnv::new(task.clone()))
                 .collect::<Result<_, _>>()?;
@@ -165,18 +149,12 @@ pub fn batched_rate(
                     .zip(&seeds)
                     .try_for_each(|(e, &s)| e.reset(s).map(|_| ()))
             })?;
-            let mut t0 = std::time::Instant::now();
-            for call in 0..calls + 20 {
-                if call == 20 {
-                    t0 = std::time::Instant::now();
-                    steps = 0;
+            Box::new(move |resets, actions, obs| {
+                for &(k, s) in resets {
+                    let e = &mut all[k];
+                    pool.install(|| e.reset(s).map(|_| ()))?;
                 }
-                let since = std::time::Instant::now();
-                for (k, a) in actions.chunks_mut(action_dim).enumerate() {
-                    random_action(seeds[k] ^ episode, call, a);
-                }
-                busy(since);
-                let ends: Vec<bool> = pool.install(|| {
+                pool.install(|| {
                     all.par_iter_mut()
                         .zip(actions.par_chunks(action_dim))
                         .zip(obs.par_chunks_mut(obs_dim))
@@ -185,19 +163,34 @@ pub fn batched_rate(
                             o.copy_from_slice(t.obs);
                             Ok(t.terminated || t.truncated)
                         })
-                        .collect::<Result<_, crate::env::EnvError>>()
-                })?;
-                steps += n;
-                for (k, end) in ends.into_iter().enumerate() {
-                    if end {
-                        episode += 1;
-                        let e = &mut all[k];
-                        pool.install(|| e.reset(seed ^ episode).map(|_| ()))?;
-                    }
-                }
+                        .collect()
+                })
+            })
+        }
+    };
+    let mut actions = vec![0.0; n * action_dim];
+    let mut resets = Vec::new();
+    let mut episode = n as u64;
+    let mut started = std::time::Instant::now();
+    for k in 0..calls + 20 {
+        if k == 20 {
+            started = std::time::Instant::now();
+        }
+        let since = std::time::Instant::now();
+        for (e, a) in actions.chunks_mut(action_dim).enumerate() {
+            random_action(seeds[e] ^ episode, k, a);
+        }
+        while since.elapsed() < gap {
+            std::hint::spin_loop();
+        }
+        let ends = call(&resets, &actions, &mut obs)?;
+        resets.clear();
+        for (e, end) in ends.into_iter().enumerate() {
+            if end {
+                episode += 1;
+                resets.push((e, seed ^ episode));
             }
-            started = t0;
         }
     }
-    Ok(steps as f64 / started.elapsed().as_secs_f64())
+    Ok((calls * n) as f64 / started.elapsed().as_secs_f64())
 }
