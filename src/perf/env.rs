@@ -112,7 +112,7 @@ pub fn batched_rate(
     gap: std::time::Duration,
     seed: u64,
 ) -> Result<f64, crate::env::EnvError> {
-    use crate::env::{Env, EnvError, Lockstep, TaskEnv, TeamSettings};
+    use crate::env::{Env, EnvError, Lockstep, TaskEnv, TeamError, TeamSettings};
     let n = envs.max(1);
     let (obs_dim, action_dim) = (task.obs_dim(), task.action_dim());
     let mut obs = vec![0.0; n * obs_dim];
@@ -140,7 +140,13 @@ pub fn batched_rate(
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads.max(1))
                 .build()
-                .map_err(|e| EnvError::StateMismatch(format!("a pool of {threads}: {e}")))?;
+                .map_err(|e| {
+                    // Rayon's pool fails when the system refuses a worker thread.
+                    EnvError::Team(TeamError::Spawn {
+                        index: 1,
+                        source: std::io::Error::other(e),
+                    })
+                })?;
             let mut all: Vec<TaskEnv<Adroit>> = (0..n)
                 .map(|_| TaskEnv::new(task.clone()))
                 .collect::<Result<_, _>>()?;
