@@ -60,6 +60,20 @@ fn the_main_jobs_tuned_dapg_sits_under_a_config_file_and_the_flags() {
     let c = config(AdroitKind::Door, &["door", "dapg"]);
     assert!(c.learn.demos_successful_only);
     assert_eq!(c.pg.learner.npg.step_size, 0.1);
+    // Relocate's demonstrations are DART's (noise on the executed actions), door's clean,
+    // and a flag goes over the default.
+    let noise = config(AdroitKind::Relocate, &["relocate", "dapg"])
+        .learn
+        .demo_noise;
+    assert_eq!((noise.std, noise.correlation), (0.1, 0.7));
+    assert_eq!(c.learn.demo_noise.std, 0.0);
+    let noise = config(
+        AdroitKind::Relocate,
+        &["relocate", "dapg", "--demo-noise", "0"],
+    )
+    .learn
+    .demo_noise;
+    assert_eq!((noise.std, noise.correlation), (0.0, 0.7));
     let d = load(AdroitKind::Pen, &["pen", "dapg"]);
     assert_eq!((d.bc_std_scale, d.lambda1), (1.0, 0.95));
     // A config file goes over them (and keeps the rest), a flag over the file.

@@ -3,7 +3,9 @@
 //! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
 //! last. Its demonstrations are the expert's successful episodes; its DAPG takes the paper's
 //! step δ 0.1, explores with σ × 0.3 after cloning (pen: mjrl's σ), and keeps relocate's
-//! demonstrations longer (λ1 0.99). `throughput` keeps the physics-throughput check.
+//! demonstrations longer (λ1 0.99), recorded under noise on the expert's executed actions
+//! (DART, σ 0.1, ρ 0.7; the labels stay its clean actions). `throughput` keeps the
+//! physics-throughput check.
 //!
 //! `cargo run --release --bin apprentice` · `… -- --task door` · `… -- throughput`
 use std::path::PathBuf;
@@ -52,12 +54,14 @@ struct Pipeline {
     #[arg(long, value_enum, default_value = "relocate")]
     task: TaskArg,
     /// DAPG iterations at most (the default keeps the whole job within about 25 minutes on
-    /// 2 cores on relocate: ~6 min of demonstrations, ~14 s per iteration).
+    /// 2 cores on relocate: ~6 min of demonstrations, 10 – 19 s per iteration).
     #[arg(long = "pg-iterations", default_value_t = 70)]
     iterations: usize,
     /// Expert demonstrations: the expert's successful episodes, run until this many succeeded
     /// (at most 4 × as many; `[learn] demos_successful_only = false` in a `--config` file
-    /// keeps the unsuccessful ones too).
+    /// keeps the unsuccessful ones too). On relocate the expert records them under AR(1)
+    /// noise on its executed actions, σ 0.1, ρ 0.7, its clean actions the labels (DART; a
+    /// `--config` file's `[learn.demo_noise]` changes it).
     #[arg(long, default_value_t = 25)]
     demo_episodes: usize,
     /// The exploration σ after behaviour cloning as a multiple of the demonstrations' action

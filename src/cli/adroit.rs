@@ -429,7 +429,8 @@ pub fn command_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
 /// The main job's defaults (`apprentice` with no subcommand): [`command_defaults`] with
 /// DAPG's exploration σ at 0.3 × the demonstrations' after cloning (pen: 1, mjrl's), the
 /// paper's step δ 0.1 (mjrl's default is 0.05), only the expert's successful episodes as
-/// demonstrations, and, on relocate, λ1 0.99 (docs/results.md has the runs that chose them).
+/// demonstrations, and, on relocate, λ1 0.99 and demonstrations recorded under noise σ 0.1,
+/// ρ 0.7 on the expert's executed actions (DART; docs/results.md has the runs that chose them).
 pub fn main_job_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
     let mut defaults = command_defaults(kind, command);
     defaults.learn.demos_successful_only = true;
@@ -441,6 +442,12 @@ pub fn main_job_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
     };
     if kind == AdroitKind::Relocate {
         dapg.lambda1 = 0.99;
+        // DART: the expert records under AR(1) noise on its executed actions, the labels
+        // stay its clean actions, so the clone sees the expert's corrections off its path.
+        defaults.learn.demo_noise = crate::learn::experts::DemoNoise {
+            std: 0.1,
+            correlation: 0.7,
+        };
     }
     defaults
 }
