@@ -1,5 +1,6 @@
 //! Ctrl-C (SIGINT) on the binaries: `mpc` stops after the running step and `eval` after the
-//! running episodes; each saves what is complete, says so and exits with status 1.
+//! running episodes; each saves what is complete, says so (with no backtrace, even under
+//! `RUST_BACKTRACE=1`) and exits with status 1.
 mod common;
 
 use std::io::{BufRead, BufReader};
@@ -37,6 +38,8 @@ fn interrupt_after(
         .arg(out)
         .arg("--threads")
         .arg("2")
+        // An interruption is not a failure: no backtrace even where one is asked for.
+        .env("RUST_BACKTRACE", "1")
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -63,6 +66,8 @@ fn interrupt_after(
     kill(Pid::from_raw(child.id() as i32), Signal::SIGINT).unwrap();
     let output = child.wait_with_output().unwrap();
     reader.join().unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("backtrace"), "{stderr}");
     (
         output.status.code().unwrap_or(-1),
         String::from_utf8_lossy(&output.stderr).into_owned(),

@@ -170,7 +170,11 @@ fn pipeline(p: Pipeline) -> Result<()> {
     apprentice::cli::adroit::run_over(kind, &defaults, &common, &command)
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(run())
+}
+
+fn run() -> Result<()> {
     apprentice::cli::init_logging();
     let cli = Cli::parse();
     let Some(command) = cli.command else {

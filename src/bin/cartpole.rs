@@ -2,8 +2,10 @@
 //! `eval`. `--help` lists the flags.
 use apprentice::task::cartpole::Cartpole;
 
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::planning::main("cartpole", apprentice::models::path("cartpole"), |m| {
-        Ok(Cartpole::new(m)?)
-    })
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::planning::main(
+        "cartpole",
+        apprentice::models::path("cartpole"),
+        |m| Ok(Cartpole::new(m)?),
+    ))
 }

@@ -1,5 +1,7 @@
 //! `door`: the ADROIT door task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
 //! `eval`. `--help` lists the flags.
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::adroit::main(apprentice::task::adroit::AdroitKind::Door)
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::adroit::main(
+        apprentice::task::adroit::AdroitKind::Door,
+    ))
 }

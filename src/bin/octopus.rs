@@ -3,8 +3,10 @@
 //! flags.
 use apprentice::task::octopus::Octopus;
 
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::planning::main("octopus", apprentice::models::path("octopus"), |m| {
-        Ok(Octopus::new(m)?)
-    })
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::planning::main(
+        "octopus",
+        apprentice::models::path("octopus"),
+        |m| Ok(Octopus::new(m)?),
+    ))
 }

@@ -2,8 +2,10 @@
 //! `plan`, `mpc`, `demos`, `bc`, `dagger`, `eval`. `--help` lists the flags.
 use apprentice::task::peg::{Peg, PegKind};
 
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::planning::main("peg2d", apprentice::models::path("peg2d"), |m| {
-        Ok(Peg::new(PegKind::Planar, m)?)
-    })
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::planning::main(
+        "peg2d",
+        apprentice::models::path("peg2d"),
+        |m| Ok(Peg::new(PegKind::Planar, m)?),
+    ))
 }

@@ -2,8 +2,10 @@
 //! `eval`. `--help` lists the flags.
 use apprentice::task::pendulum::Pendulum;
 
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::planning::main("pendulum", apprentice::models::path("pendulum"), |m| {
-        Ok(Pendulum::new(m)?)
-    })
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::planning::main(
+        "pendulum",
+        apprentice::models::path("pendulum"),
+        |m| Ok(Pendulum::new(m)?),
+    ))
 }

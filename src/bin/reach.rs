@@ -445,7 +445,11 @@ fn learn_command(
     Ok(())
 }
 
-fn main() -> Result<()> {
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(run())
+}
+
+fn run() -> Result<()> {
     apprentice::cli::init_logging();
     let cli = Cli::parse();
     let (common, name) = match &cli.command {

@@ -1,5 +1,7 @@
 //! `relocate`: the ADROIT relocate task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
 //! `eval`. `--help` lists the flags.
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::adroit::main(apprentice::task::adroit::AdroitKind::Relocate)
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::adroit::main(
+        apprentice::task::adroit::AdroitKind::Relocate,
+    ))
 }

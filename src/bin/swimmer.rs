@@ -3,8 +3,10 @@
 //! flags.
 use apprentice::task::swimmer::Swimmer;
 
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::planning::main("swimmer", apprentice::models::path("swimmer"), |m| {
-        Ok(Swimmer::new(m)?)
-    })
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::planning::main(
+        "swimmer",
+        apprentice::models::path("swimmer"),
+        |m| Ok(Swimmer::new(m)?),
+    ))
 }

@@ -3,8 +3,10 @@
 //! flags.
 use apprentice::task::walker::Walker;
 
-fn main() -> anyhow::Result<()> {
-    apprentice::cli::planning::main("walker", apprentice::models::path("walker"), |m| {
-        Ok(Walker::new(m)?)
-    })
+fn main() -> std::process::ExitCode {
+    apprentice::cli::exit(apprentice::cli::planning::main(
+        "walker",
+        apprentice::models::path("walker"),
+        |m| Ok(Walker::new(m)?),
+    ))
 }

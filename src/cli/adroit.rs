@@ -633,12 +633,12 @@ pub fn run_over(
     println!("seconds_per_episode: {seconds_per_episode:.2}");
     if summaries.len() < config.run.episodes {
         println!("success_rate: {:.3}", eval.success_rate);
-        anyhow::bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted after {} of {} episodes: their figures above are saved in {}",
             summaries.len(),
             config.run.episodes,
             run.path().display()
-        );
+        )));
     }
     if let Some(recorder) = recorder {
         eprintln!("recording episode 0 again for the video");

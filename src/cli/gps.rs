@@ -218,12 +218,12 @@ pub fn run_gps<T: PlanningTask>(
     println!("run_dir: {}", run.path().display());
     println!("success: {}", u8::from(last.is_some_and(|l| l.success)));
     if result.stopped {
-        anyhow::bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted: the {} iterations done are saved in {} (gps does not resume: rerun \
              with --overwrite to start again)",
             result.history.len(),
             run.path().display()
-        );
+        )));
     }
     if let Some(cs) = compare_settings {
         run_compare(task, run, seed, settings, cs, ilqg, threads)?;
@@ -322,10 +322,10 @@ fn run_compare<T: PlanningTask>(
         None => println!("gps_vs_model_free: none (GPS with the prior did not reach)"),
     }
     if comparison.methods.len() < 5 {
-        anyhow::bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted: the comparison's finished methods are saved in {}",
             run.path().display()
-        );
+        )));
     }
     Ok(())
 }

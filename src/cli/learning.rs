@@ -436,7 +436,7 @@ pub fn demos<T: Task>(
         episodes - summaries.len()
     };
     if interrupted {
-        bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted after {} episodes ({kept} of the {episodes} recorded): they are saved in \
              {} ({} episodes in the file); rerun with --episodes {} --dataset {} to add the rest",
             summaries.len(),
@@ -444,7 +444,7 @@ pub fn demos<T: Task>(
             total.episodes().len(),
             remaining,
             path.display()
-        );
+        )));
     }
     if successful_only && kept < episodes {
         bail!(
@@ -524,12 +524,12 @@ pub fn bc<T: Task>(
         .collect();
     ctx.run.write_jsonl("metrics.jsonl", &lines)?;
     if losses.len() < settings.epochs {
-        bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted after {} of {} epochs: that policy is saved in {} (not evaluated)",
             losses.len(),
             settings.epochs,
             ckpt.display()
-        );
+        )));
     }
     let neural = NeuralPolicy::new(policy);
     let mut envs = ctx.envs()?;
@@ -610,11 +610,11 @@ pub fn eval<T: Task>(
     println!("mean_goal_steps: {:.1}", e.mean_goal_steps);
     print_eval("", &e);
     if e.episodes < episodes {
-        bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted after {} of {episodes} episodes: their figures above are saved in {}",
             e.episodes,
             ctx.run.file("summary.json").display()
-        );
+        )));
     }
     if let Some(recorder) = recorder {
         super::video::record_evaluation_episode(recorder, ctx.task, &mut neural.clone(), ctx.seed)?;
@@ -672,13 +672,13 @@ pub fn run_dagger<T: Task>(
         .with_context(|| format!("{name} {label}"))?;
         if !result.complete && super::interrupted() {
             bar.finish_and_clear();
-            bail!(
+            return Err(crate::cli::stopped(format!(
                 "interrupted: {label} saved {} iterations in {}; rerun the same command with \
                  --out {} to resume",
                 result.reports.len(),
                 state_dir.display(),
                 ctx.run.path().display()
-            );
+            )));
         }
         if result.resumed_iterations > 0 {
             bar.inc(result.resumed_iterations as u64);

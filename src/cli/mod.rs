@@ -193,3 +193,32 @@ pub fn install_interrupt_handler() -> bool {
 pub fn interrupted() -> bool {
     INTERRUPTED.load(Ordering::SeqCst)
 }
+
+/// What a command returns when Ctrl-C stopped it after it saved what was complete: the
+/// message says what was kept and how to resume. [`exit`] prints it without a backtrace.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
+
+/// The error of a command that Ctrl-C stopped (see [`Interrupted`]).
+pub fn stopped(message: String) -> anyhow::Error {
+    Interrupted(message).into()
+}
+
+/// A binary's exit: success is 0; an error is printed as `Error: ` and its chain of causes
+/// and exits with 1. An [`Interrupted`] run prints its message only (no backtrace, whatever
+/// `RUST_BACKTRACE` says: nothing failed); any other error keeps anyhow's report, with a
+/// backtrace where `RUST_BACKTRACE` asks for one.
+pub fn exit(result: anyhow::Result<()>) -> std::process::ExitCode {
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<Interrupted>().is_some() => {
+            eprintln!("{e:#}");
+            std::process::ExitCode::FAILURE
+        }
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

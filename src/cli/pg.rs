@@ -458,13 +458,13 @@ pub fn run_pg<T: Task>(
     bar.finish_and_clear();
     if super::interrupted() {
         ctx.run.write_jsonl("metrics.jsonl", &result.history)?;
-        bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted after iteration {} (saved in {}): rerun the same command with --out {} \
              to resume",
             result.history.len(),
             state.display(),
             ctx.run.path().display()
-        );
+        )));
     }
     if result.resumed_iterations > 0 {
         eprintln!(

@@ -870,16 +870,16 @@ pub fn run<T: PlanningTask>(
     println!("final_cost: {final_cost:.6}");
     if super::interrupted() {
         if is_plan {
-            anyhow::bail!(
+            return Err(crate::cli::stopped(format!(
                 "interrupted: the best plan so far ({} iterations) is saved in {}",
                 all_stats.len(),
                 run.path().display()
-            );
+            )));
         }
-        anyhow::bail!(
+        return Err(crate::cli::stopped(format!(
             "interrupted: the MPC steps taken so far are saved in {} (success not judged)",
             run.path().display()
-        );
+        )));
     }
     Ok(())
 }
