@@ -1,8 +1,9 @@
 //! The main job: the whole pipeline on an ADROIT task (default relocate): 25 demonstrations by
 //! the sampling-MPC expert → behaviour cloning → DAPG until 90 % sampled success (or its
 //! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
-//! last. Its demonstrations are the expert's successful episodes; its DAPG takes the paper's
-//! step δ 0.1, explores with σ × 0.3 after cloning (pen: mjrl's σ), and keeps relocate's
+//! last. Its demonstrations are the expert's successful episodes; its DAPG takes the step δ
+//! 0.2 on relocate and door (the paper's 0.1 on hammer and pen), explores with σ × 0.3 after
+//! cloning (pen: mjrl's σ), and keeps relocate's
 //! demonstrations longer (λ1 0.99), recorded under noise on the expert's executed actions
 //! (DART, σ 0.1, ρ 0.7; the labels stay its clean actions). `throughput` keeps the
 //! physics-throughput check.
@@ -75,8 +76,9 @@ struct Pipeline {
     /// relocate, whose first sampled successes come late; 0.95, mjrl's, on the others).
     #[arg(long)]
     lambda1: Option<f64>,
-    /// NPG/DAPG normalized step δ (twice the KL aimed at per update; default 0.1, the
-    /// paper's, which reached 90 % sooner on door; mjrl's is 0.05).
+    /// NPG/DAPG normalized step δ (twice the KL aimed at per update; default 0.2 on relocate
+    /// and door, which reached 90 % sooner there than the paper's 0.1; 0.1 on hammer and pen;
+    /// mjrl's is 0.05).
     #[arg(long)]
     step_size: Option<f64>,
     /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
