@@ -161,3 +161,27 @@ fn eval_interrupted_reports_the_finished_episodes() {
     assert!((1..episodes).contains(&done), "{done} episodes");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn dapg_interrupted_while_recording_its_demonstrations_says_to_rerun_it() {
+    let out = scratch("dapg-demos");
+    let (code, stderr) = interrupt_after(
+        &["dapg", "--demo-episodes", "100000"],
+        &out,
+        "expert:",
+        // Time for the offline plan, so that the recording has begun.
+        std::time::Duration::from_millis(1500),
+    );
+    assert_eq!(code, 1, "{stderr}");
+    assert!(
+        stderr.contains("interrupted while recording the demonstrations")
+            && stderr.contains("rerun the same command"),
+        "{stderr}"
+    );
+    assert!(
+        !stderr.contains("--dataset"),
+        "demos' own advice is not dapg's: {stderr}"
+    );
+    assert!(out.join("demos.partial.npz").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -243,7 +243,21 @@ fn demonstrations<T: Task>(
                         config.demo_episodes - have,
                         Some(&partial),
                         recording,
-                    )?;
+                    )
+                    .map_err(|e| {
+                        // `demos`' own advice (its flags) is not this command's.
+                        if e.downcast_ref::<super::Interrupted>().is_some() {
+                            super::stopped(format!(
+                                "interrupted while recording the demonstrations: the episodes \
+                                 so far are saved in {}; rerun the same command with --out {} \
+                                 to record the rest and go on",
+                                partial.display(),
+                                ctx.run.path().display()
+                            ))
+                        } else {
+                            e
+                        }
+                    })?;
                 }
                 std::fs::rename(&partial, &p).with_context(|| {
                     format!("renaming {} to {}", partial.display(), p.display())
