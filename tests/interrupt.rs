@@ -185,3 +185,31 @@ fn dapg_interrupted_while_recording_its_demonstrations_says_to_rerun_it() {
     assert!(out.join("demos.partial.npz").is_file());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn dapg_recording_its_demonstrations_names_the_file_they_end_in() {
+    // The recording goes to demos.partial.npz, renamed once complete: the output names only
+    // the file that exists afterwards.
+    let out = scratch("dapg-demos-complete");
+    let run = Command::new(env!("CARGO_BIN_EXE_pendulum"))
+        .args(["dapg", "--demo-episodes", "2", "--pg-iterations", "1"])
+        .args(["--trajectories", "4", "--eval-episodes", "1"])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let demos = out.join("demos.npz");
+    assert!(
+        stdout.contains(&format!("demonstrations_file: {}", demos.display())),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("partial"), "{stdout}");
+    assert!(demos.is_file() && !out.join("demos.partial.npz").exists());
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -548,13 +548,15 @@ pub fn run_over(
     match command {
         Command::Mpc { .. } => {}
         Command::Demos { .. } => {
-            return learning::demos(
+            let path = learning::demos(
                 &ctx,
                 &make_expert,
                 config.run.episodes,
                 config.run.dataset.as_deref(),
                 config.learn.recording(),
-            );
+            )?;
+            println!("dataset: {}", path.display());
+            return Ok(());
         }
         Command::Bc { dataset, .. } => {
             return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);

@@ -667,7 +667,8 @@ pub fn run<T: PlanningTask>(
                     config.run.episodes,
                     config.run.dataset.as_deref(),
                     config.learn.recording(),
-                ),
+                )
+                .map(|path| println!("dataset: {}", path.display())),
                 _ => learning::run_dagger(
                     &ctx,
                     &make_expert,
