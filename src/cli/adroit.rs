@@ -548,15 +548,14 @@ pub fn run_over(
     match command {
         Command::Mpc { .. } => {}
         Command::Demos { .. } => {
-            let path = learning::demos(
+            return learning::demos(
                 &ctx,
                 &make_expert,
                 config.run.episodes,
                 config.run.dataset.as_deref(),
+                None,
                 config.learn.recording(),
-            )?;
-            println!("dataset: {}", path.display());
-            return Ok(());
+            );
         }
         Command::Bc { dataset, .. } => {
             return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);

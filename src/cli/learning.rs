@@ -4,7 +4,7 @@
 //! `eval` (a checkpoint over episodes). Each writes into the run directory and prints
 //! `name: value` lines, the success rate last.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
@@ -267,8 +267,8 @@ const SUCCESSFUL_ONLY: &str = "successful_only";
 const ATTEMPTS_PER_DEMO: usize = 4;
 
 /// `demos`: `episodes` expert episodes to an .npz dataset (appended to `dataset` if it names
-/// an existing file; default `demos.npz` in the run directory) whose path it returns (the
-/// caller prints it: dapg renames its file once complete). Prints the file's episode count and
+/// an existing file; default `demos.npz` in the run directory). Prints the file (as
+/// `shown_as` where the caller renames it once complete, as dapg does), its episode count and
 /// the expert's success rate (over every episode run). Episodes that failed with an
 /// error are reported and not recorded; with `successful_only`, neither are those that did
 /// not meet the task's success rule, and episodes are run until `episodes` successful ones
@@ -279,8 +279,9 @@ pub fn demos<T: Task>(
     make_expert: &ExpertFactory<'_>,
     episodes: usize,
     dataset: Option<&Path>,
+    shown_as: Option<&Path>,
     recording: DemoRecording,
-) -> Result<PathBuf> {
+) -> Result<()> {
     let DemoRecording {
         noise,
         successful_only,
@@ -457,6 +458,7 @@ pub fn demos<T: Task>(
             total.episodes().len()
         );
     }
+    println!("dataset: {}", shown_as.unwrap_or(&path).display());
     println!("episodes_in_file: {}", total.episodes().len());
     println!("failed_episodes: {}", eval.failed_episodes);
     if successful_only {
@@ -467,7 +469,7 @@ pub fn demos<T: Task>(
     }
     println!("mean_return: {:.4}", eval.mean_return);
     println!("expert_success_rate: {:.3}", eval.success_rate);
-    Ok(path)
+    Ok(())
 }
 
 /// `bc`: behaviour cloning on a dataset, then an evaluation over `eval_episodes`; writes

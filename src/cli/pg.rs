@@ -242,6 +242,7 @@ fn demonstrations<T: Task>(
                         make,
                         config.demo_episodes - have,
                         Some(&partial),
+                        Some(&p),
                         recording,
                     )
                     .map_err(|e| {

@@ -666,9 +666,9 @@ pub fn run<T: PlanningTask>(
                     &make_expert,
                     config.run.episodes,
                     config.run.dataset.as_deref(),
+                    None,
                     config.learn.recording(),
-                )
-                .map(|path| println!("dataset: {}", path.display())),
+                ),
                 _ => learning::run_dagger(
                     &ctx,
                     &make_expert,
