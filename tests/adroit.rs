@@ -702,3 +702,79 @@ fn the_velocities_option_appends_qvel_to_the_observation() {
         assert!(obs[base..].iter().any(|v| *v != 0.0), "{kind:?}: moving");
     }
 }
+
+/// `[expert] action_smoothing` ρ: fed the same states with the same planner seed, the
+/// smoothed expert's action is ρ × its previous action + (1 − ρ) × the plain expert's (the
+/// planner's warm start is its own plan, not the executed action), the first step of an
+/// episode the plain action itself; a ρ outside [0, 0.99] is refused by name.
+#[test]
+fn the_experts_action_smoothing_filters_the_planned_action() {
+    use apprentice::env::{EpisodeStart, Policy, PolicyInput};
+    use apprentice::learn::experts::{ExpertSettings, SamplingExpert};
+    use apprentice::settings::Validate;
+
+    let t = task(AdroitKind::Pen);
+    let mut plain_settings = ExpertSettings::for_task(AdroitKind::Pen);
+    plain_settings.sampling.samples = 4;
+    plain_settings.sampling.horizon = 5;
+    let rho = 0.6;
+    let smoothed_settings = ExpertSettings {
+        action_smoothing: rho,
+        ..plain_settings
+    };
+    let mut plain = SamplingExpert::new(&t, plain_settings).unwrap();
+    let mut smoothed = SamplingExpert::new(&t, smoothed_settings).unwrap();
+    let mut e = TaskEnv::new(t).unwrap();
+    e.reset(3).unwrap();
+    let params = e.task().params();
+    let mut state = e.data().state();
+    for expert in [&mut plain, &mut smoothed] {
+        expert
+            .begin(&EpisodeStart {
+                episode: 0,
+                seed: 3,
+                condition: 0,
+                params: &params,
+                state: &state,
+            })
+            .unwrap();
+    }
+    let n = e.action_dim();
+    let (mut a, mut s, mut previous) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut moved = false;
+    for step in 0..6 {
+        e.data().save_state(&mut state);
+        let obs = e.observation().to_vec();
+        let input = PolicyInput {
+            step,
+            obs: &obs,
+            state: &state,
+        };
+        plain.act(&input, &mut a).unwrap();
+        smoothed.act(&input, &mut s).unwrap();
+        for i in 0..n {
+            let expected = if step == 0 {
+                a[i]
+            } else {
+                rho * previous[i] + (1.0 - rho) * a[i]
+            };
+            assert!(
+                (s[i] - expected).abs() < 1e-9,
+                "step {step}, actuator {i}: {} against {expected}",
+                s[i]
+            );
+            moved |= step > 0 && (s[i] - a[i]).abs() > 1e-6;
+        }
+        previous.copy_from_slice(&s);
+        e.step(&a).unwrap();
+    }
+    assert!(moved, "the filter changed some action");
+    for bad in [-0.1, 1.0, f64::NAN] {
+        let settings = ExpertSettings {
+            action_smoothing: bad,
+            ..plain_settings
+        };
+        let err = settings.validate().unwrap_err().to_string();
+        assert!(err.contains("action_smoothing"), "{bad}: {err}");
+    }
+}

@@ -33,6 +33,13 @@ pub struct ExpertSettings {
     /// Search the hand-synergy space ([`crate::task::adroit::synergy`]) instead of every
     /// actuator. Default `true`.
     pub synergies: bool,
+    /// Low-pass filter on the executed action, in [0, 0.99]: each control step the expert
+    /// executes (and a demonstration records) `ρ · previous + (1 − ρ) · planned` in the
+    /// actuators' control space, the first step of an episode the plan's own action. 0 (the
+    /// default) executes the plan's action. Larger ρ gives smoother labels that the hand's
+    /// joint positions (what a policy sees) nearly determine, at some cost in the expert's
+    /// own success.
+    pub action_smoothing: f64,
 }
 
 impl Default for ExpertSettings {
@@ -52,6 +59,7 @@ impl Default for ExpertSettings {
             plan_timestep: 0.005,
             plan_substeps: 2,
             synergies: true,
+            action_smoothing: 0.0,
         }
     }
 }
@@ -98,6 +106,9 @@ pub struct SamplingExpert {
     mpc: MpcPolicy<SamplingPlanner<AdroitResidual, AdroitResidual>>,
     dim: usize,
     ctrl: Vec<f64>,
+    /// The control executed at the previous step (for `action_smoothing`); `None` at the
+    /// start of an episode.
+    previous: Option<Vec<f64>>,
 }
 
 impl SamplingExpert {
@@ -148,6 +159,7 @@ impl SamplingExpert {
             task: task.clone(),
             mpc: MpcPolicy::new(planner, None, one, one),
             ctrl: vec![0.0; nu],
+            previous: None,
         })
     }
 
@@ -190,6 +202,7 @@ impl Policy for SamplingExpert {
     fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
         let model = self.mpc.planner_mut().model_mut();
         self.task.write_params_into(model, start.params)?;
+        self.previous = None;
         self.mpc.begin(start)
     }
 
@@ -202,6 +215,18 @@ impl Policy for SamplingExpert {
             });
         }
         self.mpc.act(input, &mut self.ctrl)?;
+        let rho = self.settings.action_smoothing;
+        if rho > 0.0 {
+            match &mut self.previous {
+                Some(previous) => {
+                    for (c, p) in self.ctrl.iter_mut().zip(previous.iter_mut()) {
+                        *c = rho * *p + (1.0 - rho) * *c;
+                        *p = *c;
+                    }
+                }
+                None => self.previous = Some(self.ctrl.clone()),
+            }
+        }
         self.task.action_map().to_action(&self.ctrl, action);
         Ok(())
     }
@@ -212,6 +237,7 @@ impl crate::settings::Validate for ExpertSettings {
         self.sampling.validate().map_err(|e| e.within("sampling"))?;
         self.weights.validate().map_err(|e| e.within("weights"))?;
         crate::settings::positive("plan_timestep", self.plan_timestep)?;
-        crate::settings::at_least("plan_substeps", self.plan_substeps, 1)
+        crate::settings::at_least("plan_substeps", self.plan_substeps, 1)?;
+        crate::settings::within("action_smoothing", self.action_smoothing, 0.0, 0.99)
     }
 }
