@@ -62,7 +62,7 @@ fn the_main_jobs_tuned_dapg_sits_under_a_config_file_and_the_flags() {
     assert_eq!(c.pg.learner.npg.step_size, 0.2);
     let step = |kind, args: &[&str]| config(kind, args).pg.learner.npg.step_size;
     assert_eq!(step(AdroitKind::Relocate, &["relocate", "dapg"]), 0.2);
-    assert_eq!(step(AdroitKind::Hammer, &["hammer", "dapg"]), 0.1);
+    assert_eq!(step(AdroitKind::Hammer, &["hammer", "dapg"]), 0.05);
     assert_eq!(step(AdroitKind::Pen, &["pen", "dapg"]), 0.1);
     assert_eq!(
         step(AdroitKind::Door, &["door", "dapg", "--step-size", "0.05"]),

@@ -2,7 +2,7 @@
 //! the sampling-MPC expert → behaviour cloning → DAPG until 90 % sampled success (or its
 //! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
 //! last. Its demonstrations are the expert's successful episodes; its DAPG takes the step δ
-//! 0.2 on relocate and door (the paper's 0.1 on hammer and pen), explores with σ × 0.3 after
+//! 0.2 on relocate and door (hammer mjrl's 0.05, pen the paper's 0.1), explores with σ × 0.3 after
 //! cloning (pen: mjrl's σ), and keeps relocate's demonstrations longer (λ1 0.99), recorded
 //! under noise on the expert's executed actions (DART, σ 0.1, ρ 0.7; the labels stay its
 //! clean actions). `throughput` keeps the physics-throughput check.
@@ -76,8 +76,8 @@ struct Pipeline {
     #[arg(long)]
     lambda1: Option<f64>,
     /// NPG/DAPG normalized step δ (twice the KL aimed at per update; default 0.2 on relocate
-    /// and door, which reached 90 % sooner there than the paper's 0.1; 0.1 on hammer and pen;
-    /// mjrl's is 0.05).
+    /// and door, which reached 90 % sooner there than the paper's 0.1; mjrl's 0.05 on hammer,
+    /// sooner there than 0.1; 0.1 on pen).
     #[arg(long)]
     step_size: Option<f64>,
     /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
