@@ -2,8 +2,8 @@
 //! the sampling-MPC expert → behaviour cloning → DAPG until 90 % sampled success (or its
 //! iteration budget) → the final policy evaluated over 100 episodes, `success_rate:` printed
 //! last. Its demonstrations are the expert's successful episodes; its DAPG takes the step δ
-//! 0.2 on relocate and door (hammer mjrl's 0.05, pen the paper's 0.1), explores with σ × 0.3 after
-//! cloning (pen: mjrl's σ), and keeps relocate's demonstrations longer (λ1 0.99), recorded
+//! 0.2 on relocate and door (hammer mjrl's 0.05, pen the paper's 0.1), explores with σ × 0.3
+//! after cloning (pen: mjrl's σ), and keeps relocate's demonstrations longer (λ1 0.99), recorded
 //! under noise on the expert's executed actions (DART, σ 0.1, ρ 0.7; the labels stay its
 //! clean actions). `throughput` keeps the physics-throughput check.
 //!

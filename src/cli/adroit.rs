@@ -428,7 +428,8 @@ pub fn command_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
 
 /// The main job's defaults (`apprentice` with no subcommand): [`command_defaults`] with
 /// DAPG's exploration σ at 0.3 × the demonstrations' after cloning (pen: 1, mjrl's), the
-/// step δ 0.2 on relocate and door, mjrl's 0.05 on hammer and the paper's 0.1 on pen, only the expert's successful episodes as demonstrations, and, on relocate, λ1 0.99
+/// step δ 0.2 on relocate and door, mjrl's 0.05 on hammer and the paper's 0.1 on pen, only
+/// the expert's successful episodes as demonstrations, and, on relocate, λ1 0.99
 /// and demonstrations recorded under noise σ 0.1, ρ 0.7 on the expert's executed actions
 /// (DART; docs/results.md has the runs that chose them).
 pub fn main_job_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {

@@ -106,9 +106,10 @@ pub struct SamplingExpert {
     mpc: MpcPolicy<SamplingPlanner<AdroitResidual, AdroitResidual>>,
     dim: usize,
     ctrl: Vec<f64>,
-    /// The control executed at the previous step (for `action_smoothing`); `None` at the
-    /// start of an episode.
-    previous: Option<Vec<f64>>,
+    /// The control executed at the previous step (for `action_smoothing`), valid once
+    /// `smoothing_started` (false at the start of an episode).
+    previous: Vec<f64>,
+    smoothing_started: bool,
 }
 
 impl SamplingExpert {
@@ -159,7 +160,8 @@ impl SamplingExpert {
             task: task.clone(),
             mpc: MpcPolicy::new(planner, None, one, one),
             ctrl: vec![0.0; nu],
-            previous: None,
+            previous: vec![0.0; nu],
+            smoothing_started: false,
         })
     }
 
@@ -202,7 +204,7 @@ impl Policy for SamplingExpert {
     fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
         let model = self.mpc.planner_mut().model_mut();
         self.task.write_params_into(model, start.params)?;
-        self.previous = None;
+        self.smoothing_started = false;
         self.mpc.begin(start)
     }
 
@@ -217,15 +219,13 @@ impl Policy for SamplingExpert {
         self.mpc.act(input, &mut self.ctrl)?;
         let rho = self.settings.action_smoothing;
         if rho > 0.0 {
-            match &mut self.previous {
-                Some(previous) => {
-                    for (c, p) in self.ctrl.iter_mut().zip(previous.iter_mut()) {
-                        *c = rho * *p + (1.0 - rho) * *c;
-                        *p = *c;
-                    }
+            for (c, p) in self.ctrl.iter_mut().zip(&mut self.previous) {
+                if self.smoothing_started {
+                    *c = rho * *p + (1.0 - rho) * *c;
                 }
-                None => self.previous = Some(self.ctrl.clone()),
+                *p = *c;
             }
+            self.smoothing_started = true;
         }
         self.task.action_map().to_action(&self.ctrl, action);
         Ok(())
