@@ -13,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
-use super::pg::{PgArgs, PgConfig};
+use super::pg::{PgArgs, PgCommand, PgConfig};
 use super::video::{Recorder, VideoArgs, control_dt, record_episode};
 use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
 use crate::io::run_dir::RunDir;
@@ -61,6 +61,8 @@ pub enum RewardArg {
 }
 
 /// The subcommands.
+// Parsed once per process: the size of the policy-gradient variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug, Clone)]
 pub enum Command {
     /// Runs the expert (predictive-sampling MPC on the task's planning cost, replanning at
@@ -132,87 +134,17 @@ pub enum Command {
         #[command(flatten)]
         video: VideoArgs,
     },
-    /// REINFORCE (returns-to-go minus a baseline, Adam) on the 32 × 32 policy from scratch;
-    /// files and output as `npg`.
-    Reinforce {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// Natural policy gradient from scratch (mjrl's NPG: 200 trajectories, value baseline,
-    /// GAE, δ 0.05). Saves the learner after every iteration (rerun on the same --out to
-    /// resume); writes metrics.jsonl, learning_curve.svg / .png, policy.safetensors,
-    /// summary.json; prints iterations_to_90 and, last, success_rate (100 episodes).
-    Npg {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
-    /// episodes of the sampling expert recorded into the run directory, reused on a rerun),
-    /// then NPG on the demonstration-augmented gradient until 90 % sampled success (the
-    /// paper's rule) or the iteration budget. Prints bc_success_rate, iterations_to_90 and,
-    /// last, success_rate (100 episodes).
-    Dapg {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// PPO from scratch (clipped surrogate, minibatch Adam epochs, GAE); files and output as
-    /// `npg`.
-    Ppo {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
+    /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`).
+    #[command(flatten)]
+    Pg(PgCommand<AdroitArgs>),
 }
 
 impl Command {
     /// The video flags of the commands that have them.
     pub fn video(&self) -> Option<&VideoArgs> {
         match self {
-            Command::Mpc { video, .. }
-            | Command::Eval { video, .. }
-            | Command::Reinforce { video, .. }
-            | Command::Npg { video, .. }
-            | Command::Dapg { video, .. }
-            | Command::Ppo { video, .. } => Some(video),
+            Command::Mpc { video, .. } | Command::Eval { video, .. } => Some(video),
+            Command::Pg(c) => Some(&c.args().video),
             _ => None,
         }
     }
@@ -224,10 +156,7 @@ impl Command {
             Command::Bc { .. } => "bc",
             Command::Dagger { .. } => "dagger",
             Command::Eval { .. } => "eval",
-            Command::Reinforce { .. } => "reinforce",
-            Command::Npg { .. } => "npg",
-            Command::Dapg { .. } => "dapg",
-            Command::Ppo { .. } => "ppo",
+            Command::Pg(c) => c.algorithm().name(),
         }
     }
     fn task_args(&self) -> &AdroitArgs {
@@ -236,20 +165,14 @@ impl Command {
             | Command::Demos { task, .. }
             | Command::Bc { task, .. }
             | Command::Dagger { task, .. }
-            | Command::Eval { task, .. }
-            | Command::Reinforce { task, .. }
-            | Command::Npg { task, .. }
-            | Command::Dapg { task, .. }
-            | Command::Ppo { task, .. } => task,
+            | Command::Eval { task, .. } => task,
+            Command::Pg(c) => &c.args().task,
         }
     }
     /// The policy-gradient learner, its flags and the learning flags, for those commands.
     pub fn pg(&self) -> Option<(Algorithm, &PgArgs, &LearnArgs)> {
         match self {
-            Command::Reinforce { pg, learn, .. } => Some((Algorithm::Reinforce, pg, learn)),
-            Command::Npg { pg, learn, .. } => Some((Algorithm::Npg, pg, learn)),
-            Command::Dapg { pg, learn, .. } => Some((Algorithm::Dapg, pg, learn)),
-            Command::Ppo { pg, learn, .. } => Some((Algorithm::Ppo, pg, learn)),
+            Command::Pg(c) => Some((c.algorithm(), &c.args().pg, &c.args().learn)),
             _ => None,
         }
     }

@@ -12,10 +12,10 @@ use std::ops::ControlFlow;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, ValueEnum};
+use clap::{Args, Subcommand, ValueEnum};
 use serde::{Deserialize, Serialize};
 
-use super::learning::DemoRecording;
+use super::learning::{DemoRecording, LearnArgs};
 use super::learning::{ExpertFactory, RunContext, progress_bar};
 use crate::env::VecEnv;
 use crate::io::checkpoint::save_policy;
@@ -29,6 +29,75 @@ use crate::nn::{AdamSettings, BcLoss};
 use crate::seeds::{self, Stream};
 use crate::settings::{SettingError, Validate};
 use crate::task::Task;
+
+/// The flags of one policy-gradient command on any task binary; `T` holds the binary's own
+/// task flags (`AdroitArgs` on the ADROIT binaries, [`NoTaskArgs`] on the planning ones).
+#[derive(Args, Debug, Clone)]
+pub struct PgCommandArgs<T: Args> {
+    /// Task flags.
+    #[command(flatten)]
+    pub task: T,
+    /// Policy-gradient flags.
+    #[command(flatten)]
+    pub pg: PgArgs,
+    /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
+    #[command(flatten)]
+    pub learn: LearnArgs,
+    /// A video of the final policy's first evaluation episode.
+    #[command(flatten)]
+    pub video: VideoArgs,
+}
+
+/// No task flags: the planning binaries' policy-gradient commands take none.
+#[derive(Args, Debug, Clone, Default)]
+pub struct NoTaskArgs {}
+
+/// The policy-gradient subcommands, flattened into every binary's command enum so that each
+/// binary has the same four with the same flags.
+#[derive(Subcommand, Debug, Clone)]
+pub enum PgCommand<T: Args> {
+    /// REINFORCE (returns-to-go minus a baseline, Adam) on the neural policy from scratch;
+    /// files and output as `npg`.
+    Reinforce(PgCommandArgs<T>),
+    /// Natural policy gradient from scratch (mjrl's NPG: 200 trajectories, value baseline,
+    /// GAE, CG on Fisher-vector products, normalized step δ 0.05). Saves the learner after
+    /// every iteration (rerun on the same --out to resume; Ctrl-C saves the last complete
+    /// iteration); writes metrics.jsonl, learning_curve.svg / .png, policy.safetensors,
+    /// summary.json; prints iterations_to_90 and, last, success_rate (the final policy's
+    /// mean action over the final episodes, default 100).
+    Npg(PgCommandArgs<T>),
+    /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
+    /// episodes of the task's expert recorded into the run directory, reused on a rerun),
+    /// then NPG on the demonstration-augmented gradient until 90 % sampled success (the
+    /// paper's rule) or the iteration budget. Files and output as `npg`, with
+    /// bc_success_rate first.
+    Dapg(PgCommandArgs<T>),
+    /// PPO from scratch (clipped surrogate, value clipping, minibatch Adam epochs, GAE);
+    /// files and output as `npg`.
+    Ppo(PgCommandArgs<T>),
+}
+
+impl<T: Args> PgCommand<T> {
+    /// The learner.
+    pub fn algorithm(&self) -> Algorithm {
+        match self {
+            PgCommand::Reinforce(_) => Algorithm::Reinforce,
+            PgCommand::Npg(_) => Algorithm::Npg,
+            PgCommand::Dapg(_) => Algorithm::Dapg,
+            PgCommand::Ppo(_) => Algorithm::Ppo,
+        }
+    }
+
+    /// The command's flags.
+    pub fn args(&self) -> &PgCommandArgs<T> {
+        match self {
+            PgCommand::Reinforce(a)
+            | PgCommand::Npg(a)
+            | PgCommand::Dapg(a)
+            | PgCommand::Ppo(a) => a,
+        }
+    }
+}
 
 /// Flags of the policy-gradient subcommands (each overrides its `[pg]` entry).
 #[derive(Args, Debug, Clone, Default)]

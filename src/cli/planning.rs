@@ -13,7 +13,7 @@ use super::Common;
 use super::config::{self, ConfigError};
 use super::gps::GpsArgs;
 use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
-use super::pg::{PgArgs, PgConfig};
+use super::pg::{NoTaskArgs, PgArgs, PgCommand, PgConfig};
 use super::video::{Recorder, VideoArgs};
 use crate::control::ilqg::{IlqgSettings, IterationStats};
 use crate::control::mpc::{Disturbances, MpcSettings, planner_for};
@@ -52,6 +52,8 @@ pub struct PlanArgs {
 }
 
 /// The subcommands.
+// Parsed once per process: the size of the policy-gradient variant costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug, Clone)]
 pub enum Command {
     /// Offline iLQG from the task's start state. Writes config.toml, stats.jsonl (one line per
@@ -169,63 +171,10 @@ pub enum Command {
         #[command(flatten)]
         gps: GpsArgs,
     },
-    /// REINFORCE (returns-to-go minus a baseline, Adam) on the neural policy from scratch:
-    /// see `npg` for the files and what it prints.
-    Reinforce {
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// Natural policy gradient (mjrl's NPG: value baseline, GAE, CG on Fisher-vector
-    /// products, normalized step) on the neural policy from scratch. Saves the learner after
-    /// every iteration (rerun on the same --out to resume); writes metrics.jsonl,
-    /// learning_curve.svg / .png, policy.safetensors, summary.json; prints iterations_to_90
-    /// and, last, success_rate (the final policy's mean action over the final episodes).
-    Npg {
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// DAPG: behaviour cloning on demonstrations (--demos FILE.npz, or --demo-episodes
-    /// episodes of --expert recorded into the run directory), then NPG on the gradient
-    /// augmented by the demonstrations, until 90 % sampled success or the iteration budget.
-    /// Files and output as `npg`, with bc_success_rate first.
-    Dapg {
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// PPO (clipped surrogate, minibatch Adam epochs, GAE) on the neural policy from scratch;
-    /// files and output as `npg`.
-    Ppo {
-        /// Policy-gradient flags.
-        #[command(flatten)]
-        pg: PgArgs,
-        /// Learning flags (`--eval-episodes`: the final evaluation, default 100).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// A video of the final policy's first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
+    /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`; DAPG's demonstrations
+    /// recorded from --expert).
+    #[command(flatten)]
+    Pg(PgCommand<NoTaskArgs>),
 }
 
 impl Command {
@@ -234,11 +183,8 @@ impl Command {
         match self {
             Command::Plan { video, .. }
             | Command::Mpc { video, .. }
-            | Command::Eval { video, .. }
-            | Command::Reinforce { video, .. }
-            | Command::Npg { video, .. }
-            | Command::Dapg { video, .. }
-            | Command::Ppo { video, .. } => Some(video),
+            | Command::Eval { video, .. } => Some(video),
+            Command::Pg(c) => Some(&c.args().video),
             _ => None,
         }
     }
@@ -251,10 +197,7 @@ impl Command {
             Command::Bc { .. } => "bc",
             Command::Dagger { .. } => "dagger",
             Command::Eval { .. } => "eval",
-            Command::Reinforce { .. } => "reinforce",
-            Command::Npg { .. } => "npg",
-            Command::Dapg { .. } => "dapg",
-            Command::Ppo { .. } => "ppo",
+            Command::Pg(c) => c.algorithm().name(),
             Command::Gps { .. } => "gps",
         }
     }
@@ -275,21 +218,15 @@ impl Command {
             Command::Demos { learn, .. }
             | Command::Bc { learn, .. }
             | Command::Dagger { learn, .. }
-            | Command::Eval { learn, .. }
-            | Command::Reinforce { learn, .. }
-            | Command::Npg { learn, .. }
-            | Command::Dapg { learn, .. }
-            | Command::Ppo { learn, .. } => Some(learn),
+            | Command::Eval { learn, .. } => Some(learn),
+            Command::Pg(c) => Some(&c.args().learn),
             Command::Plan { .. } | Command::Mpc { .. } | Command::Gps { .. } => None,
         }
     }
     /// The policy-gradient learner and its flags, for those commands.
     pub fn pg(&self) -> Option<(Algorithm, &PgArgs)> {
         match self {
-            Command::Reinforce { pg, .. } => Some((Algorithm::Reinforce, pg)),
-            Command::Npg { pg, .. } => Some((Algorithm::Npg, pg)),
-            Command::Dapg { pg, .. } => Some((Algorithm::Dapg, pg)),
-            Command::Ppo { pg, .. } => Some((Algorithm::Ppo, pg)),
+            Command::Pg(c) => Some((c.algorithm(), &c.args().pg)),
             _ => None,
         }
     }
@@ -621,18 +558,17 @@ pub fn run<T: PlanningTask>(
         } => {
             return learning::eval(&ctx, checkpoint, config.learn.eval_episodes, video);
         }
-        Command::Reinforce { .. } | Command::Npg { .. } | Command::Ppo { .. } => {
-            let (algorithm, _) = command.pg().context("a policy-gradient command")?;
+        Command::Pg(c) if c.algorithm() != Algorithm::Dapg => {
             return super::pg::run_pg(
                 &ctx,
-                algorithm,
+                c.algorithm(),
                 &config.pg,
                 None,
                 config.learn.recording(),
                 command.video(),
             );
         }
-        Command::Dapg { .. } => {
+        Command::Pg(_) => {
             // The expert is planned only if the demonstrations must be recorded.
             let needs_expert = config.pg.demos.is_none() && !run.file("demos.npz").is_file();
             let experts = if needs_expert {

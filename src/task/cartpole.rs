@@ -6,7 +6,7 @@
 //! cost); goal and success: the final state as [`PlanningTask::success`] says; reset: the
 //! start state plus [`ResetNoise`] (default 0.05 on x and θ); one condition.
 
-use super::{PlanningTask, ResetNoise, Task, TaskError, planning, wrap_angle};
+use super::{PlanningTask, ResetNoise, Task, planning, wrap_angle};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
@@ -81,41 +81,23 @@ impl Task for Cartpole {
     fn observe(&self, data: &Data, obs: &mut [f64]) {
         planning::observe_state(data, obs);
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
+    crate::unparameterized_env_methods!();
     fn frame_skip(&self) -> usize {
         1
-    }
-    fn params(&self) -> Vec<f64> {
-        Vec::new()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        planning::no_params(self, params)
     }
 }
 
 impl PlanningTask for Cartpole {
     type Running = CartpoleResidual;
     type Terminal = CartpoleResidual;
+    crate::planning_task_field_methods!();
 
-    fn reset_noise(&self) -> ResetNoise {
-        self.reset_noise
-    }
-    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
-        noise.check("cartpole")?;
-        self.reset_noise = noise;
-        Ok(())
-    }
     fn initial_state(&self) -> State {
         let mut data = Data::new(&self.model).expect("Data");
         if self.start_upright {
             data.qpos_mut()[1] = std::f64::consts::PI - 0.1;
         }
         data.state()
-    }
-    fn set_horizon(&mut self, horizon: usize) {
-        self.horizon = horizon;
     }
     /// 256 candidates over 0.5 s (6 knots, noise 0.1 of the force range): swings up from
     /// hanging and holds (`cartpole mpc --planner sampling`: 5 of seeds 0–5 end within the

@@ -11,7 +11,7 @@
 //! Planning cost: running ½·1‖tip − target‖² + ½·0.01‖u‖², terminal ½·100‖tip − target‖² +
 //! ½·0.1‖qvel‖².
 
-use super::{PlanningTask, ResetNoise, Task, TaskError, planning};
+use super::{PlanningTask, ResetNoise, Task, planning};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
@@ -116,37 +116,19 @@ impl Task for Octopus {
         obs[50] = p[0] - self.target[0];
         obs[51] = p[1] - self.target[1];
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
+    crate::unparameterized_env_methods!();
     fn frame_skip(&self) -> usize {
         5
-    }
-    fn params(&self) -> Vec<f64> {
-        Vec::new()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        planning::no_params(self, params)
     }
 }
 
 impl PlanningTask for Octopus {
     type Running = OctopusResidual;
     type Terminal = OctopusResidual;
+    crate::planning_task_field_methods!();
 
-    fn reset_noise(&self) -> ResetNoise {
-        self.reset_noise
-    }
-    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
-        noise.check("octopus")?;
-        self.reset_noise = noise;
-        Ok(())
-    }
     fn initial_state(&self) -> State {
         Data::new(&self.model).expect("Data").state()
-    }
-    fn set_horizon(&mut self, horizon: usize) {
-        self.horizon = horizon;
     }
     fn running(&self) -> (Vec<Term>, OctopusResidual) {
         (

@@ -281,14 +281,12 @@ impl Task for Peg {
 impl PlanningTask for Peg {
     type Running = PegResidual;
     type Terminal = PegResidual;
+    crate::planning_task_field_methods!();
 
     fn initial_state(&self) -> State {
         let mut data = Data::new(&self.model).expect("Data");
         data.qpos_mut().copy_from_slice(&self.initial_qpos);
         data.state()
-    }
-    fn set_horizon(&mut self, horizon: usize) {
-        self.horizon = horizon;
     }
     fn condition(&self) -> usize {
         self.condition
@@ -297,14 +295,6 @@ impl PlanningTask for Peg {
         super::environment::check_condition(self, condition)?;
         self.set_offset(Self::conditions(self.kind)[condition])?;
         self.condition = condition;
-        Ok(())
-    }
-    fn reset_noise(&self) -> ResetNoise {
-        self.reset_noise
-    }
-    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
-        noise.check(self.name())?;
-        self.reset_noise = noise;
         Ok(())
     }
     fn running(&self) -> (Vec<Term>, PegResidual) {

@@ -7,7 +7,7 @@
 //! cost); goal and success: the final state is upright (|θ − π| < 0.05, |θ̇| < 0.1); reset:
 //! hanging still plus [`ResetNoise`] (default 0.05 rad on θ); one condition.
 
-use super::{PlanningTask, ResetNoise, Task, TaskError, planning, wrap_angle};
+use super::{PlanningTask, ResetNoise, Task, planning, wrap_angle};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
@@ -78,37 +78,19 @@ impl Task for Pendulum {
     fn observe(&self, data: &Data, obs: &mut [f64]) {
         planning::observe_state(data, obs);
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
+    crate::unparameterized_env_methods!();
     fn frame_skip(&self) -> usize {
         1
-    }
-    fn params(&self) -> Vec<f64> {
-        Vec::new()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        planning::no_params(self, params)
     }
 }
 
 impl PlanningTask for Pendulum {
     type Running = UprightResidual;
     type Terminal = UprightResidual;
+    crate::planning_task_field_methods!();
 
     fn initial_state(&self) -> State {
         Data::new(&self.model).expect("Data").state()
-    }
-    fn set_horizon(&mut self, horizon: usize) {
-        self.horizon = horizon;
-    }
-    fn reset_noise(&self) -> ResetNoise {
-        self.reset_noise
-    }
-    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
-        noise.check("pendulum")?;
-        self.reset_noise = noise;
-        Ok(())
     }
     fn initial_ctrls(&self) -> Vec<f64> {
         // Hanging still is a stationary point of the cost: start from a small push.

@@ -155,6 +155,47 @@ pub fn step<T: PlanningTask>(
     })
 }
 
+/// The [`Task`] methods of a planning task with no reset parameters whose horizon is its
+/// field `horizon` (inside its `impl Task for …` block, beside [`planning_env_methods`]):
+/// `horizon`, `params` (none) and `set_params` (refuses any).
+#[macro_export]
+macro_rules! unparameterized_env_methods {
+    () => {
+        fn horizon(&self) -> usize {
+            self.horizon
+        }
+        fn params(&self) -> Vec<f64> {
+            Vec::new()
+        }
+        fn set_params(&mut self, params: &[f64]) -> Result<(), $crate::task::TaskError> {
+            $crate::task::planning::no_params(self, params)
+        }
+    };
+}
+
+/// The [`PlanningTask`](crate::task::PlanningTask) methods over the fields `reset_noise` and
+/// `horizon` (inside its `impl PlanningTask for …` block): `reset_noise`, `set_reset_noise`
+/// (checked, the error naming the task) and `set_horizon`.
+#[macro_export]
+macro_rules! planning_task_field_methods {
+    () => {
+        fn reset_noise(&self) -> $crate::task::ResetNoise {
+            self.reset_noise
+        }
+        fn set_reset_noise(
+            &mut self,
+            noise: $crate::task::ResetNoise,
+        ) -> Result<(), $crate::task::TaskError> {
+            noise.check($crate::task::Task::name(self))?;
+            self.reset_noise = noise;
+            Ok(())
+        }
+        fn set_horizon(&mut self, horizon: usize) {
+            self.horizon = horizon;
+        }
+    };
+}
+
 /// The [`Task`] methods that every planning task implements the same way (inside its
 /// `impl Task for …` block): the scratch, actions = controls (MuJoCo clamps them to the
 /// ctrlrange), success = the final state's goal, [`reset`] and [`step`].

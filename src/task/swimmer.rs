@@ -11,7 +11,7 @@
 //! the initial controls are a travelling wave (forward thrust is second order in the wave's
 //! amplitude, so the cost's gradient at zero controls does not point forward).
 
-use super::{PlanningTask, ResetNoise, Task, TaskError, planning};
+use super::{PlanningTask, ResetNoise, Task, planning};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
@@ -115,37 +115,19 @@ impl Task for Swimmer {
         obs[10] = p[0] - self.target[0];
         obs[11] = p[1] - self.target[1];
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
+    crate::unparameterized_env_methods!();
     fn frame_skip(&self) -> usize {
         5
-    }
-    fn params(&self) -> Vec<f64> {
-        Vec::new()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        planning::no_params(self, params)
     }
 }
 
 impl PlanningTask for Swimmer {
     type Running = SwimmerResidual;
     type Terminal = SwimmerResidual;
+    crate::planning_task_field_methods!();
 
-    fn reset_noise(&self) -> ResetNoise {
-        self.reset_noise
-    }
-    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
-        noise.check("swimmer")?;
-        self.reset_noise = noise;
-        Ok(())
-    }
     fn initial_state(&self) -> State {
         Data::new(&self.model).expect("Data").state()
-    }
-    fn set_horizon(&mut self, horizon: usize) {
-        self.horizon = horizon;
     }
     /// A travelling wave of amplitude 0.5 N·m at 1 Hz, the tail 1.2 rad behind the middle.
     fn initial_ctrls(&self) -> Vec<f64> {

@@ -15,7 +15,7 @@
 //! where the target speed would have brought it, |speed · duration − x|, or the whole
 //! `speed · duration` after a fall ("distance travelled without falling").
 
-use super::{PlanningTask, ResetNoise, Task, TaskError, planning};
+use super::{PlanningTask, ResetNoise, Task, planning};
 use crate::control::cost::{Residual, Term};
 use crate::control::norm::Norm;
 use crate::sim::{Data, Model, SimResult, State};
@@ -104,37 +104,19 @@ impl Task for Walker {
     fn observe(&self, data: &Data, obs: &mut [f64]) {
         planning::observe_state(data, obs);
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
+    crate::unparameterized_env_methods!();
     fn frame_skip(&self) -> usize {
         4
-    }
-    fn params(&self) -> Vec<f64> {
-        Vec::new()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        planning::no_params(self, params)
     }
 }
 
 impl PlanningTask for Walker {
     type Running = WalkerResidual;
     type Terminal = WalkerResidual;
+    crate::planning_task_field_methods!();
 
-    fn reset_noise(&self) -> ResetNoise {
-        self.reset_noise
-    }
-    fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError> {
-        noise.check("walker")?;
-        self.reset_noise = noise;
-        Ok(())
-    }
     fn initial_state(&self) -> State {
         Data::new(&self.model).expect("Data").state()
-    }
-    fn set_horizon(&mut self, horizon: usize) {
-        self.horizon = horizon;
     }
     /// Contacts make one-sided differences noisy: centered, up to 150 iterations.
     fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
