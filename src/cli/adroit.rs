@@ -61,8 +61,6 @@ pub enum RewardArg {
 }
 
 /// The subcommands.
-// Parsed once per process: the size of the policy-gradient variant costs nothing.
-#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug, Clone)]
 pub enum Command {
     /// Runs the expert (predictive-sampling MPC on the task's planning cost, replanning at
@@ -136,7 +134,7 @@ pub enum Command {
     },
     /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`).
     #[command(flatten)]
-    Pg(PgCommand<AdroitArgs>),
+    Pg(Box<PgCommand<AdroitArgs>>),
 }
 
 impl Command {

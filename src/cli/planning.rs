@@ -52,8 +52,6 @@ pub struct PlanArgs {
 }
 
 /// The subcommands.
-// Parsed once per process: the size of the policy-gradient variant costs nothing.
-#[allow(clippy::large_enum_variant)]
 #[derive(Subcommand, Debug, Clone)]
 pub enum Command {
     /// Offline iLQG from the task's start state. Writes config.toml, stats.jsonl (one line per
@@ -174,7 +172,7 @@ pub enum Command {
     /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`; DAPG's demonstrations
     /// recorded from --expert).
     #[command(flatten)]
-    Pg(PgCommand<NoTaskArgs>),
+    Pg(Box<PgCommand<NoTaskArgs>>),
 }
 
 impl Command {
@@ -558,17 +556,7 @@ pub fn run<T: PlanningTask>(
         } => {
             return learning::eval(&ctx, checkpoint, config.learn.eval_episodes, video);
         }
-        Command::Pg(c) if c.algorithm() != Algorithm::Dapg => {
-            return super::pg::run_pg(
-                &ctx,
-                c.algorithm(),
-                &config.pg,
-                None,
-                config.learn.recording(),
-                command.video(),
-            );
-        }
-        Command::Pg(_) => {
+        Command::Pg(c) if matches!(**c, PgCommand::Dapg(_)) => {
             // The expert is planned only if the demonstrations must be recorded.
             let needs_expert = config.pg.demos.is_none() && !run.file("demos.npz").is_file();
             let experts = if needs_expert {
@@ -588,6 +576,16 @@ pub fn run<T: PlanningTask>(
                 Algorithm::Dapg,
                 &config.pg,
                 needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
+                config.learn.recording(),
+                command.video(),
+            );
+        }
+        Command::Pg(c) => {
+            return super::pg::run_pg(
+                &ctx,
+                c.algorithm(),
+                &config.pg,
+                None,
                 config.learn.recording(),
                 command.video(),
             );
