@@ -67,6 +67,47 @@ fn the_plan_init_starts_from_the_true_models_plan() {
 }
 
 #[test]
+fn the_mpc_init_fits_a_controller_to_mpc_demonstrations() {
+    // `init = "mpc"`: three noisy MPC demonstrations on the pendulum, a linear controller
+    // fitted to them; its first iteration's noise-free rollout lowers the cost as the plan's
+    // law does, far below zero gains'.
+    let model = Model::from_xml_path(apprentice::models::path("pendulum")).unwrap();
+    let task = apprentice::task::pendulum::Pendulum::new(model).unwrap();
+    let first = |init| {
+        let settings = GpsSettings {
+            iterations: 1,
+            init,
+            init_var: 0.01,
+            init_demos: 3,
+            ..GpsSettings::default()
+        };
+        let run = train(&task, &settings, 0, |_| std::ops::ControlFlow::Continue(())).unwrap();
+        run.history[0].clone()
+    };
+    let fitted = first(InitKind::Mpc);
+    let zero = first(InitKind::Zero);
+    let planned = first(InitKind::Plan);
+    assert!(
+        fitted.rollout_cost < 0.5 * zero.rollout_cost,
+        "{fitted:?} {zero:?}"
+    );
+    assert!(
+        fitted.rollout_cost < 1.2 * planned.rollout_cost,
+        "{fitted:?} {planned:?}"
+    );
+    // A bad setting is refused by name.
+    let bad = GpsSettings {
+        init: InitKind::Mpc,
+        init_demos: 1,
+        ..GpsSettings::default()
+    };
+    let err = train(&task, &bad, 0, |_| std::ops::ControlFlow::Continue(()))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("init_demos"), "{err}");
+}
+
+#[test]
 fn gps_inserts_the_peg_on_peg3d() {
     // Before the RK4 fix in the linearizer, the cost's quadratization on this RK4 model was off
     // by orders of magnitude and GPS never moved the peg.

@@ -16,6 +16,7 @@
 //! the terminal cost at the last state), the quantity the LQG step minimizes.
 
 pub mod compare;
+pub mod demo;
 
 use crate::control::dynamics::{self, DynamicsPrior, FitSettings, GmmSettings, Samples};
 use crate::control::lqg_kl::{
@@ -63,6 +64,17 @@ pub struct GpsSettings {
     pub init_pd_gain: f64,
     /// `init = "pd"`: the velocity gain relative to it (default 0.01).
     pub init_pd_vel_mult: f64,
+    /// `init = "mpc"`: the MPC demonstrations the controller is fitted to (default 8).
+    pub init_demos: usize,
+    /// `init = "mpc"`: standard deviation of the white noise on the demonstrations' executed
+    /// controls (control units; it excites the deviations the gains are read from). Default
+    /// 0.05.
+    pub init_demo_noise: f64,
+    /// `init = "mpc"`: the fit pools the deviations over ±this many steps. Default 2.
+    pub init_window: usize,
+    /// `init = "mpc"`: ridge of the fit, relative to the state deviations' mean variance.
+    /// Default 0.01.
+    pub init_ridge: f64,
     /// Time smoothing of the exploration noise, σ in control steps (0: white). Default 2.
     pub smoothing: f64,
     /// Iterations on each of the task's planning stages before its last (the iLQG
@@ -97,6 +109,10 @@ impl Default for GpsSettings {
             init_gains: Vec::new(),
             init_pd_gain: 10.0,
             init_pd_vel_mult: 0.01,
+            init_demos: 8,
+            init_demo_noise: 0.05,
+            init_window: 2,
+            init_ridge: 0.01,
             smoothing: 2.0,
             stage_iterations: 0,
             prior: true,
@@ -153,6 +169,10 @@ impl GpsSettings {
         }
         non_negative("gps.init_pd_gain", self.init_pd_gain)?;
         non_negative("gps.init_pd_vel_mult", self.init_pd_vel_mult)?;
+        count_within("gps.init_demos", self.init_demos, 2, 10_000)?;
+        non_negative("gps.init_demo_noise", self.init_demo_noise)?;
+        count_within("gps.init_window", self.init_window, 0, 1_000)?;
+        non_negative("gps.init_ridge", self.init_ridge)?;
         non_negative("gps.smoothing", self.smoothing)?;
         positive("gps.fd_eps", self.fd_eps)?;
         if self.prior {
@@ -179,6 +199,12 @@ pub enum InitKind {
     /// `init_var`·I (NIPS 2014 started the walker from a demonstration with a stabilizing
     /// controller). The plan's model rollouts are not counted as samples.
     Plan,
+    /// Demonstrations of a stabilizing controller: receding-horizon iLQG on the true model
+    /// (warm-started by the task's plan) run `init_demos` times with noise `init_demo_noise`
+    /// on its controls, and the time-varying linear controller fitted to them
+    /// ([`demo::fit_controller`]), with `init_var`·I. The demonstrations are not counted as
+    /// samples.
+    Mpc,
 }
 
 /// One iteration's figures (a row of the `gps` run's `metrics.jsonl`).
@@ -425,9 +451,30 @@ pub fn train<T: PlanningTask>(
             }
             c
         }
+        InitKind::Mpc => {
+            let demos = demo::mpc_demonstrations(
+                task,
+                settings.init_demos,
+                settings.init_demo_noise,
+                seed,
+            )?;
+            if demos.steps != steps || demos.dx != dx {
+                return Err(lqg_kl::LqgKlError::Dimension(format!(
+                    "demonstrations of {} steps over dx {}; {steps} over {dx} expected",
+                    demos.steps, demos.dx
+                ))
+                .into());
+            }
+            demo::fit_controller(
+                &demos,
+                settings.init_window,
+                settings.init_ridge,
+                settings.init_var,
+            )?
+        }
     };
-    // The plan's controller already holds its controls.
-    if settings.init != InitKind::Plan {
+    // The plan's and the demonstrations' controllers already hold their controls.
+    if !matches!(settings.init, InitKind::Plan | InitKind::Mpc) {
         for (t, bias) in controller.bias.iter_mut().enumerate() {
             for j in 0..du {
                 bias[j] += problem
