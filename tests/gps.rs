@@ -40,37 +40,11 @@ fn gps_lowers_the_sampled_cost_and_inserts_the_peg_on_peg2d() {
 }
 
 #[test]
-fn the_plan_init_starts_from_the_true_models_plan() {
+fn the_plan_and_mpc_inits_start_from_the_true_models_controllers() {
     // `init = "plan"`: the first iteration's noise-free rollout is the iLQG plan's feedback
     // law, which swings the pendulum up; from zero gains around the (zero) initial controls,
-    // one iteration does not.
-    let model = Model::from_xml_path(apprentice::models::path("pendulum")).unwrap();
-    let task = apprentice::task::pendulum::Pendulum::new(model).unwrap();
-    let first = |init| {
-        let settings = GpsSettings {
-            iterations: 1,
-            init,
-            init_var: 0.01,
-            ..GpsSettings::default()
-        };
-        let run = train(&task, &settings, 0, |_| std::ops::ControlFlow::Continue(())).unwrap();
-        run.history[0].clone()
-    };
-    let planned = first(InitKind::Plan);
-    let zero = first(InitKind::Zero);
-    assert!(planned.success, "{planned:?}");
-    assert!(!zero.success, "{zero:?}");
-    assert!(
-        planned.rollout_cost < 0.5 * zero.rollout_cost,
-        "{planned:?} {zero:?}"
-    );
-}
-
-#[test]
-fn the_mpc_init_fits_a_controller_to_mpc_demonstrations() {
-    // `init = "mpc"`: three noisy MPC demonstrations on the pendulum, a linear controller
-    // fitted to them; its first iteration's noise-free rollout lowers the cost as the plan's
-    // law does, far below zero gains'.
+    // one iteration does not. `init = "mpc"`: three noisy MPC demonstrations, a linear
+    // controller fitted to them; its first rollout lowers the cost as the plan's law does.
     let model = Model::from_xml_path(apprentice::models::path("pendulum")).unwrap();
     let task = apprentice::task::pendulum::Pendulum::new(model).unwrap();
     let first = |init| {
@@ -84,9 +58,15 @@ fn the_mpc_init_fits_a_controller_to_mpc_demonstrations() {
         let run = train(&task, &settings, 0, |_| std::ops::ControlFlow::Continue(())).unwrap();
         run.history[0].clone()
     };
-    let fitted = first(InitKind::Mpc);
-    let zero = first(InitKind::Zero);
     let planned = first(InitKind::Plan);
+    let zero = first(InitKind::Zero);
+    let fitted = first(InitKind::Mpc);
+    assert!(planned.success, "{planned:?}");
+    assert!(!zero.success, "{zero:?}");
+    assert!(
+        planned.rollout_cost < 0.5 * zero.rollout_cost,
+        "{planned:?} {zero:?}"
+    );
     assert!(
         fitted.rollout_cost < 0.5 * zero.rollout_cost,
         "{fitted:?} {zero:?}"
