@@ -52,7 +52,7 @@ pub struct Demonstrations {
 /// deviation `noise` (control units, white) added to every executed control; MPC is iLQG with
 /// the task's iLQG settings, one iteration per control step, warm-started by the task's offline
 /// plan (as `<task> mpc` runs it). Seeds: the noise of demonstration i from
-/// (seed, Init stream, 100 + i).
+/// (seed, Init stream, 100 + i), its planner from (seed, Planner stream, i).
 ///
 /// Errors: the plan's, the planner's, the simulator's (a demonstration that goes unstable).
 pub fn mpc_demonstrations<T: PlanningTask>(
@@ -106,7 +106,11 @@ pub fn mpc_demonstrations<T: PlanningTask>(
         let sample = rollout(&mut problem, &mut data, |t, x, d| {
             let state = d.state();
             if t == 0 {
-                planner.reset(&state, Some(&plan.ctrls), seed.wrapping_add(i as u64))?;
+                planner.reset(
+                    &state,
+                    Some(&plan.ctrls),
+                    crate::seeds::derive(seed, crate::seeds::Stream::Planner, i as u64),
+                )?;
                 planner.improve(settings.warmup())?;
             } else {
                 planner.shift(1);
