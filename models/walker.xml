@@ -5,13 +5,17 @@
      explicit range and limited="true"): nq = nv = 9, an 18-dimensional state, 6 torque motors
      (+-1 of gear 100, 80, 40 N*m at hip, knee, ankle). qpos = 0 stands upright: the torso's
      centre at z = 1.25 m, the feet flat on the floor at z = 0. Sites: "torso" (its centre),
-     "left_foot", "right_foot". Gravity on, Euler at 0.005 s; control period 4 substeps. -->
+     "left_foot", "right_foot". Gravity on, Euler at 0.005 s; control period 4 substeps.
+     Body joints: damping 3 N*m*s/rad and armature 0.5 kg*m^2 (a geared motor's reflected
+     rotor inertia). With 0.5 and 0.01 the light feet and shins answered a 1 N*m push within
+     a few steps and no linear feedback along the plan kept the walker standing under
+     exploration noise of sigma 0.01 (docs/control.md, the walker). -->
 <mujoco model="walker">
   <compiler angle="radian" inertiafromgeom="true" autolimits="false"/>
   <option timestep="0.005" integrator="Euler" iterations="20"/>
   <size nconmax="50" njmax="200"/>
   <default>
-    <joint type="hinge" axis="0 -1 0" limited="true" damping="0.5" armature="0.01"/>
+    <joint type="hinge" axis="0 -1 0" limited="true" damping="3" armature="0.5"/>
     <geom type="capsule" contype="1" conaffinity="0" friction="0.9 0.1 0.1" condim="3" density="1000" rgba="0.8 0.6 0.4 1"/>
     <motor ctrllimited="true" ctrlrange="-1 1"/>
   </default>

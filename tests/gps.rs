@@ -40,7 +40,7 @@ fn gps_lowers_the_sampled_cost_and_inserts_the_peg_on_peg2d() {
 }
 
 #[test]
-fn the_plan_and_mpc_inits_start_from_the_true_models_controllers() {
+fn the_plan_mpc_and_track_inits_start_from_the_true_models_controllers() {
     // `init = "plan"`: the first iteration's noise-free rollout is the iLQG plan's feedback
     // law, which swings the pendulum up; from zero gains around the (zero) initial controls,
     // one iteration does not. `init = "mpc"`: three noisy MPC demonstrations, a linear
@@ -61,7 +61,14 @@ fn the_plan_and_mpc_inits_start_from_the_true_models_controllers() {
     let planned = first(InitKind::Plan);
     let zero = first(InitKind::Zero);
     let fitted = first(InitKind::Mpc);
+    let tracked = first(InitKind::Track);
     assert!(planned.success, "{planned:?}");
+    // `init = "track"`: LQR holding the plan; its first rollout swings up as well.
+    assert!(tracked.success, "{tracked:?}");
+    assert!(
+        tracked.rollout_cost < 0.5 * zero.rollout_cost,
+        "{tracked:?} {zero:?}"
+    );
     assert!(!zero.success, "{zero:?}");
     assert!(
         planned.rollout_cost < 0.5 * zero.rollout_cost,

@@ -3,6 +3,8 @@
 //! derivatives), and iLQG plans its task to success from the task's start state.
 mod common;
 
+use apprentice::control::lqg_kl::GaussianController;
+use apprentice::learn::gps::{rollout, track};
 use apprentice::sim::linearize::{FdSettings, Linearization, Linearizer, NoResidual};
 use apprentice::sim::{Data, Model};
 use apprentice::task::octopus::Octopus;
@@ -43,8 +45,8 @@ fn steps_and_linearizes(model: &Model, substeps: usize) {
     }
 }
 
-/// iLQG plans `task` to success, its final figure below `max_distance`.
-fn plans<T: PlanningTask>(mut task: T, max_distance: f64) {
+/// iLQG plans `task` to success, its final figure below `max_distance`; returns the plan.
+fn plans<T: PlanningTask>(mut task: T, max_distance: f64) -> apprentice::task::Plan {
     let settings = task.ilqg_settings();
     let p = plan(&mut task, settings, 1.0).unwrap();
     let final_state = p.states.last().unwrap();
@@ -60,6 +62,7 @@ fn plans<T: PlanningTask>(mut task: T, max_distance: f64) {
     assert!(d < max_distance, "{}: {d}", task.name());
     // Not already there at the start.
     assert!(!task.success(&task.initial_state()));
+    p
 }
 
 #[test]
@@ -76,7 +79,56 @@ fn the_walker_walks_without_falling() {
     assert_eq!((model.nq(), model.nv(), model.nu()), (9, 9, 6));
     steps_and_linearizes(&model, 4);
     // At least half of the 1.6 m the target speed asks for in 2 s.
-    plans(Walker::new(model).unwrap(), 0.8);
+    let walker = Walker::new(model).unwrap();
+    let plan = plans(walker.clone(), 0.8);
+    // GPS's initial controller (`init = "track"`): LQR tracking the plan on the true model.
+    // On the plan's own states it asks for the plan's controls (to 1e-4: the linearization's
+    // unperturbed step and the plan's rollout warm-start the contact solver differently); under white noise of σ 0.03
+    // on every control (3 N·m at the hips) it keeps the walker standing, where the plan's own
+    // feedback law, whose cost weighs only the torso, lets it fall.
+    let weights = track::TrackWeights {
+        position: 1.0,
+        velocity: 0.5,
+        final_weight: 1.0,
+    };
+    let tracker = track::tracker_of_plan(&walker, &plan, weights, 1e-3).unwrap();
+    let du = 6;
+    for (t, state) in plan.states.iter().take(plan.ctrls.len() / du).enumerate() {
+        let x: Vec<f64> = state.qpos.iter().chain(&state.qvel).copied().collect();
+        let u = tracker.act(t, &x, &[0.0; 6]).unwrap();
+        for (a, b) in u.iter().zip(&plan.ctrls[t * du..(t + 1) * du]) {
+            assert!(
+                (a - b).abs() < 1e-4,
+                "step {t}: {u:?} against {:?}",
+                &plan.ctrls[t * du..(t + 1) * du]
+            );
+        }
+    }
+    let own = GaussianController::from_tvlg(&plan.controller).unwrap();
+    let mut problem = walker.problem().unwrap();
+    let mut data = Data::new(apprentice::task::Task::model(&walker)).unwrap();
+    let mut standing = |law: &GaussianController| {
+        (0..10u64)
+            .filter(|&i| {
+                use rand::SeedableRng;
+                use rand_distr::{Distribution, Normal};
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(i);
+                let normal = Normal::new(0.0, 0.03).unwrap();
+                let r = rollout(&mut problem, &mut data, |t, x, _| {
+                    let mut u = law.act(t, x, &[0.0; 6])?;
+                    u.iter_mut().for_each(|v| *v += normal.sample(&mut rng));
+                    Ok::<_, apprentice::learn::LearnError>(u)
+                })
+                .unwrap();
+                walker.success(&r.final_state)
+            })
+            .count()
+    };
+    let (tracked, planned) = (standing(&tracker), standing(&own));
+    eprintln!("under σ 0.03: the tracker stands {tracked} of 10, the plan's law {planned}");
+    // MuJoCo 2.2.2: 10 and 0; 4.0.1 (whose plan walks farther, 1.37 m): 5 and 0.
+    assert!(tracked >= 4, "{tracked}");
+    assert!(planned + 3 <= tracked, "{planned} {tracked}");
 }
 
 #[test]

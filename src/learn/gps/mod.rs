@@ -17,6 +17,7 @@
 
 pub mod compare;
 pub mod demo;
+pub mod track;
 
 use crate::control::dynamics::{self, DynamicsPrior, FitSettings, GmmSettings, Samples};
 use crate::control::lqg_kl::{
@@ -51,11 +52,13 @@ pub struct GpsSettings {
     pub init_var: f64,
     /// The initial controller. Default `zero`.
     pub init: InitKind,
-    /// `init = "lqr"`: weight on the joint positions of its cost (default 1).
+    /// `init = "lqr"` and `"track"`: weight on the joint positions of its cost (default 1).
     pub init_stiffness: f64,
-    /// `init = "lqr"`: weight on the velocities relative to the positions (default 0.5).
+    /// `init = "lqr"` and `"track"`: weight on the velocities relative to the positions
+    /// (default 0.5).
     pub init_stiffness_vel: f64,
-    /// `init = "lqr"`: weight of the last step (default 1; cbfinn's peg examples 50).
+    /// `init = "lqr"` and `"track"`: weight of the last step (default 1; cbfinn's peg
+    /// examples 50).
     pub init_final_weight: f64,
     /// `init = "lqr"`: per-joint gain of the guessed double integrator (empty: ones; the peg
     /// examples 1 / PR2 gains).
@@ -129,7 +132,10 @@ impl GpsSettings {
     /// `init_var` 0.1, white noise (`smoothing` 0): the defaults' torque noise (σ 1 against
     /// motors clamped at ±1, smoothed over 2 steps) drowns the travelling wave the controller
     /// starts from, and the swimmer ended 0.49 m from the target after 75 samples; with these
-    /// it is within 0.1 m after 275. Every other task keeps [`GpsSettings::default`].
+    /// it is within 0.1 m after 275. Walker: `init = "track"` (the demonstration with a
+    /// stabilizing controller NIPS 2014 started it from), `init_var` 0.001 (σ 0.03: at 0.01
+    /// some samples fall; from zero gains or the plan's own law every iteration fell). Every
+    /// other task keeps [`GpsSettings::default`].
     pub fn for_task(task: &str) -> GpsSettings {
         let defaults = GpsSettings::default();
         match task {
@@ -137,6 +143,11 @@ impl GpsSettings {
                 iterations: 60,
                 init_var: 0.1,
                 smoothing: 0.0,
+                ..defaults
+            },
+            "walker" => GpsSettings {
+                init: InitKind::Track,
+                init_var: 0.001,
                 ..defaults
             },
             _ => defaults,
@@ -205,6 +216,12 @@ pub enum InitKind {
     /// ([`demo::fit_controller`]), with `init_var`·I. The demonstrations are not counted as
     /// samples.
     Mpc,
+    /// A stabilizing tracker of a demonstration: time-varying LQR on the true model
+    /// linearized along the task's iLQG plan, with a cost on every coordinate's deviation
+    /// from it (`init_stiffness` on positions, `init_stiffness_vel` relative on velocities,
+    /// `init_final_weight` on the last step, 1 on the controls; [`track::tracking_controller`]),
+    /// with `init_var`·I. The plan and the linearization are not counted as samples.
+    Track,
 }
 
 /// One iteration's figures (a row of the `gps` run's `metrics.jsonl`).
@@ -451,6 +468,15 @@ pub fn train<T: PlanningTask>(
             }
             c
         }
+        InitKind::Track => track::tracking_controller(
+            task,
+            track::TrackWeights {
+                position: settings.init_stiffness,
+                velocity: settings.init_stiffness_vel,
+                final_weight: settings.init_final_weight,
+            },
+            settings.init_var,
+        )?,
         InitKind::Mpc => {
             let demos = demo::mpc_demonstrations(
                 task,
@@ -474,7 +500,10 @@ pub fn train<T: PlanningTask>(
         }
     };
     // The plan's and the demonstrations' controllers already hold their controls.
-    if !matches!(settings.init, InitKind::Plan | InitKind::Mpc) {
+    if !matches!(
+        settings.init,
+        InitKind::Plan | InitKind::Mpc | InitKind::Track
+    ) {
         for (t, bias) in controller.bias.iter_mut().enumerate() {
             for j in 0..du {
                 bias[j] += problem
