@@ -126,7 +126,7 @@ fn the_walker_walks_without_falling() {
     };
     let (tracked, planned) = (standing(&tracker), standing(&own));
     eprintln!("under σ 0.03: the tracker stands {tracked} of 10, the plan's law {planned}");
-    // MuJoCo 2.2.2: 10 and 0; 4.0.1 (whose plan walks farther, 1.37 m): 5 and 0.
+    // MuJoCo 2.2.2: 10 and 1; 4.0.1 (whose plan walks farther, 1.37 m): 5 and 0.
     assert!(tracked >= 4, "{tracked}");
     assert!(planned + 3 <= tracked, "{planned} {tracked}");
 }

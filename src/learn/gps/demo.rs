@@ -22,7 +22,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{LearnError, rollout, task_problem};
+use super::{LearnError, plan_task, rollout, task_problem};
 use crate::control::lqg_kl::{GaussianController, LqgKlError};
 use crate::control::mpc::{MpcSettings, planner_for};
 use crate::control::planner::{Budget, PlannerKind};
@@ -62,13 +62,7 @@ pub fn mpc_demonstrations<T: PlanningTask>(
     seed: u64,
 ) -> Result<Demonstrations, LearnError> {
     use rand_distr::{Distribution, Normal};
-    let mut planned = task.clone();
-    let plan = crate::task::plan(&mut planned, task.ilqg_settings(), 1.0).map_err(|source| {
-        LearnError::Plan {
-            condition: task.condition(),
-            source,
-        }
-    })?;
+    let plan = plan_task(task)?;
     let settings = MpcSettings {
         planner: PlannerKind::Ilqg,
         iterations_per_step: 1,

@@ -347,6 +347,16 @@ pub fn rollout<R: Residual, RT: Residual, E: From<SimError>>(
     Ok(out)
 }
 
+/// iLQG's plan of `task` from its start state with the task's own iLQG settings (the
+/// demonstration of `init = "plan"`, `"mpc"` and `"track"`), its error as a [`LearnError`].
+pub(crate) fn plan_task<T: PlanningTask>(task: &T) -> Result<crate::task::Plan, LearnError> {
+    let mut planned = task.clone();
+    crate::task::plan(&mut planned, task.ilqg_settings(), 1.0).map_err(|source| LearnError::Plan {
+        condition: task.condition(),
+        source,
+    })
+}
+
 /// The problem of `task`, as a [`LearnError`].
 pub(crate) fn task_problem<T: PlanningTask>(
     task: &T,
@@ -444,14 +454,7 @@ pub fn train<T: PlanningTask>(
             settings.init_var,
         )?,
         InitKind::Plan => {
-            let mut planned = task.clone();
-            let plan =
-                crate::task::plan(&mut planned, task.ilqg_settings(), 1.0).map_err(|source| {
-                    LearnError::Plan {
-                        condition: task.condition(),
-                        source,
-                    }
-                })?;
+            let plan = plan_task(task)?;
             if plan.controller.horizon != steps || plan.controller.nq != sizes.nq {
                 return Err(LearnError::Setting(crate::settings::SettingError::new(
                     "gps.init",

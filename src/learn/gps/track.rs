@@ -21,7 +21,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{LearnError, task_problem};
+use super::{LearnError, plan_task, task_problem};
 use crate::control::dynamics::LinearGaussianDynamics;
 use crate::control::lqg_kl::{self, GaussianController, LqgKlError, QuadraticCost};
 use crate::sim::linearize::{FdSettings, Linearization, Linearizer, NoResidual};
@@ -69,14 +69,7 @@ pub fn tracking_controller<T: PlanningTask>(
     variance: f64,
 ) -> Result<GaussianController, LearnError> {
     weights.check(variance)?;
-    let mut planned = task.clone();
-    let plan = crate::task::plan(&mut planned, task.ilqg_settings(), 1.0).map_err(|source| {
-        LearnError::Plan {
-            condition: task.condition(),
-            source,
-        }
-    })?;
-    tracker_of_plan(task, &plan, weights, variance)
+    tracker_of_plan(task, &plan_task(task)?, weights, variance)
 }
 
 /// The tracking controller of `plan` (a plan of `task` from its start state: its states and
@@ -125,20 +118,15 @@ pub fn tracker_of_plan<T: PlanningTask>(
         },
     )?;
     let mut lin = Linearization::new(model, 0);
-    let nominal = |t: usize| -> DVector<f64> {
-        let s = &plan.states[t];
-        DVector::from_iterator(dx, s.qpos.iter().chain(&s.qvel).chain(&s.act).copied())
-    };
+    let nominal: Vec<DVector<f64>> = plan.states[..steps]
+        .iter()
+        .map(|s| DVector::from_iterator(dx, s.qpos.iter().chain(&s.qvel).chain(&s.act).copied()))
+        .collect();
     let mut fm = Vec::with_capacity(steps);
     let mut fv = Vec::with_capacity(steps);
-    for t in 0..steps {
-        if t + 1 == steps {
-            fm.push(DMatrix::zeros(dx, dx + du));
-            fv.push(DVector::zeros(dx));
-            break;
-        }
-        let u = &plan.ctrls[t * du..(t + 1) * du];
-        linearizer.linearize(model, &plan.states[t], u, &NoResidual, &mut lin)?;
+    let knots = plan.states.iter().zip(&nominal).zip(plan.ctrls.chunks(du));
+    for ((state, x), u) in knots.take(steps.saturating_sub(1)) {
+        linearizer.linearize(model, state, u, &NoResidual, &mut lin)?;
         let a = DMatrix::from_row_slice(dx, dx, &lin.a);
         let b = DMatrix::from_row_slice(dx, du, &lin.b);
         let next = DVector::from_iterator(
@@ -149,20 +137,23 @@ pub fn tracker_of_plan<T: PlanningTask>(
                 .chain(&lin.next_act)
                 .copied(),
         );
-        let offset = next - &a * nominal(t) - &b * DVector::from_column_slice(u);
+        let offset = next - &a * x - &b * DVector::from_column_slice(u);
         let mut f = DMatrix::zeros(dx, dx + du);
         f.view_mut((0, 0), (dx, dx)).copy_from(&a);
         f.view_mut((0, dx), (dx, du)).copy_from(&b);
         fm.push(f);
         fv.push(offset);
     }
+    // The last step has no successor.
+    fm.push(DMatrix::zeros(dx, dx + du));
+    fv.push(DVector::zeros(dx));
     let dynamics = LinearGaussianDynamics {
         dx,
         du,
         fm,
         fv,
         cov: vec![DMatrix::zeros(dx, dx); steps],
-        x0_mean: nominal(0),
+        x0_mean: nominal[0].clone(),
         x0_cov: DMatrix::zeros(dx, dx),
     };
     let mut diag = DVector::from_element(dx + du, 1.0);
@@ -176,13 +167,11 @@ pub fn tracker_of_plan<T: PlanningTask>(
     }
     let h = DMatrix::from_diagonal(&diag);
     let (mut hessian, mut gradient) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
-    for t in 0..steps {
+    for (t, (x, u)) in nominal.iter().zip(plan.ctrls.chunks(du)).enumerate() {
         let scale = if t + 1 == steps { w.final_weight } else { 1.0 };
         let mut centre = DVector::zeros(dx + du);
-        centre.rows_mut(0, dx).copy_from(&nominal(t));
-        centre
-            .rows_mut(dx, du)
-            .copy_from_slice(&plan.ctrls[t * du..(t + 1) * du]);
+        centre.rows_mut(0, dx).copy_from(x);
+        centre.rows_mut(dx, du).copy_from_slice(u);
         gradient.push(-(&h * &centre) * scale);
         hessian.push(&h * scale);
     }
