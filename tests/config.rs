@@ -395,6 +395,7 @@ fn a_tasks_tuned_gps_settings_survive_a_partial_gps_table() {
     );
     assert_eq!(defaults.gps.init_var, 0.1);
     assert_eq!(defaults.gps.smoothing, 0.0);
+    assert_eq!(defaults.gps.kl_step, 0.1);
     assert_eq!(
         PlanningConfig::defaults_for(&peg2d()).gps,
         apprentice::learn::gps::GpsSettings::default(),

@@ -260,3 +260,84 @@ fn the_sample_cost_quadratization_reproduces_the_cost_at_the_samples() {
     // Ragged samples are refused.
     assert!(quadratize_samples(&mut problem, fd, &states, &ctrls[..1]).is_err());
 }
+
+/// An unstable system (x' = 1.3 x per step on both coordinates, 100 steps) under a weak,
+/// nearly deterministic reference controller (K̄ = −[2, 1], Σ̄ = 1e-6) whose closed loop is
+/// unstable too (spectral radius 1.26): the fitted dynamics of samples that fall, as the
+/// walker's on MuJoCo 4.0.1. Written with the penalty −log p̄(u|x) in absolute coordinates,
+/// K̄ᵀΣ̄⁻¹K̄ enters Q_xx and cancels in V_xx; the rounding left over, grown by 1.58× a step
+/// through the closed loop, broke Q_uu's definiteness at every η the target needs, the pass
+/// raised η until it held, and the search ended `KlTooLow` (on the walker no η up to 1e16
+/// held). Relative to the reference the large-η limit is exact, and the step goes through.
+#[test]
+fn a_reference_whose_closed_loop_is_unstable_still_steps() {
+    const T: usize = 100;
+    let f = DMatrix::from_row_slice(2, 3, &[1.3, 0.1, 0.0, 0.0, 1.3, 0.1]);
+    let d = LinearGaussianDynamics {
+        dx: 2,
+        du: 1,
+        fm: (0..T)
+            .map(|t| {
+                if t + 1 < T {
+                    f.clone()
+                } else {
+                    DMatrix::zeros(2, 3)
+                }
+            })
+            .collect(),
+        fv: vec![DVector::zeros(2); T],
+        cov: vec![DMatrix::identity(2, 2) * 1e-6; T],
+        x0_mean: DVector::from_row_slice(&[0.1, 0.0]),
+        x0_cov: DMatrix::identity(2, 2) * 1e-4,
+    };
+    let gain = DMatrix::from_row_slice(1, 2, &[-2.0, -1.0]);
+    let closed = f.view((0, 0), (2, 2)) + f.view((0, 2), (2, 1)) * &gain;
+    let radius = closed
+        .complex_eigenvalues()
+        .iter()
+        .map(|e| e.norm())
+        .fold(0.0, f64::max);
+    assert!(
+        radius > 1.2,
+        "the reference's closed loop has radius {radius}"
+    );
+    let reference = GaussianController {
+        gain: vec![gain.clone(); T],
+        bias: vec![DVector::from_row_slice(&[0.01]); T],
+        cov: vec![DMatrix::identity(1, 1) * 1e-6; T],
+    };
+    let c = QuadraticCost {
+        hessian: vec![DMatrix::from_diagonal(&DVector::from_row_slice(&[1.0, 0.1, 0.01])); T],
+        gradient: vec![DVector::zeros(3); T],
+        constant: vec![0.0; T],
+    };
+    // At a large η the step is the reference itself.
+    let (back, eta) = backward(&d, &c, &reference, 1e15).unwrap();
+    assert_eq!(eta, 1e15, "η was raised: a Q_uu failed");
+    for t in 0..T {
+        assert!(
+            (&back.gain[t] - &reference.gain[t]).amax() < 0.02,
+            "step {t}: {}",
+            back.gain[t]
+        );
+        assert!((back.cov[t][(0, 0)] / 1e-6 - 1.0).abs() < 0.02, "step {t}");
+    }
+    // And the dual search meets a KL target, lowering the expected cost.
+    let out = step(
+        &d,
+        &c,
+        &reference,
+        &LqgKlSettings {
+            kl_target: 50.0,
+            ..LqgKlSettings::default()
+        },
+    )
+    .unwrap();
+    assert!(out.status.is_converged(), "{:?}", out.status);
+    assert!((out.kl - 50.0).abs() <= 5.0, "KL {}", out.kl);
+    let (before, after) = (
+        expected_cost(&reference, &d, &c),
+        expected_cost(&out.controller, &d, &c),
+    );
+    assert!(after < before, "{before} → {after}");
+}

@@ -188,6 +188,7 @@ pub fn run_gps<T: PlanningTask>(
         "final_cost": last.map(|l| l.rollout_cost),
         "success": last.is_some_and(|l| l.success),
         "interrupted": result.stopped,
+        "failure": result.failure.as_ref().map(|e| e.to_string()),
         "first_success_samples": result.history.iter().find(|l| l.success).map(|l| l.samples),
     });
     run.write_json("summary.json", &summary)?;
@@ -217,6 +218,15 @@ pub fn run_gps<T: PlanningTask>(
     }
     println!("run_dir: {}", run.path().display());
     println!("success: {}", u8::from(last.is_some_and(|l| l.success)));
+    if let Some(e) = &result.failure {
+        anyhow::bail!(
+            "GPS stopped after {} consecutive failed LQG steps (gps.max_failed_steps) at iteration \
+             {}: {e}; the iterations done and the controller they kept are saved in {}",
+            settings.max_failed_steps,
+            result.history.len(),
+            run.path().display()
+        );
+    }
     if result.stopped {
         return Err(crate::cli::stopped(format!(
             "interrupted: the {} iterations done are saved in {} (gps does not resume: rerun \

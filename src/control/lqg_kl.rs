@@ -11,9 +11,15 @@
 //! for a fixed η the Lagrangian is max-entropy LQG with the surrogate cost ℓ/η − log p̄(u|x):
 //!   P̄ = Σ̄⁻¹,  M̄ = [[K̄ᵀP̄K̄, −K̄ᵀP̄], [−P̄K̄, P̄]],  v̄ = [K̄ᵀP̄k̄; −P̄k̄]
 //!   C̃_t = C_t/η + M̄_t,  c̃_t = c_t/η + v̄_t
-//! backward (V_T = 0):  Q_zz = C̃ + Fᵀ V_xx F,  q_z = c̃ + Fᵀ (V_x + V_xx f)
-//!   K = −Q_uu⁻¹ Q_ux,  k = −Q_uu⁻¹ q_u,  Σ = Q_uu⁻¹,  V_xx = Q_xx + Q_xu K,  V_x = q_x + Q_xu k
-//!   (Q_uu not positive definite: the pass restarts with η + δ, δ = 1e-4 doubling; an error
+//! computed relative to p̄: u = K̄x + k̄ + v, w = [x; v], z = T w + s with T = [[I, 0], [K̄, I]],
+//!   s = [0; k̄]; then −log p̄ = ½ vᵀP̄v + const and, per step,
+//!   C_w = TᵀC T/η + [[0, 0], [0, P̄]],  c_w = Tᵀ(C s + c)/η,  G = F T,  g = F s + f
+//!   (the same Lagrangian; at η → ∞ every V is exactly 0, where the absolute form above leaves
+//!   the rounding of K̄ᵀP̄K̄ − K̄ᵀP̄K̄ to grow through an unstable closed loop)
+//! backward (V_T = 0):  Q_ww = C_w + Gᵀ V_xx G,  q_w = c_w + Gᵀ (V_x + V_xx g)
+//!   K_v = −Q_vv⁻¹ Q_vx,  k_v = −Q_vv⁻¹ q_v,  Σ = Q_vv⁻¹,  V_xx = Q_xx + Q_xv K_v,
+//!   V_x = q_x + Q_xv k_v;  K = K̄ + K_v,  k = k̄ + k_v
+//!   (Q_vv not positive definite: the pass restarts with η + δ, δ = 1e-4 doubling; an error
 //!   at η ≥ 1e16)
 //! forward:  μ_z = [μ_x; K μ_x + k],  Σ_z = [[Σ_x, Σ_x Kᵀ], [K Σ_x, K Σ_x Kᵀ + Σ]],
 //!   μ_x' = F μ_z + f,  Σ_x' = F Σ_z Fᵀ + W
@@ -351,6 +357,65 @@ pub fn kl_divergence(
         .sum()
 }
 
+/// The step's problem in coordinates relative to the reference controller, prepared once for
+/// every η: with u = K̄x + k̄ + v and w = [x; v] (z = T w + s, T = [[I, 0], [K̄, I]],
+/// s = [0; k̄]) the penalty −log p̄(u|x) is ½ vᵀP̄v, free of x, the cost is
+/// ½ wᵀ(TᵀCT)w + (Tᵀ(Cs + c))ᵀw + const, and the dynamics x' = G w + g with G = F T (the
+/// reference's closed loop) and g = F s + f. In absolute coordinates the penalty's
+/// K̄ᵀP̄K̄ (large where Σ̄ is small and K̄ large) enters Q_xx and cancels against Q_xu K in V_xx,
+/// and the rounding left over grows through unstable fitted dynamics until no η repairs it;
+/// here at η → ∞ every Q is exactly the penalty and V stays 0.
+struct Relative {
+    /// Per step: TᵀCT, Tᵀ(Cs + c), P̄.
+    cost: Vec<(DMatrix<f64>, DVector<f64>, DMatrix<f64>)>,
+    /// Per step but the last: G, g.
+    dynamics: Vec<(DMatrix<f64>, DVector<f64>)>,
+}
+
+impl Relative {
+    fn new(
+        dynamics: &LinearGaussianDynamics,
+        cost: &QuadraticCost,
+        reference: Option<&GaussianController>,
+    ) -> Relative {
+        let (dx, du) = (dynamics.dx, dynamics.du);
+        let steps = cost.hessian.len();
+        let transform = |t: usize| {
+            let mut tm = DMatrix::identity(dx + du, dx + du);
+            let mut s = DVector::zeros(dx + du);
+            if let Some(r) = reference {
+                tm.view_mut((dx, 0), (du, dx)).copy_from(&r.gain[t]);
+                s.rows_mut(dx, du).copy_from(&r.bias[t]);
+            }
+            (tm, s)
+        };
+        let mut out = Relative {
+            cost: Vec::with_capacity(steps),
+            dynamics: Vec::with_capacity(steps.saturating_sub(1)),
+        };
+        for t in 0..steps {
+            let (tm, s) = transform(t);
+            let c = &cost.hessian[t];
+            let cw = tm.transpose() * c * &tm;
+            let cw = (&cw + cw.transpose()) * 0.5;
+            let lw = tm.transpose() * (c * &s + &cost.gradient[t]);
+            let p = match reference {
+                Some(r) => r.cov[t]
+                    .clone()
+                    .cholesky()
+                    .map_or_else(|| DMatrix::identity(du, du) * 1e12, |c| c.inverse()),
+                None => DMatrix::zeros(du, du),
+            };
+            out.cost.push((cw, lw, p));
+            if t + 1 < steps {
+                let f = &dynamics.fm[t];
+                out.dynamics.push((f * &tm, f * &s + &dynamics.fv[t]));
+            }
+        }
+        out
+    }
+}
+
 /// One backward pass at a fixed η (raised while Q_uu is not positive definite); returns the
 /// controller and the η used.
 ///
@@ -361,34 +426,28 @@ pub fn backward(
     reference: &GaussianController,
     eta: f64,
 ) -> Result<(GaussianController, f64), LqgKlError> {
-    let (dx, du) = (dynamics.dx, dynamics.du);
-    let steps = reference.steps();
-    // The quadratic and linear coefficients of −log p̄(u|x) per step.
-    let penalties: Vec<(DMatrix<f64>, DVector<f64>)> = (0..steps)
-        .map(|t| {
-            let p = reference.cov[t]
-                .clone()
-                .cholesky()
-                .map_or_else(|| DMatrix::identity(du, du) * 1e12, |c| c.inverse());
-            let k = &reference.gain[t];
-            let b = &reference.bias[t];
-            let mut m = DMatrix::zeros(dx + du, dx + du);
-            let pk = &p * k;
-            m.view_mut((0, 0), (dx, dx))
-                .copy_from(&(k.transpose() * &pk));
-            m.view_mut((0, dx), (dx, du)).copy_from(&(-pk.transpose()));
-            m.view_mut((dx, 0), (du, dx)).copy_from(&(-&pk));
-            m.view_mut((dx, dx), (du, du)).copy_from(&p);
-            let mut v = DVector::zeros(dx + du);
-            v.rows_mut(0, dx).copy_from(&(pk.transpose() * b));
-            v.rows_mut(dx, du).copy_from(&(-(&p * b)));
-            (m, v)
-        })
-        .collect();
+    backward_relative(
+        &Relative::new(dynamics, cost, Some(reference)),
+        reference,
+        eta,
+    )
+}
+
+fn backward_relative(
+    problem: &Relative,
+    reference: &GaussianController,
+    eta: f64,
+) -> Result<(GaussianController, f64), LqgKlError> {
     let (eta0, mut delta, mut eta) = (eta, 1e-4, eta);
     loop {
-        match backward_once(dynamics, cost, &penalties, eta) {
-            Ok(c) => return Ok((c, eta)),
+        match backward_once(problem, eta) {
+            Ok(mut c) => {
+                for t in 0..c.steps() {
+                    c.gain[t] += &reference.gain[t];
+                    c.bias[t] += &reference.bias[t];
+                }
+                return Ok((c, eta));
+            }
             Err(step) => {
                 eta = eta0 + delta;
                 delta *= 2.0;
@@ -400,25 +459,27 @@ pub fn backward(
     }
 }
 
-fn backward_once(
-    dynamics: &LinearGaussianDynamics,
-    cost: &QuadraticCost,
-    penalties: &[(DMatrix<f64>, DVector<f64>)],
-    eta: f64,
-) -> Result<GaussianController, usize> {
-    let (dx, du) = (dynamics.dx, dynamics.du);
-    let steps = penalties.len();
+/// The backward pass in the coordinates of [`Relative`]: the gains and biases returned are
+/// those of v (add the reference's for the absolute controller).
+fn backward_once(problem: &Relative, eta: f64) -> Result<GaussianController, usize> {
+    let steps = problem.cost.len();
+    let du = problem.cost[0].2.nrows();
+    let dx = problem.cost[0].0.nrows() - du;
     let mut out = GaussianController::initial(dx, du, steps, 1.0);
     let mut v_xx = DMatrix::zeros(dx, dx);
     let mut v_x = DVector::zeros(dx);
     for t in (0..steps).rev() {
-        let (m, v) = &penalties[t];
-        let mut q_zz = &cost.hessian[t] / eta + m;
-        let mut q_z = &cost.gradient[t] / eta + v;
+        let (cw, lw, p) = &problem.cost[t];
+        let mut q_zz = cw / eta;
+        let mut q_z = lw / eta;
+        {
+            let mut q_uu = q_zz.view_mut((dx, dx), (du, du));
+            q_uu += p;
+        }
         if t + 1 < steps {
-            let f = &dynamics.fm[t];
-            q_zz += f.transpose() * &v_xx * f;
-            q_z += f.transpose() * (&v_x + &v_xx * &dynamics.fv[t]);
+            let (g, gv) = &problem.dynamics[t];
+            q_zz += g.transpose() * &v_xx * g;
+            q_z += g.transpose() * (&v_x + &v_xx * gv);
         }
         q_zz = (&q_zz + q_zz.transpose()) * 0.5;
         let q_uu = q_zz.view((dx, dx), (du, du)).into_owned();
@@ -483,11 +544,12 @@ pub fn step(
     settings.validate()?;
     check(dynamics, cost, reference)?;
     let target = settings.kl_target;
+    let problem = Relative::new(dynamics, cost, Some(reference));
     let (mut eta_min, mut eta_max) = (1e-8_f64, 1e16_f64);
     let mut eta = settings.eta_initial.clamp(eta_min, eta_max);
     let mut last = None;
     for iteration in 1..=settings.max_iterations {
-        let (controller, used) = backward(dynamics, cost, reference, eta)?;
+        let (controller, used) = backward_relative(&problem, reference, eta)?;
         eta = used;
         let kl = kl_divergence(&controller, reference, dynamics);
         let con = kl - target;
@@ -539,8 +601,8 @@ pub fn lqr(
         cost,
         &GaussianController::initial(dx, du, steps, 1.0),
     )?;
-    let none = vec![(DMatrix::zeros(dx + du, dx + du), DVector::zeros(dx + du)); steps];
-    backward_once(dynamics, cost, &none, 1.0).map_err(|step| LqgKlError::Diverged { step })
+    backward_once(&Relative::new(dynamics, cost, None), 1.0)
+        .map_err(|step| LqgKlError::Diverged { step })
 }
 
 /// Settings of [`init_lqr`] (cbfinn/gps's `INIT_LG_LQR` defaults).

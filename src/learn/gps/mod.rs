@@ -94,6 +94,10 @@ pub struct GpsSettings {
     /// Finite-difference step of the cost quadratization (units of each coordinate).
     /// Default 1e-6.
     pub fd_eps: f64,
+    /// Consecutive failed LQG steps (no η up to 1e16 gave a positive-definite backward pass)
+    /// after which the run stops, keeping what it has, with the error. A failed step keeps
+    /// the controller, halves the step multiplier and samples again. Default 3.
+    pub max_failed_steps: usize,
 }
 
 impl Default for GpsSettings {
@@ -122,17 +126,19 @@ impl Default for GpsSettings {
             gmm: GmmSettings::default(),
             fit: FitSettings::default(),
             fd_eps: 1e-6,
+            max_failed_steps: 3,
         }
     }
 }
 
 impl GpsSettings {
     /// The defaults with the exploration tuned for the task named `task` (measured with
-    /// `<task> gps`, seed 0; the figures are in docs/results.md). Swimmer: 60 iterations,
-    /// `init_var` 0.1, white noise (`smoothing` 0): the defaults' torque noise (σ 1 against
-    /// motors clamped at ±1, smoothed over 2 steps) drowns the travelling wave the controller
-    /// starts from, and the swimmer ended 0.49 m from the target after 75 samples; with these
-    /// it is within 0.1 m after 275. Walker: `init = "track"` (the demonstration with a
+    /// `<task> gps`, seeds 0 – 2; the figures are in docs/control.md). Swimmer: 60
+    /// iterations, `init_var` 0.1, white noise (`smoothing` 0), `kl_step` 0.1: the defaults'
+    /// torque noise (σ 1 against motors clamped at ±1, smoothed over 2 steps) drowns the
+    /// travelling wave the controller starts from, and the swimmer ended 0.49 m from the
+    /// target after 75 samples; with these it ends within 0.1 m on seeds 0 and 2 of 0 – 2
+    /// (at `kl_step` 0.2 on none). Walker: `init = "track"` (the demonstration with a
     /// stabilizing controller NIPS 2014 started it from), `init_var` 0.001 (σ 0.03: at 0.01
     /// some samples fall; from zero gains or the plan's own law every iteration fell). Every
     /// other task keeps [`GpsSettings::default`].
@@ -143,6 +149,7 @@ impl GpsSettings {
                 iterations: 60,
                 init_var: 0.1,
                 smoothing: 0.0,
+                kl_step: 0.1,
                 ..defaults
             },
             "walker" => GpsSettings {
@@ -186,6 +193,7 @@ impl GpsSettings {
         non_negative("gps.init_ridge", self.init_ridge)?;
         non_negative("gps.smoothing", self.smoothing)?;
         positive("gps.fd_eps", self.fd_eps)?;
+        count_within("gps.max_failed_steps", self.max_failed_steps, 1, 1_000)?;
         if self.prior {
             self.gmm.validate()?;
         }
@@ -253,6 +261,9 @@ pub struct GpsIteration {
     pub step_mult: f64,
     /// Whether the dual search met its KL target.
     pub converged: bool,
+    /// The LQG step's error when it failed (the controller was kept: `kl` 0); none when it
+    /// stepped.
+    pub step_error: Option<String>,
     /// The planning cost of the updated controller's noise-free rollout.
     pub rollout_cost: f64,
     /// Its final state's distance to the target ([`PlanningTask::target_distance`]; none for
@@ -271,13 +282,16 @@ pub struct GpsIteration {
 pub struct GpsRun {
     /// The last controller.
     pub controller: GaussianController,
-    /// The dynamics fitted in the last iteration (around the samples of the controller
-    /// before `controller`).
+    /// The dynamics fitted in the last iteration (around the samples of the controller that
+    /// iteration stepped from).
     pub dynamics: Option<dynamics::LinearGaussianDynamics>,
     /// Per-iteration figures.
     pub history: Vec<GpsIteration>,
     /// Whether `progress` stopped the run early.
     pub stopped: bool,
+    /// The error of the last LQG step when `max_failed_steps` consecutive steps failed and
+    /// the run stopped there (`controller` is the one those steps kept).
+    pub failure: Option<lqg_kl::LqgKlError>,
 }
 
 /// The state vector x = [qpos; qvel; act] of a Data.
@@ -543,6 +557,9 @@ pub fn train<T: PlanningTask>(
     let mut history = Vec::new();
     let mut stopped = false;
     let mut previous_stage = 0;
+    let (mut failed_steps, mut failure) = (0, None);
+    // The fit of an iteration whose step failed (`previous` holds the last one that stepped).
+    let mut last_fit = None;
     for iteration in 0..settings.iterations {
         let started = std::time::Instant::now();
         let stage = stage_of(iteration);
@@ -591,6 +608,7 @@ pub fn train<T: PlanningTask>(
         // 3. Cost.
         let cost = quadratize_samples(problem, fd, &states, &ctrls)?;
         // 4. Step size.
+        let mut step_error = None;
         let mut improvement = None;
         // (Not across a change of stage: the two costs differ.)
         if let (Some((old_fit, old_cost, old_controller)), true) =
@@ -608,8 +626,9 @@ pub fn train<T: PlanningTask>(
                 settings.max_step_mult,
             );
         }
-        // 5. The LQG-KL step.
-        let outcome = lqg_kl::step(
+        // 5. The LQG-KL step (a failed one keeps the controller and samples again with half
+        // the step).
+        let outcome = match lqg_kl::step(
             &fitted,
             &cost,
             &controller,
@@ -618,7 +637,27 @@ pub fn train<T: PlanningTask>(
                 eta_initial: eta,
                 ..LqgKlSettings::default()
             },
-        )?;
+        ) {
+            Ok(outcome) => {
+                failed_steps = 0;
+                outcome
+            }
+            Err(e @ lqg_kl::LqgKlError::Diverged { .. }) => {
+                failed_steps += 1;
+                if failed_steps >= settings.max_failed_steps {
+                    failure = Some(e.clone());
+                }
+                step_error = Some(e.to_string());
+                lqg_kl::LqgKlOutcome {
+                    controller: controller.clone(),
+                    eta,
+                    kl: 0.0,
+                    iterations: 0,
+                    status: LqgKlStatus::KlTooLow,
+                }
+            }
+            Err(e) => return Err(e.into()),
+        };
         eta = outcome.eta;
         // The updated controller without noise.
         let zeros = vec![0.0; du];
@@ -643,6 +682,7 @@ pub fn train<T: PlanningTask>(
             eta,
             step_mult,
             converged: outcome.status == LqgKlStatus::Converged,
+            step_error: step_error.clone(),
             rollout_cost: noise_free.cost,
             distance: task.target_distance(final_state),
             success: task.success(final_state),
@@ -656,8 +696,19 @@ pub fn train<T: PlanningTask>(
         previous_stage = stage;
         let flow = progress(&report);
         history.push(report);
-        previous = Some((fitted, cost, controller));
-        controller = outcome.controller;
+        if step_error.is_some() {
+            // No step was taken, so there is no prediction to check next time.
+            step_mult = (0.5 * step_mult).max(settings.min_step_mult);
+            last_fit = Some(fitted);
+            previous = None;
+        } else {
+            last_fit = None;
+            previous = Some((fitted, cost, controller));
+            controller = outcome.controller;
+        }
+        if failure.is_some() {
+            break;
+        }
         if flow.is_break() {
             stopped = iteration + 1 < settings.iterations;
             break;
@@ -665,8 +716,9 @@ pub fn train<T: PlanningTask>(
     }
     Ok(GpsRun {
         controller,
-        dynamics: previous.map(|(fit, _, _)| fit),
+        dynamics: last_fit.or(previous.map(|(fit, _, _)| fit)),
         history,
         stopped,
+        failure,
     })
 }
