@@ -294,6 +294,33 @@ pub struct GpsRun {
     pub failure: Option<lqg_kl::LqgKlError>,
 }
 
+/// The LQG-KL step of one iteration, or, where the backward pass fails at every η
+/// ([`lqg_kl::LqgKlError::Diverged`]), the reference kept (KL 0, status `KlTooLow`) with that
+/// error beside it.
+///
+/// Errors: the step's other errors (sizes, settings).
+fn step_or_keep(
+    fitted: &dynamics::LinearGaussianDynamics,
+    cost: &lqg_kl::QuadraticCost,
+    reference: &GaussianController,
+    settings: &LqgKlSettings,
+) -> Result<(lqg_kl::LqgKlOutcome, Option<lqg_kl::LqgKlError>), lqg_kl::LqgKlError> {
+    match lqg_kl::step(fitted, cost, reference, settings) {
+        Ok(outcome) => Ok((outcome, None)),
+        Err(e @ lqg_kl::LqgKlError::Diverged { .. }) => Ok((
+            lqg_kl::LqgKlOutcome {
+                controller: reference.clone(),
+                eta: settings.eta_initial,
+                kl: 0.0,
+                iterations: 0,
+                status: LqgKlStatus::KlTooLow,
+            },
+            Some(e),
+        )),
+        Err(e) => Err(e),
+    }
+}
+
 /// The state vector x = [qpos; qvel; act] of a Data.
 pub fn state_vector(data: &Data) -> Vec<f64> {
     data.qpos()
@@ -628,7 +655,7 @@ pub fn train<T: PlanningTask>(
         }
         // 5. The LQG-KL step (a failed one keeps the controller and samples again with half
         // the step).
-        let outcome = match lqg_kl::step(
+        let (outcome, failed) = step_or_keep(
             &fitted,
             &cost,
             &controller,
@@ -637,27 +664,17 @@ pub fn train<T: PlanningTask>(
                 eta_initial: eta,
                 ..LqgKlSettings::default()
             },
-        ) {
-            Ok(outcome) => {
-                failed_steps = 0;
-                outcome
-            }
-            Err(e @ lqg_kl::LqgKlError::Diverged { .. }) => {
+        )?;
+        match failed {
+            None => failed_steps = 0,
+            Some(e) => {
                 failed_steps += 1;
-                if failed_steps >= settings.max_failed_steps {
-                    failure = Some(e.clone());
-                }
                 step_error = Some(e.to_string());
-                lqg_kl::LqgKlOutcome {
-                    controller: controller.clone(),
-                    eta,
-                    kl: 0.0,
-                    iterations: 0,
-                    status: LqgKlStatus::KlTooLow,
+                if failed_steps >= settings.max_failed_steps {
+                    failure = Some(e);
                 }
             }
-            Err(e) => return Err(e.into()),
-        };
+        }
         eta = outcome.eta;
         // The updated controller without noise.
         let zeros = vec![0.0; du];
@@ -721,4 +738,79 @@ pub fn train<T: PlanningTask>(
         stopped,
         failure,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    fn problem(hessian_scale: f64) -> (dynamics::LinearGaussianDynamics, lqg_kl::QuadraticCost) {
+        let steps = 5;
+        let f = DMatrix::from_row_slice(1, 2, &[1.0, 0.1]);
+        let d = dynamics::LinearGaussianDynamics {
+            dx: 1,
+            du: 1,
+            fm: (0..steps)
+                .map(|t| {
+                    if t + 1 < steps {
+                        f.clone()
+                    } else {
+                        DMatrix::zeros(1, 2)
+                    }
+                })
+                .collect(),
+            fv: vec![DVector::zeros(1); steps],
+            cov: vec![DMatrix::identity(1, 1) * 1e-4; steps],
+            x0_mean: DVector::from_element(1, 1.0),
+            x0_cov: DMatrix::identity(1, 1) * 1e-2,
+        };
+        let c = lqg_kl::QuadraticCost {
+            hessian: vec![DMatrix::identity(2, 2) * hessian_scale; steps],
+            gradient: vec![DVector::zeros(2); steps],
+            constant: vec![0.0; steps],
+        };
+        (d, c)
+    }
+
+    #[test]
+    fn a_step_that_fails_at_every_eta_keeps_the_controller_and_names_the_error() {
+        let reference = GaussianController::initial(1, 1, 5, 0.5);
+        let settings = LqgKlSettings {
+            kl_target: 1.0,
+            ..LqgKlSettings::default()
+        };
+        // A finite problem steps.
+        let (d, c) = problem(1.0);
+        let (out, failed) = step_or_keep(&d, &c, &reference, &settings).unwrap();
+        assert!(failed.is_none());
+        assert!(out.kl > 0.5, "KL {}", out.kl);
+        assert_ne!(out.controller, reference);
+        // An infinite cost curvature breaks Q_uu at every η: the reference is kept.
+        let (d, c) = problem(f64::INFINITY);
+        let (out, failed) = step_or_keep(&d, &c, &reference, &settings).unwrap();
+        assert!(
+            matches!(failed, Some(lqg_kl::LqgKlError::Diverged { .. })),
+            "{failed:?}"
+        );
+        assert_eq!(out.controller, reference);
+        assert_eq!(out.kl, 0.0);
+        // Other errors stay errors.
+        let mut short = c.clone();
+        short.hessian.pop();
+        assert!(matches!(
+            step_or_keep(&d, &short, &reference, &settings),
+            Err(lqg_kl::LqgKlError::Dimension(_))
+        ));
+    }
+
+    #[test]
+    fn max_failed_steps_is_validated() {
+        let bad = GpsSettings {
+            max_failed_steps: 0,
+            ..GpsSettings::default()
+        };
+        let e = bad.validate().unwrap_err().to_string();
+        assert!(e.contains("gps.max_failed_steps"), "{e}");
+    }
 }
