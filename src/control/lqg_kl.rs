@@ -49,6 +49,20 @@ pub enum LqgKlError {
     /// horizons).
     #[error("LQG-KL step: {0}")]
     Dimension(String),
+    /// A matrix that must be positive definite is not (`what` names it, at time step `step`).
+    #[error("{what} at time step {step} is not positive definite")]
+    NotPositiveDefinite {
+        /// The matrix (a controller's Σ, a covariance of demonstrations).
+        what: &'static str,
+        /// The time step.
+        step: usize,
+    },
+    /// A NaN or an infinity in an input (`0` names it).
+    #[error("a non-finite value in {0}")]
+    NonFinite(String),
+    /// The simulation failed while the cost was quadratized at the samples.
+    #[error("quadratizing the cost: {0}")]
+    Sim(#[from] crate::sim::SimError),
     /// A setting out of range.
     #[error("LQG-KL settings: {0}")]
     Settings(String),
@@ -83,15 +97,19 @@ impl GaussianController {
     /// The lower Cholesky factors L_t of the covariances (Σ_t = L_t L_tᵀ), for
     /// [`GaussianController::act_with`] over many samples.
     ///
-    /// Errors: [`LqgKlError::Dimension`] for a Σ_t that is not positive definite.
+    /// Errors: [`LqgKlError::NotPositiveDefinite`] for a Σ_t that is not positive definite.
     pub fn noise_factors(&self) -> Result<Vec<DMatrix<f64>>, LqgKlError> {
         self.cov
             .iter()
             .enumerate()
             .map(|(t, c)| {
-                c.clone().cholesky().map(|l| l.l()).ok_or_else(|| {
-                    LqgKlError::Dimension(format!("Σ at step {t} is not positive definite"))
-                })
+                c.clone()
+                    .cholesky()
+                    .map(|l| l.l())
+                    .ok_or(LqgKlError::NotPositiveDefinite {
+                        what: "the controller's Σ",
+                        step: t,
+                    })
             })
             .collect()
     }
@@ -787,7 +805,7 @@ pub fn step_multiplier(
 /// `states[i][t]` and `ctrls[i]` (T × nu) are sample i's states and controls.
 ///
 /// Errors: [`LqgKlError::Dimension`] for nq ≠ nv, no samples or ragged samples; the
-/// simulation's errors as [`LqgKlError::Dimension`] with its message.
+/// simulation's errors as [`LqgKlError::Sim`].
 pub fn quadratize_samples<
     R: crate::sim::linearize::Residual,
     RT: crate::sim::linearize::Residual,
@@ -800,7 +818,6 @@ pub fn quadratize_samples<
     use crate::sim::linearize::{Linearization, Linearizer};
     let model = problem.model;
     let s = model.sizes();
-    let sim = |e: crate::sim::SimError| LqgKlError::Dimension(e.to_string());
     if s.nq != s.nv {
         return Err(LqgKlError::Dimension(format!(
             "nq {} ≠ nv {}: quaternion joints have no absolute linear form",
@@ -826,7 +843,7 @@ pub fn quadratize_samples<
         gradient: vec![DVector::zeros(nz); steps],
         constant: vec![0.0; steps],
     };
-    let mut linearizer = Linearizer::new(model, fd).map_err(sim)?;
+    let mut linearizer = Linearizer::new(model, fd)?;
     let mut running = Linearization::new(model, problem.running_residual.dim());
     let mut terminal = Linearization::new(model, problem.terminal_residual.dim());
     let (mut lx, mut lu) = (vec![0.0; nx], vec![0.0; nu]);
@@ -835,9 +852,7 @@ pub fn quadratize_samples<
     for (xs, us) in states.iter().zip(ctrls) {
         for t in 0..steps {
             let u = &us[t * nu..(t + 1) * nu];
-            linearizer
-                .linearize(model, &xs[t], u, &problem.running_residual, &mut running)
-                .map_err(sim)?;
+            linearizer.linearize(model, &xs[t], u, &problem.running_residual, &mut running)?;
             let mut value = problem.running.quadratize(
                 &running.residual,
                 &running.rx,
@@ -869,9 +884,13 @@ pub fn quadratize_samples<
                 }
             }
             if t + 1 == steps {
-                linearizer
-                    .linearize(model, &xs[t], u, &problem.terminal_residual, &mut terminal)
-                    .map_err(sim)?;
+                linearizer.linearize(
+                    model,
+                    &xs[t],
+                    u,
+                    &problem.terminal_residual,
+                    &mut terminal,
+                )?;
                 value += problem.terminal.quadratize(
                     &terminal.residual,
                     &terminal.rx,

@@ -165,8 +165,8 @@ pub fn fit_controller(
             )));
         }
         if x.iter().chain(u).any(|v| !v.is_finite()) {
-            return Err(LqgKlError::Dimension(
-                "a demonstration holds a non-finite state or control".into(),
+            return Err(LqgKlError::NonFinite(
+                "a demonstration's states or controls".into(),
             ));
         }
     }
@@ -206,11 +206,13 @@ pub fn fit_controller(
         for k in 0..dx {
             sxx[(k, k)] += lambda;
         }
-        let chol = sxx.clone().cholesky().ok_or_else(|| {
-            LqgKlError::Dimension(format!(
-                "the state deviations' covariance at step {t} is not positive definite"
-            ))
-        })?;
+        let chol = sxx
+            .clone()
+            .cholesky()
+            .ok_or(LqgKlError::NotPositiveDefinite {
+                what: "the demonstrations' state-deviation covariance",
+                step: t,
+            })?;
         // K = Σ_ux Σ_xx⁻¹: solve Σ_xx Kᵀ = Σ_xuᵀ (Σ_xx symmetric).
         let gain = chol.solve(&sux.transpose()).transpose();
         controller.bias[t] = &mean_u[t] - &gain * &mean_x[t];
@@ -288,14 +290,22 @@ mod tests {
             success: vec![true],
             cost: vec![0.0],
         };
-        assert!(fit_controller(&demos, 0, 1e-3, 1.0).is_err());
+        assert!(matches!(
+            fit_controller(&demos, 0, 1e-3, 1.0),
+            Err(LqgKlError::Dimension(_))
+        ));
         let mut two = demos.clone();
         two.x.push(vec![0.0]);
         two.u.push(vec![0.0, 1.0]);
-        assert!(fit_controller(&two, 0, 1e-3, 1.0).is_err());
+        assert!(matches!(
+            fit_controller(&two, 0, 1e-3, 1.0),
+            Err(LqgKlError::Dimension(_))
+        ));
         let mut nan = demos.clone();
         nan.x.push(vec![f64::NAN, 1.0]);
         nan.u.push(vec![0.0, 1.0]);
-        assert!(fit_controller(&nan, 0, 1e-3, 1.0).is_err());
+        let e = fit_controller(&nan, 0, 1e-3, 1.0).unwrap_err();
+        assert!(matches!(e, LqgKlError::NonFinite(_)), "{e:?}");
+        assert!(e.to_string().contains("demonstration"), "{e}");
     }
 }
