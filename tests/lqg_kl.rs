@@ -14,23 +14,13 @@ const STEPS: usize = 20;
 /// position 1.
 fn dynamics() -> LinearGaussianDynamics {
     let f = DMatrix::from_row_slice(2, 3, &[1.0, 0.1, 0.005, 0.0, 1.0, 0.1]);
-    LinearGaussianDynamics {
-        dx: 2,
-        du: 1,
-        fm: (0..STEPS)
-            .map(|t| {
-                if t + 1 < STEPS {
-                    f.clone()
-                } else {
-                    DMatrix::zeros(2, 3)
-                }
-            })
-            .collect(),
-        fv: vec![DVector::zeros(2); STEPS],
-        cov: vec![DMatrix::identity(2, 2) * 1e-4; STEPS],
-        x0_mean: DVector::from_row_slice(&[1.0, 0.0]),
-        x0_cov: DMatrix::identity(2, 2) * 0.01,
-    }
+    LinearGaussianDynamics::time_invariant(
+        &f,
+        &(DMatrix::identity(2, 2) * 1e-4),
+        DVector::from_row_slice(&[1.0, 0.0]),
+        DMatrix::identity(2, 2) * 0.01,
+        STEPS,
+    )
 }
 
 /// Position and velocity to zero, a small action cost; ten times heavier at the end.
@@ -273,23 +263,13 @@ fn the_sample_cost_quadratization_reproduces_the_cost_at_the_samples() {
 fn a_reference_whose_closed_loop_is_unstable_still_steps() {
     const T: usize = 100;
     let f = DMatrix::from_row_slice(2, 3, &[1.3, 0.1, 0.0, 0.0, 1.3, 0.1]);
-    let d = LinearGaussianDynamics {
-        dx: 2,
-        du: 1,
-        fm: (0..T)
-            .map(|t| {
-                if t + 1 < T {
-                    f.clone()
-                } else {
-                    DMatrix::zeros(2, 3)
-                }
-            })
-            .collect(),
-        fv: vec![DVector::zeros(2); T],
-        cov: vec![DMatrix::identity(2, 2) * 1e-6; T],
-        x0_mean: DVector::from_row_slice(&[0.1, 0.0]),
-        x0_cov: DMatrix::identity(2, 2) * 1e-4,
-    };
+    let d = LinearGaussianDynamics::time_invariant(
+        &f,
+        &(DMatrix::identity(2, 2) * 1e-6),
+        DVector::from_row_slice(&[0.1, 0.0]),
+        DMatrix::identity(2, 2) * 1e-4,
+        T,
+    );
     let gain = DMatrix::from_row_slice(1, 2, &[-2.0, -1.0]);
     let closed = f.view((0, 0), (2, 2)) + f.view((0, 2), (2, 1)) * &gain;
     let radius = closed

@@ -20,7 +20,7 @@ use crate::control::lqg_kl::GaussianController;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
-use crate::learn::gps::{GpsSettings, InitKind, train};
+use crate::learn::gps::{GpsSettings, train};
 use crate::task::PlanningTask;
 
 /// Flags of `gps` (each overrides its `[gps]` or `[gps_compare]` entry).
@@ -318,18 +318,12 @@ fn run_compare<T: PlanningTask>(
     println!("start: {:.6}", comparison.start);
     println!("ilqg_true_model: {:.6}", comparison.ilqg);
     println!("reach: {:.6}", comparison.reach);
-    if matches!(
-        settings.init,
-        InitKind::Plan | InitKind::Mpc | InitKind::Track
-    ) {
+    if settings.init.from_demonstration() {
         // Not a like-for-like race: say so beside the figures.
         println!(
             "gps_init: {} (GPS starts from a demonstration on the true model, not counted in \
              its samples; CEM and NPG start from the initial controls)",
-            serde_json::to_value(settings.init)
-                .ok()
-                .and_then(|v| v.as_str().map(str::to_string))
-                .unwrap_or_default()
+            settings.init.name()
         );
     }
     for m in &comparison.methods {

@@ -696,23 +696,13 @@ pub fn init_lqr(
         f[(du + j, du + j)] = 1.0;
         f[(du + j, dx + j)] = dt * gains[j];
     }
-    let dynamics = LinearGaussianDynamics {
-        dx,
-        du,
-        fm: (0..steps)
-            .map(|t| {
-                if t + 1 < steps {
-                    f.clone()
-                } else {
-                    DMatrix::zeros(dx, dx + du)
-                }
-            })
-            .collect(),
-        fv: vec![DVector::zeros(dx); steps],
-        cov: vec![DMatrix::zeros(dx, dx); steps],
-        x0_mean: DVector::from_column_slice(x0),
-        x0_cov: DMatrix::zeros(dx, dx),
-    };
+    let dynamics = LinearGaussianDynamics::time_invariant(
+        &f,
+        &DMatrix::zeros(dx, dx),
+        DVector::from_column_slice(x0),
+        DMatrix::zeros(dx, dx),
+        steps,
+    );
     let mut diag = DVector::zeros(dx + du);
     for j in 0..du {
         diag[j] = s.stiffness;

@@ -186,6 +186,33 @@ pub struct LinearGaussianDynamics {
 }
 
 impl LinearGaussianDynamics {
+    /// The same step `f` (dx × (dx + du)) and noise covariance `noise` (dx × dx) at every one
+    /// of `steps` time steps (the last step's F is zero: it has no successor; f_t = 0), from
+    /// x_0 ~ N(`x0_mean`, `x0_cov`). Panics if `f` has fewer columns than rows (du < 0).
+    pub fn time_invariant(
+        f: &DMatrix<f64>,
+        noise: &DMatrix<f64>,
+        x0_mean: DVector<f64>,
+        x0_cov: DMatrix<f64>,
+        steps: usize,
+    ) -> LinearGaussianDynamics {
+        let (dx, dz) = f.shape();
+        assert!(dz >= dx, "F of {dx} × {dz}: it needs dx + du ≥ dx columns");
+        let mut fm = vec![f.clone(); steps];
+        if let Some(last) = fm.last_mut() {
+            *last = DMatrix::zeros(dx, dz);
+        }
+        LinearGaussianDynamics {
+            dx,
+            du: dz - dx,
+            fm,
+            fv: vec![DVector::zeros(dx); steps],
+            cov: vec![noise.clone(); steps],
+            x0_mean,
+            x0_cov,
+        }
+    }
+
     /// The predicted mean of x_{t+1} from (x_t, u_t).
     pub fn predict(&self, t: usize, x: &[f64], u: &[f64]) -> DVector<f64> {
         let xu = DVector::from_iterator(self.dx + self.du, x.iter().chain(u).copied());

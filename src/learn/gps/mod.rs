@@ -232,6 +232,26 @@ pub enum InitKind {
     Track,
 }
 
+impl InitKind {
+    /// Its name in a config file (`init = "…"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            InitKind::Zero => "zero",
+            InitKind::Lqr => "lqr",
+            InitKind::Pd => "pd",
+            InitKind::Plan => "plan",
+            InitKind::Mpc => "mpc",
+            InitKind::Track => "track",
+        }
+    }
+
+    /// Whether the initial controller comes from a demonstration on the true model (plan,
+    /// mpc, track): it already holds its controls, and its model rollouts are not samples.
+    pub fn from_demonstration(self) -> bool {
+        matches!(self, InitKind::Plan | InitKind::Mpc | InitKind::Track)
+    }
+}
+
 /// One iteration's figures (a row of the `gps` run's `metrics.jsonl`).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GpsIteration {
@@ -544,10 +564,7 @@ pub fn train<T: PlanningTask>(
         }
     };
     // The plan's and the demonstrations' controllers already hold their controls.
-    if !matches!(
-        settings.init,
-        InitKind::Plan | InitKind::Mpc | InitKind::Track
-    ) {
+    if !settings.init.from_demonstration() {
         for (t, bias) in controller.bias.iter_mut().enumerate() {
             for j in 0..du {
                 bias[j] += problem
@@ -576,17 +593,14 @@ pub fn train<T: PlanningTask>(
     let mut data = Data::new(model)?;
     let mut step_mult = 1.0;
     let mut eta = 1.0;
-    let mut previous: Option<(
-        dynamics::LinearGaussianDynamics,
-        lqg_kl::QuadraticCost,
-        GaussianController,
-    )> = None;
+    // The last iteration's fit, and its cost and controller when it stepped (the step-size
+    // rule checks that step's prediction).
+    let mut last_fit: Option<dynamics::LinearGaussianDynamics> = None;
+    let mut previous: Option<(lqg_kl::QuadraticCost, GaussianController)> = None;
     let mut history = Vec::new();
     let mut stopped = false;
     let mut previous_stage = 0;
     let (mut failed_steps, mut failure) = (0, None);
-    // The fit of an iteration whose step failed (`previous` holds the last one that stepped).
-    let mut last_fit = None;
     for iteration in 0..settings.iterations {
         let started = std::time::Instant::now();
         let stage = stage_of(iteration);
@@ -638,8 +652,8 @@ pub fn train<T: PlanningTask>(
         let mut step_error = None;
         let mut improvement = None;
         // (Not across a change of stage: the two costs differ.)
-        if let (Some((old_fit, old_cost, old_controller)), true) =
-            (&previous, stage == previous_stage)
+        if let (Some(old_fit), Some((old_cost, old_controller)), true) =
+            (&last_fit, &previous, stage == previous_stage)
         {
             let before = expected_cost(old_controller, old_fit, old_cost);
             let predicted = before - expected_cost(&controller, old_fit, old_cost);
@@ -713,14 +727,13 @@ pub fn train<T: PlanningTask>(
         previous_stage = stage;
         let flow = progress(&report);
         history.push(report);
+        last_fit = Some(fitted);
         if step_error.is_some() {
             // No step was taken, so there is no prediction to check next time.
             step_mult = (0.5 * step_mult).max(settings.min_step_mult);
-            last_fit = Some(fitted);
             previous = None;
         } else {
-            last_fit = None;
-            previous = Some((fitted, cost, controller));
+            previous = Some((cost, controller));
             controller = outcome.controller;
         }
         if failure.is_some() {
@@ -733,7 +746,7 @@ pub fn train<T: PlanningTask>(
     }
     Ok(GpsRun {
         controller,
-        dynamics: last_fit.or(previous.map(|(fit, _, _)| fit)),
+        dynamics: last_fit,
         history,
         stopped,
         failure,
@@ -748,23 +761,13 @@ mod tests {
     fn problem(hessian_scale: f64) -> (dynamics::LinearGaussianDynamics, lqg_kl::QuadraticCost) {
         let steps = 5;
         let f = DMatrix::from_row_slice(1, 2, &[1.0, 0.1]);
-        let d = dynamics::LinearGaussianDynamics {
-            dx: 1,
-            du: 1,
-            fm: (0..steps)
-                .map(|t| {
-                    if t + 1 < steps {
-                        f.clone()
-                    } else {
-                        DMatrix::zeros(1, 2)
-                    }
-                })
-                .collect(),
-            fv: vec![DVector::zeros(1); steps],
-            cov: vec![DMatrix::identity(1, 1) * 1e-4; steps],
-            x0_mean: DVector::from_element(1, 1.0),
-            x0_cov: DMatrix::identity(1, 1) * 1e-2,
-        };
+        let d = dynamics::LinearGaussianDynamics::time_invariant(
+            &f,
+            &(DMatrix::identity(1, 1) * 1e-4),
+            DVector::from_element(1, 1.0),
+            DMatrix::identity(1, 1) * 1e-2,
+            steps,
+        );
         let c = lqg_kl::QuadraticCost {
             hessian: vec![DMatrix::identity(2, 2) * hessian_scale; steps],
             gradient: vec![DVector::zeros(2); steps],
@@ -802,6 +805,20 @@ mod tests {
             step_or_keep(&d, &short, &reference, &settings),
             Err(lqg_kl::LqgKlError::Dimension(_))
         ));
+    }
+
+    #[test]
+    fn init_names_are_the_config_files() {
+        for kind in [
+            InitKind::Zero,
+            InitKind::Lqr,
+            InitKind::Pd,
+            InitKind::Plan,
+            InitKind::Mpc,
+            InitKind::Track,
+        ] {
+            assert_eq!(serde_json::to_value(kind).unwrap(), kind.name());
+        }
     }
 
     #[test]
