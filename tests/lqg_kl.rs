@@ -3,8 +3,8 @@
 
 use apprentice::control::dynamics::LinearGaussianDynamics;
 use apprentice::control::lqg_kl::{
-    GaussianController, LqgKlError, LqgKlSettings, QuadraticCost, backward, expected_cost,
-    kl_divergence, step,
+    GaussianController, LqgKlError, LqgKlSettings, QuadraticCost, add_limit_penalty, backward,
+    expected_cost, forward, kl_divergence, step,
 };
 use nalgebra::{DMatrix, DVector};
 
@@ -320,4 +320,88 @@ fn a_reference_whose_closed_loop_is_unstable_still_steps() {
         expected_cost(&out.controller, &d, &c),
     );
     assert!(after < before, "{before} → {after}");
+}
+
+/// The largest amount by which a controller's forward-pass mean actions leave [lo, hi].
+fn max_violation(p: &GaussianController, d: &LinearGaussianDynamics, lo: f64, hi: f64) -> f64 {
+    forward(p, d)
+        .iter()
+        .map(|(mu, _)| (mu[2] - hi).max(lo - mu[2]).max(0.0))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn the_limit_penalty_pulls_mean_actions_back_into_their_range() {
+    let (d, c) = (dynamics(), cost());
+    let settings = LqgKlSettings {
+        kl_target: 20.0,
+        ..LqgKlSettings::default()
+    };
+    // A free step drives the start hard: its mean force leaves ±0.2.
+    let free = step(&d, &c, &reference(), &settings).unwrap().controller;
+    let ranges = [Some((-0.2, 0.2))];
+    let before = max_violation(&free, &d, -0.2, 0.2);
+    assert!(
+        before > 0.1,
+        "the free step stays within the range ({before})"
+    );
+
+    // The penalty is zero at the bound and ½ w (u − b)² beyond it, on the violated steps only.
+    let mut penalized = c.clone();
+    let n = add_limit_penalty(&mut penalized, &free, &d, &ranges, 10.0).unwrap();
+    let violated = forward(&free, &d)
+        .iter()
+        .filter(|(mu, _)| mu[2].abs() > 0.2)
+        .count();
+    assert_eq!(n, violated);
+    assert!(n > 0 && n < STEPS, "{n} of {STEPS} steps penalized");
+    let value = |q: &QuadraticCost, t: usize, z: &DVector<f64>| {
+        q.constant[t] + q.gradient[t].dot(z) + 0.5 * z.dot(&(&q.hessian[t] * z))
+    };
+    let marginals = forward(&free, &d);
+    for (t, (mu, _)) in marginals.iter().enumerate() {
+        let bound = mu[2].clamp(-0.2, 0.2);
+        let at_bound = DVector::from_row_slice(&[0.3, -0.1, bound]);
+        let beyond = DVector::from_row_slice(&[0.3, -0.1, bound + 0.5 * bound.signum()]);
+        let extra = |z: &DVector<f64>| value(&penalized, t, z) - value(&c, t, z);
+        if mu[2].abs() > 0.2 {
+            assert!(extra(&at_bound).abs() < 1e-12, "step {t}");
+            assert!(
+                (extra(&beyond) - 0.5 * 10.0 * 0.5 * 0.5).abs() < 1e-9,
+                "step {t}"
+            );
+        } else {
+            assert_eq!(
+                extra(&beyond),
+                0.0,
+                "step {t} within the range was penalized"
+            );
+        }
+    }
+
+    // The next step from the free controller: with the penalty its means stay nearer the range.
+    let next_free = step(&d, &c, &free, &settings).unwrap().controller;
+    let next_penalized = step(&d, &penalized, &free, &settings).unwrap().controller;
+    let (a, b) = (
+        max_violation(&next_free, &d, -0.2, 0.2),
+        max_violation(&next_penalized, &d, -0.2, 0.2),
+    );
+    eprintln!("violation: free step {before:.3}, then {a:.3} free, {b:.3} penalized");
+    assert!(b < 0.5 * a, "penalized {b} against free {a}");
+
+    // No weight, no change; a bad weight or range list is an error.
+    let mut same = c.clone();
+    assert_eq!(
+        add_limit_penalty(&mut same, &free, &d, &ranges, 0.0).unwrap(),
+        0
+    );
+    assert_eq!(same, c);
+    assert!(matches!(
+        add_limit_penalty(&mut same, &free, &d, &ranges, f64::NAN),
+        Err(LqgKlError::NonFinite(_))
+    ));
+    assert!(matches!(
+        add_limit_penalty(&mut same, &free, &d, &[None, None], 1.0),
+        Err(LqgKlError::Dimension(_))
+    ));
 }

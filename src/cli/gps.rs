@@ -26,7 +26,7 @@ use crate::task::PlanningTask;
 /// Flags of `gps` (each overrides its `[gps]` or `[gps_compare]` entry).
 #[derive(Args, Debug, Clone, Default)]
 pub struct GpsArgs {
-    /// GPS iterations (`[gps] iterations`; default 15, swimmer 60).
+    /// GPS iterations (`[gps] iterations`; default 15, octopus 30, swimmer 60).
     #[arg(long = "gps-iterations", id = "gps_iterations", value_name = "N")]
     pub iterations: Option<usize>,
     /// Samples per iteration (`[gps] samples`; default 5).

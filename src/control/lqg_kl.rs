@@ -341,6 +341,66 @@ pub fn expected_cost(
         .sum()
 }
 
+/// Adds an actuator-limit penalty to `cost` where `controller`'s mean action under
+/// `dynamics` leaves its range, and returns how many (step, actuator) pairs it penalized.
+///
+/// The LQG step knows nothing of the actuator ranges, while the simulator clamps every
+/// control: a mean action beyond a bound acts as the bound does, but the fitted linear
+/// dynamics extrapolate it, so the step predicts improvements the samples never show. For
+/// each step t and bounded actuator j whose forward-pass mean ū_tj lies outside [lo_j, hi_j],
+/// the cost gains `½ weight (u_j − b)²` with b the violated bound (the clamped action costs
+/// nothing more, an action beyond it is pulled back). The active set is the reference
+/// controller's, so the next step keeps its means near the ranges; `weight` is in cost per
+/// control unit² (0 adds nothing). `ranges[j]` is `None` for an unbounded actuator.
+///
+/// Errors: [`LqgKlError::Dimension`] when `ranges` or the cost does not fit the dynamics;
+/// [`LqgKlError::NonFinite`] for a negative or non-finite weight.
+pub fn add_limit_penalty(
+    cost: &mut QuadraticCost,
+    controller: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+    ranges: &[Option<(f64, f64)>],
+    weight: f64,
+) -> Result<usize, LqgKlError> {
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    if !(weight.is_finite() && weight >= 0.0) {
+        return Err(LqgKlError::NonFinite(format!(
+            "actuator-limit penalty weight {weight} (expected finite and ≥ 0)"
+        )));
+    }
+    if ranges.len() != du || cost.hessian.len() != controller.steps() {
+        return Err(LqgKlError::Dimension(format!(
+            "{} actuator ranges and {} cost steps for du {du} and {} controller steps",
+            ranges.len(),
+            cost.hessian.len(),
+            controller.steps()
+        )));
+    }
+    if weight == 0.0 {
+        return Ok(0);
+    }
+    let mut penalized = 0;
+    for (t, (mu, _)) in forward(controller, dynamics).iter().enumerate() {
+        for (j, range) in ranges.iter().enumerate() {
+            let Some((lo, hi)) = *range else { continue };
+            let u = mu[dx + j];
+            let bound = if u > hi {
+                hi
+            } else if u < lo {
+                lo
+            } else {
+                continue;
+            };
+            let i = dx + j;
+            cost.hessian[t][(i, i)] += weight;
+            cost.gradient[t][i] -= weight * bound;
+            cost.constant[t] += 0.5 * weight * bound * bound;
+            penalized += 1;
+        }
+    }
+    Ok(penalized)
+}
+
 /// KL(p ‖ p̄) summed over steps under p's state marginals (each step clamped at 0).
 pub fn kl_divergence(
     new: &GaussianController,

@@ -127,22 +127,18 @@ fn factor(mut cov: DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>, f64) {
     }
 }
 
-fn moments(points: &[DVector<f64>], weights: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
-    let d = points[0].len();
+/// The weighted mean and covariance of the points, the columns of `points` (D × n), with
+/// non-negative `weights` (n): one matrix product, no per-point allocation.
+fn moments(points: &DMatrix<f64>, weights: &[f64]) -> (DVector<f64>, DMatrix<f64>) {
     let total: f64 = weights.iter().sum::<f64>().max(1e-300);
-    let mean = points
-        .iter()
-        .zip(weights)
-        .fold(DVector::zeros(d), |acc, (p, w)| acc + p * *w)
-        / total;
-    let cov = points
-        .iter()
-        .zip(weights)
-        .fold(DMatrix::zeros(d, d), |acc, (p, w)| {
-            let c = p - &mean;
-            acc + (&c * c.transpose()) * *w
-        })
-        / total;
+    let mean = points * DVector::from_column_slice(weights) / total;
+    let mut scaled = points.clone();
+    for (mut column, w) in scaled.column_iter_mut().zip(weights) {
+        column -= &mean;
+        column *= w.max(0.0).sqrt();
+    }
+    let cov = &scaled * scaled.transpose() / total;
+    let cov = (&cov + cov.transpose()) * 0.5;
     (mean, cov)
 }
 
@@ -168,31 +164,32 @@ impl Gmm {
         self.means.len()
     }
 
-    /// log w_k + log N(y | μ_k, Σ_k) for every k.
-    fn joint_log(&self, y: &DVector<f64>) -> Vec<f64> {
-        let d = y.len() as f64;
-        (0..self.clusters())
+    /// Responsibilities (rows: the points, the columns of `points`) and the total
+    /// log-likelihood: r_ik ∝ w_k N(y_i | μ_k, Σ_k).
+    fn responsibilities(&self, points: &DMatrix<f64>) -> (Vec<Vec<f64>>, f64) {
+        let (d, n) = points.shape();
+        let constant = d as f64 * (2.0 * std::f64::consts::PI).ln();
+        // joint[k][i] = log w_k + log N(y_i | μ_k, Σ_k).
+        let joint: Vec<Vec<f64>> = (0..self.clusters())
             .map(|k| {
-                let diff = y - &self.means[k];
-                let z = self.lowers[k]
-                    .solve_lower_triangular(&diff)
-                    .unwrap_or_else(|| DVector::from_element(diff.len(), f64::INFINITY));
-                self.log_weights[k]
-                    - 0.5
-                        * (d * (2.0 * std::f64::consts::PI).ln()
-                            + self.log_dets[k]
-                            + z.norm_squared())
+                let mut diff = points.clone();
+                for mut column in diff.column_iter_mut() {
+                    column -= &self.means[k];
+                }
+                let base = self.log_weights[k] - 0.5 * (constant + self.log_dets[k]);
+                if self.lowers[k].solve_lower_triangular_mut(&mut diff) {
+                    diff.column_iter()
+                        .map(|z| base - 0.5 * z.norm_squared())
+                        .collect()
+                } else {
+                    vec![f64::NEG_INFINITY; n]
+                }
             })
-            .collect()
-    }
-
-    /// Responsibilities (rows: points) and the total log-likelihood.
-    fn responsibilities(&self, points: &[DVector<f64>]) -> (Vec<Vec<f64>>, f64) {
+            .collect();
         let mut ll = 0.0;
-        let r = points
-            .iter()
-            .map(|y| {
-                let j = self.joint_log(y);
+        let r = (0..n)
+            .map(|i| {
+                let j: Vec<f64> = joint.iter().map(|row| row[i]).collect();
                 let norm = log_sum_exp(&j);
                 ll += norm;
                 j.iter().map(|v| (v - norm).exp()).collect()
@@ -203,14 +200,13 @@ impl Gmm {
 
     /// EM from `init` (or a random hard assignment into `k` clusters).
     fn em(
-        points: &[DVector<f64>],
+        points: &DMatrix<f64>,
         k: usize,
         init: Option<Gmm>,
         iterations: usize,
         rng: &mut impl Rng,
     ) -> Gmm {
-        let n = points.len();
-        let d = points[0].len();
+        let (d, n) = points.shape();
         let (data_mean, data_cov) = moments(points, &vec![1.0; n]);
         let mut gmm = match init {
             Some(g) if g.clusters() == k => g,
@@ -223,7 +219,7 @@ impl Gmm {
                         if w.iter().sum::<f64>() > 0.0 {
                             moments(points, &w).0
                         } else {
-                            points[rng.random_range(0..n)].clone()
+                            points.column(rng.random_range(0..n)).into_owned()
                         }
                     })
                     .collect();
@@ -368,9 +364,11 @@ impl DynamicsPrior {
         let k = (points.len() / self.settings.min_samples_per_cluster)
             .clamp(2, self.settings.max_clusters)
             .min(points.len().max(1));
+        let points_len = points.len();
+        let points = DMatrix::from_columns(&points);
         let previous = self.gmm.take();
         if previous.as_ref().is_none_or(|g| g.clusters() != k) {
-            self.points_at_init = points.len();
+            self.points_at_init = points_len;
         }
         self.gmm = Some(Gmm::em(
             &points,
@@ -388,7 +386,7 @@ impl DynamicsPrior {
         if points.is_empty() {
             return None;
         }
-        let (r, _) = gmm.responsibilities(points);
+        let (r, _) = gmm.responsibilities(&DMatrix::from_columns(points));
         let k = gmm.clusters();
         let mut w: Vec<f64> = (0..k)
             .map(|c| r.iter().map(|row| row[c]).sum::<f64>() / points.len() as f64)

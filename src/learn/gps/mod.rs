@@ -98,6 +98,13 @@ pub struct GpsSettings {
     /// after which the run stops, keeping what it has, with the error. A failed step keeps
     /// the controller, halves the step multiplier and samples again. Default 3.
     pub max_failed_steps: usize,
+    /// Weight of the actuator-limit penalty (cost per control unit²; 0: none): where the
+    /// controller's mean action under the fitted dynamics leaves its actuator's range, the
+    /// LQG step's cost gains ½·weight·(u − bound)² ([`lqg_kl::add_limit_penalty`]); without
+    /// it the octopus arm's muscle activations (clamped to [0, 1]) sat a third of the time
+    /// outside their range, up to 3 beyond it, and GPS stalled 0.036 m from the target.
+    /// Default 1.
+    pub limit_penalty: f64,
 }
 
 impl Default for GpsSettings {
@@ -127,6 +134,7 @@ impl Default for GpsSettings {
             fit: FitSettings::default(),
             fd_eps: 1e-6,
             max_failed_steps: 3,
+            limit_penalty: 1.0,
         }
     }
 }
@@ -140,8 +148,11 @@ impl GpsSettings {
     /// target after 75 samples; with these it ends within 0.1 m on seeds 0 and 2 of 0 – 2
     /// (at `kl_step` 0.2 on none). Walker: `init = "track"` (the demonstration with a
     /// stabilizing controller NIPS 2014 started it from), `init_var` 0.001 (σ 0.03: at 0.01
-    /// some samples fall; from zero gains or the plan's own law every iteration fell). Every
-    /// other task keeps [`GpsSettings::default`].
+    /// some samples fall; from zero gains or the plan's own law every iteration fell).
+    /// Octopus: 30 iterations and a prior over the last 40 trajectories (with the
+    /// actuator-limit penalty it gets within iLQG's final distance after about 100 samples;
+    /// 20 trajectories were slower to reach it). Every other task keeps
+    /// [`GpsSettings::default`].
     pub fn for_task(task: &str) -> GpsSettings {
         let defaults = GpsSettings::default();
         match task {
@@ -155,6 +166,14 @@ impl GpsSettings {
             "walker" => GpsSettings {
                 init: InitKind::Track,
                 init_var: 0.001,
+                ..defaults
+            },
+            "octopus" => GpsSettings {
+                iterations: 30,
+                gmm: GmmSettings {
+                    max_trajectories: 40,
+                    ..defaults.gmm
+                },
                 ..defaults
             },
             _ => defaults,
@@ -194,6 +213,7 @@ impl GpsSettings {
         non_negative("gps.smoothing", self.smoothing)?;
         positive("gps.fd_eps", self.fd_eps)?;
         count_within("gps.max_failed_steps", self.max_failed_steps, 1, 1_000)?;
+        non_negative("gps.limit_penalty", self.limit_penalty)?;
         if self.prior {
             self.gmm.validate()?;
         }
@@ -284,6 +304,9 @@ pub struct GpsIteration {
     /// The LQG step's error when it failed (the controller was kept: `kl` 0); none when it
     /// stepped.
     pub step_error: Option<String>,
+    /// (Step, actuator) pairs whose mean action the step found out of range and penalized
+    /// (`limit_penalty`; 0 without it).
+    pub limit_penalized: usize,
     /// The planning cost of the updated controller's noise-free rollout.
     pub rollout_cost: f64,
     /// Its final state's distance to the target ([`PlanningTask::target_distance`]; none for
@@ -647,7 +670,14 @@ pub fn train<T: PlanningTask>(
         }
         let fitted = dynamics::fit(&samples, prior.as_ref(), &settings.fit)?;
         // 3. Cost.
-        let cost = quadratize_samples(problem, fd, &states, &ctrls)?;
+        let mut cost = quadratize_samples(problem, fd, &states, &ctrls)?;
+        let penalized = lqg_kl::add_limit_penalty(
+            &mut cost,
+            &controller,
+            &fitted,
+            &model.ctrl_ranges(),
+            settings.limit_penalty,
+        )?;
         // 4. Step size.
         let mut step_error = None;
         let mut improvement = None;
@@ -714,6 +744,7 @@ pub fn train<T: PlanningTask>(
             step_mult,
             converged: outcome.status == LqgKlStatus::Converged,
             step_error: step_error.clone(),
+            limit_penalized: penalized,
             rollout_cost: noise_free.cost,
             distance: task.target_distance(final_state),
             success: task.success(final_state),
