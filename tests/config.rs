@@ -409,3 +409,61 @@ fn a_tasks_tuned_gps_settings_survive_a_partial_gps_table() {
         "the file's table merges over the swimmer's defaults, not the generic ones"
     );
 }
+
+/// The binaries' error report up to its backtrace (present when `RUST_BACKTRACE` is set).
+fn without_backtrace(e: &anyhow::Error) -> String {
+    let report = apprentice::cli::report(e);
+    report
+        .split("\n\nStack backtrace:")
+        .next()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn the_error_report_names_a_bad_setting_once_and_keeps_a_cause_the_message_omits() {
+    let defaults = PlanningConfig::defaults_for(&peg2d());
+    let e = merge_text(
+        &defaults,
+        "[gps]\nlimit_penalty = -1.0\n",
+        Path::new("bad.toml"),
+    )
+    .unwrap_err();
+    let report = without_backtrace(&anyhow::Error::from(e));
+    let first = report.lines().next().unwrap();
+    assert!(
+        first.starts_with("Error: config bad.toml: gps.limit_penalty = -1"),
+        "{report}"
+    );
+    assert_eq!(
+        report.matches("gps.limit_penalty").count(),
+        1,
+        "the cause, already in the message, is not repeated: {report}"
+    );
+    assert!(!report.contains("Caused by"), "{report}");
+    // A context whose message does not contain its cause keeps the cause.
+    let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+    let wrapped = anyhow::Error::from(io).context("reading the dataset");
+    let report = without_backtrace(&wrapped);
+    assert!(
+        report.starts_with("Error: reading the dataset\n\nCaused by:\n    no such file"),
+        "{report}"
+    );
+}
+
+#[test]
+fn the_error_report_indents_a_cause_of_several_lines_and_numbers_several_causes() {
+    let root = std::io::Error::other("parse error 13:\nline 0");
+    let e = anyhow::Error::from(root).context("loading the model");
+    assert_eq!(
+        without_backtrace(&e),
+        "Error: loading the model\n\nCaused by:\n    parse error 13:\n    line 0"
+    );
+    let e = anyhow::Error::from(std::io::Error::other("disk full"))
+        .context("writing demos.npz")
+        .context("saving iteration 3");
+    assert_eq!(
+        without_backtrace(&e),
+        "Error: saving iteration 3\n\nCaused by:\n    0: writing demos.npz\n    1: disk full"
+    );
+}

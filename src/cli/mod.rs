@@ -205,10 +205,9 @@ pub fn stopped(message: String) -> anyhow::Error {
     Interrupted(message).into()
 }
 
-/// A binary's exit: success is 0; an error is printed as `Error: ` and its chain of causes
-/// and exits with 1. An [`Interrupted`] run prints its message only (no backtrace, whatever
-/// `RUST_BACKTRACE` says: nothing failed); any other error keeps anyhow's report, with a
-/// backtrace where `RUST_BACKTRACE` asks for one.
+/// A binary's exit: success is 0; an error is printed by [`report`] and exits with 1. An
+/// [`Interrupted`] run prints its message only (no backtrace, whatever `RUST_BACKTRACE` says:
+/// nothing failed).
 pub fn exit(result: anyhow::Result<()>) -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
@@ -217,8 +216,53 @@ pub fn exit(result: anyhow::Result<()>) -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
         Err(e) => {
-            eprintln!("Error: {e:?}");
+            eprintln!("{}", report(&e));
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// What [`exit`] prints for an error, in anyhow's layout: `Error: ` and the message, then under
+/// `Caused by:` each cause whose message the one before it in the chain does not already
+/// contain (most of this library's errors name their cause in their own message, so the chain
+/// would say it twice), then the backtrace where `RUST_BACKTRACE` (or `RUST_LIB_BACKTRACE`)
+/// asked anyhow to capture one.
+pub fn report(e: &anyhow::Error) -> String {
+    let mut out = format!("Error: {e}");
+    let mut previous = e.to_string();
+    let mut causes = Vec::new();
+    for cause in e.chain().skip(1) {
+        let text = cause.to_string();
+        if !previous.contains(&text) {
+            causes.push(text.clone());
+        }
+        previous = text;
+    }
+    // A cause of several lines keeps them under its first, indented as anyhow does.
+    let indented = |text: &str, first: &str, rest: &str| {
+        let mut lines = text.lines();
+        let mut block = format!("\n{first}{}", lines.next().unwrap_or(""));
+        for line in lines {
+            block.push_str(&format!("\n{rest}{line}"));
+        }
+        block
+    };
+    match causes.as_slice() {
+        [] => {}
+        [one] => {
+            out.push_str("\n\nCaused by:");
+            out.push_str(&indented(one, "    ", "    "));
+        }
+        many => {
+            out.push_str("\n\nCaused by:");
+            for (i, cause) in many.iter().enumerate() {
+                out.push_str(&indented(cause, &format!("    {i}: "), "       "));
+            }
+        }
+    }
+    let backtrace = e.backtrace();
+    if backtrace.status() == std::backtrace::BacktraceStatus::Captured {
+        out.push_str(&format!("\n\nStack backtrace:\n{backtrace}"));
+    }
+    out
 }
