@@ -401,6 +401,10 @@ fn the_limit_penalty_pulls_mean_actions_back_into_their_range() {
         Err(LqgKlError::NonFinite(_))
     ));
     assert!(matches!(
+        add_limit_penalty(&mut same, &free, &d, &ranges, -1.0),
+        Err(LqgKlError::Settings(_))
+    ));
+    assert!(matches!(
         add_limit_penalty(&mut same, &free, &d, &[None, None], 1.0),
         Err(LqgKlError::Dimension(_))
     ));

@@ -354,7 +354,8 @@ pub fn expected_cost(
 /// control unit² (0 adds nothing). `ranges[j]` is `None` for an unbounded actuator.
 ///
 /// Errors: [`LqgKlError::Dimension`] when `ranges` or the cost does not fit the dynamics;
-/// [`LqgKlError::NonFinite`] for a negative or non-finite weight.
+/// [`LqgKlError::NonFinite`] for a non-finite weight, [`LqgKlError::Settings`] for a
+/// negative one.
 pub fn add_limit_penalty(
     cost: &mut QuadraticCost,
     controller: &GaussianController,
@@ -363,9 +364,14 @@ pub fn add_limit_penalty(
     weight: f64,
 ) -> Result<usize, LqgKlError> {
     let (dx, du) = (dynamics.dx, dynamics.du);
-    if !(weight.is_finite() && weight >= 0.0) {
+    if !weight.is_finite() {
         return Err(LqgKlError::NonFinite(format!(
-            "actuator-limit penalty weight {weight} (expected finite and ≥ 0)"
+            "the actuator-limit penalty weight ({weight})"
+        )));
+    }
+    if weight < 0.0 {
+        return Err(LqgKlError::Settings(format!(
+            "actuator-limit penalty weight {weight} (expected ≥ 0)"
         )));
     }
     if ranges.len() != du || cost.hessian.len() != controller.steps() {

@@ -614,6 +614,7 @@ pub fn train<T: PlanningTask>(
         ..FdSettings::default()
     };
     let mut data = Data::new(model)?;
+    let ranges = model.ctrl_ranges();
     let mut step_mult = 1.0;
     let mut eta = 1.0;
     // The last iteration's fit, and its cost and controller when it stepped (the step-size
@@ -675,7 +676,7 @@ pub fn train<T: PlanningTask>(
             &mut cost,
             &controller,
             &fitted,
-            &model.ctrl_ranges(),
+            &ranges,
             settings.limit_penalty,
         )?;
         // 4. Step size.
