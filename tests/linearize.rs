@@ -632,3 +632,99 @@ fn rk4_residual_jacobians_do_not_read_another_runs_kinematics() {
         }
     }
 }
+
+/// A two-link arm with a filtered actuator (an activation state) and a limited motor, in
+/// contact with the floor, for [`kinematic_residual_jacobians_equal_the_linearization_bit_for_bit`].
+const FILTER_ARM: &str = r#"
+<mujoco>
+  <option timestep="0.01" integrator="INTEGRATOR"/>
+  <worldbody>
+    <geom type="plane" size="2 2 0.1"/>
+    <body pos="0 0 0.3">
+      <joint name="a" type="hinge" axis="0 1 0" limited="true" range="-2 2" damping="0.5"/>
+      <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03"/>
+      <body pos="0.3 0 0">
+        <joint name="b" type="hinge" axis="0 1 0" limited="true" range="-2 2" damping="0.5"/>
+        <geom type="capsule" fromto="0 0 0 0.3 0 0" size="0.03"/>
+        <site name="tip" pos="0.3 0 0"/>
+      </body>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="b" gear="2" ctrllimited="true" ctrlrange="-1 1"/>
+    <general joint="a" dyntype="filter" dynprm="0.05" gainprm="5" ctrllimited="true" ctrlrange="-1 1"/>
+  </actuator>
+</mujoco>"#;
+
+#[test]
+fn kinematic_residual_jacobians_equal_the_linearization_bit_for_bit() {
+    // GPS quadratizes its cost with kinematics-only passes instead of linearized steps: the
+    // residual's value and Jacobians must be the step linearization's exactly, for both
+    // integrators, one-sided and centered, a control at its upper bound (differenced
+    // downward) and one inside its range, an activation state, and the arm touching the
+    // floor.
+    for integrator in ["Euler", "RK4"] {
+        let model = Model::from_xml_str(&FILTER_ARM.replace("INTEGRATOR", integrator)).unwrap();
+        let tip = model.site_id("tip").unwrap();
+        let f = move |_m: &Model, d: &Data, out: &mut [f64]| {
+            let p = d.site_pos(tip).unwrap();
+            out[..3].copy_from_slice(&p);
+            out[3] = d.ctrl()[1] * d.qvel()[1] + d.act()[0] * p[2];
+            out[4] = d.ctrl()[0] * d.ctrl()[0];
+        };
+        let residual = FnResidual::kinematic(5, f);
+        let mut data = Data::new(&model).unwrap();
+        data.qpos_mut().copy_from_slice(&[1.2, 0.4]);
+        data.qvel_mut().copy_from_slice(&[0.3, -0.7]);
+        data.act_mut()[0] = 0.25;
+        data.forward(&model).unwrap();
+        let state = data.state();
+        let ctrl = [1.0, 0.3];
+        for centered in [false, true] {
+            let settings = FdSettings {
+                centered,
+                ..FdSettings::default()
+            };
+            let mut lin = Linearizer::new(&model, settings).unwrap();
+            let mut full = Linearization::new(&model, 5);
+            lin.linearize(&model, &state, &ctrl, &residual, &mut full)
+                .unwrap();
+            let (mut rx, mut ru, mut r) = (vec![0.0; 5 * 5], vec![0.0; 5 * 2], vec![0.0; 5]);
+            lin.kinematic_residual_jacobians(
+                &model, &state, &ctrl, &residual, &mut rx, &mut ru, &mut r,
+            )
+            .unwrap();
+            let case = format!("{integrator}, centered {centered}");
+            assert_eq!(r, full.residual, "{case}: value");
+            assert_eq!(rx, full.rx, "{case}: rx");
+            assert_eq!(ru, full.ru, "{case}: ru");
+            // And they are derivatives: d out[4] / d ctrl[0] = 2 ctrl[0] (the motor at its
+            // upper bound, differenced downward: 2 − eps), d out[3] / d qvel[1] = ctrl[1].
+            assert!((ru[4 * 2] - 2.0).abs() < 1e-5, "{case}: {}", ru[8]);
+            assert!((rx[3 * 5 + 3] - 0.3).abs() < 1e-8, "{case}: {}", rx[18]);
+        }
+    }
+    // A residual that reads more than the kinematics is refused, not differenced wrongly.
+    let model = Model::from_xml_str(&FILTER_ARM.replace("INTEGRATOR", "Euler")).unwrap();
+    let data = Data::new(&model).unwrap();
+    let mut lin = Linearizer::new(&model, FdSettings::default()).unwrap();
+    let reads_qacc = FnResidual::new(1, |_m: &Model, d: &Data, out: &mut [f64]| {
+        out[0] = d.qacc()[0]
+    });
+    let (mut rx, mut ru, mut r) = (vec![0.0; 5], vec![0.0; 2], vec![0.0; 1]);
+    let err = lin
+        .kinematic_residual_jacobians(
+            &model,
+            &data.state(),
+            &[0.0, 0.0],
+            &reads_qacc,
+            &mut rx,
+            &mut ru,
+            &mut r,
+        )
+        .unwrap_err();
+    assert!(
+        matches!(err, apprentice::sim::SimError::InvalidArgument(_)),
+        "{err}"
+    );
+}

@@ -177,7 +177,7 @@ fn the_sample_cost_quadratization_reproduces_the_cost_at_the_samples() {
     use apprentice::task::pendulum::Pendulum;
     let model = Model::from_xml_path(apprentice::models::path("pendulum")).unwrap();
     let task = Pendulum::new(model).unwrap();
-    let mut problem = task.problem().unwrap();
+    let problem = task.problem().unwrap();
     let steps = 15;
     // Two sampled trajectories under different constant torques.
     let (mut states, mut ctrls) = (Vec::new(), Vec::new());
@@ -196,8 +196,8 @@ fn the_sample_cost_quadratization_reproduces_the_cost_at_the_samples() {
         ctrls.push(us);
     }
     let fd = FdSettings::default();
-    let one = quadratize_samples(&mut problem, fd, &states[..1], &ctrls[..1]).unwrap();
-    let both = quadratize_samples(&mut problem, fd, &states, &ctrls).unwrap();
+    let one = quadratize_samples(&problem, fd, &states[..1], &ctrls[..1]).unwrap();
+    let both = quadratize_samples(&problem, fd, &states, &ctrls).unwrap();
     // The cost of sample 0 at its own points, from the residuals.
     let mut lin = Linearizer::new(problem.model, fd).unwrap();
     let mut running = Linearization::new(problem.model, problem.running_residual.dim());
@@ -241,14 +241,14 @@ fn the_sample_cost_quadratization_reproduces_the_cost_at_the_samples() {
         );
     }
     // Averaging: the mean of the two single-sample quadratics.
-    let other = quadratize_samples(&mut problem, fd, &states[1..], &ctrls[1..]).unwrap();
+    let other = quadratize_samples(&problem, fd, &states[1..], &ctrls[1..]).unwrap();
     for t in 0..steps {
         let mean = (&one.hessian[t] + &other.hessian[t]) * 0.5;
         assert!((&both.hessian[t] - mean).norm() < 1e-12);
         assert!((both.constant[t] - 0.5 * (one.constant[t] + other.constant[t])).abs() < 1e-9);
     }
     // Ragged samples are refused.
-    assert!(quadratize_samples(&mut problem, fd, &states, &ctrls[..1]).is_err());
+    assert!(quadratize_samples(&problem, fd, &states, &ctrls[..1]).is_err());
 }
 
 /// An unstable system (x' = 1.3 x per step on both coordinates, 100 steps) under a weak,

@@ -30,6 +30,7 @@
 //! ```
 
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use super::dynamics::LinearGaussianDynamics;
 
@@ -866,12 +867,11 @@ pub fn quadratize_samples<
     R: crate::sim::linearize::Residual,
     RT: crate::sim::linearize::Residual,
 >(
-    problem: &mut crate::control::problem::Problem<'_, R, RT>,
+    problem: &crate::control::problem::Problem<'_, R, RT>,
     fd: crate::sim::linearize::FdSettings,
     states: &[Vec<crate::sim::State>],
     ctrls: &[Vec<f64>],
 ) -> Result<QuadraticCost, LqgKlError> {
-    use crate::sim::linearize::{Linearization, Linearizer};
     let model = problem.model;
     let s = model.sizes();
     if s.nq != s.nv {
@@ -894,88 +894,182 @@ pub fn quadratize_samples<
         )));
     }
     let nz = nx + nu;
+    let weight = 1.0 / states.len() as f64;
+    // Every (sample, step) knot's weighted terms on whichever worker is free (each worker
+    // with its own linearizer and term buffers), then summed in sample order: the same
+    // numbers on any thread count.
+    let knots: Vec<(usize, usize)> = (0..states.len())
+        .flat_map(|i| (0..steps).map(move |t| (i, t)))
+        .collect();
+    let terms: Vec<(DMatrix<f64>, DVector<f64>, f64)> = knots
+        .par_iter()
+        .map_init(
+            || KnotWorkspace::new(problem, fd),
+            |workspace, &(i, t)| {
+                let workspace = workspace.as_mut().map_err(|e| LqgKlError::Sim(e.clone()))?;
+                workspace.terms(problem, &states[i], &ctrls[i], t, weight)
+            },
+        )
+        .collect::<Result<_, LqgKlError>>()?;
     let mut out = QuadraticCost {
         hessian: vec![DMatrix::zeros(nz, nz); steps],
         gradient: vec![DVector::zeros(nz); steps],
         constant: vec![0.0; steps],
     };
-    let mut linearizer = Linearizer::new(model, fd)?;
-    let mut running = Linearization::new(model, problem.running_residual.dim());
-    let mut terminal = Linearization::new(model, problem.terminal_residual.dim());
-    let (mut lx, mut lu) = (vec![0.0; nx], vec![0.0; nu]);
-    let (mut lxx, mut luu, mut lux) = (vec![0.0; nx * nx], vec![0.0; nu * nu], vec![0.0; nu * nx]);
-    let weight = 1.0 / states.len() as f64;
-    for (xs, us) in states.iter().zip(ctrls) {
-        for t in 0..steps {
-            let u = &us[t * nu..(t + 1) * nu];
-            linearizer.linearize(model, &xs[t], u, &problem.running_residual, &mut running)?;
-            let mut value = problem.running.quadratize(
-                &running.residual,
-                &running.rx,
-                &running.ru,
-                nx,
-                nu,
-                &mut lx,
-                &mut lu,
-                &mut lxx,
-                &mut luu,
-                &mut lux,
-            );
-            let mut h = DMatrix::zeros(nz, nz);
-            let mut g = DVector::zeros(nz);
-            for i in 0..nx {
-                g[i] = lx[i];
-                for j in 0..nx {
-                    h[(i, j)] = lxx[i * nx + j];
-                }
-            }
-            for a in 0..nu {
-                g[nx + a] = lu[a];
-                for b in 0..nu {
-                    h[(nx + a, nx + b)] = luu[a * nu + b];
-                }
-                for j in 0..nx {
-                    h[(nx + a, j)] = lux[a * nx + j];
-                    h[(j, nx + a)] = lux[a * nx + j];
-                }
-            }
-            if t + 1 == steps {
-                linearizer.linearize(
-                    model,
-                    &xs[t],
-                    u,
-                    &problem.terminal_residual,
-                    &mut terminal,
-                )?;
-                value += problem.terminal.quadratize(
-                    &terminal.residual,
-                    &terminal.rx,
-                    &[],
-                    nx,
-                    0,
-                    &mut lx,
-                    &mut [],
-                    &mut lxx,
-                    &mut [],
-                    &mut [],
-                );
-                for i in 0..nx {
-                    g[i] += lx[i];
-                    for j in 0..nx {
-                        h[(i, j)] += lxx[i * nx + j];
-                    }
-                }
-            }
-            let x = &xs[t];
-            let z = DVector::from_iterator(
-                nz,
-                x.qpos.iter().chain(&x.qvel).chain(&x.act).chain(u).copied(),
-            );
-            let hz = &h * &z;
-            out.constant[t] += weight * (value - g.dot(&z) + 0.5 * z.dot(&hz));
-            out.gradient[t] += (&g - &hz) * weight;
-            out.hessian[t] += &h * weight;
-        }
+    for (&(_, t), (h, g, c)) in knots.iter().zip(&terms) {
+        out.constant[t] += c;
+        out.gradient[t] += g;
+        out.hessian[t] += h;
     }
     Ok(out)
+}
+
+/// A worker's buffers for [`quadratize_samples`].
+struct KnotWorkspace {
+    linearizer: crate::sim::linearize::Linearizer,
+    running: crate::sim::linearize::Linearization,
+    terminal: crate::sim::linearize::Linearization,
+    running_terms: crate::control::cost::Terms,
+    terminal_terms: crate::control::cost::Terms,
+    lx: Vec<f64>,
+    lu: Vec<f64>,
+    lxx: Vec<f64>,
+    luu: Vec<f64>,
+    lux: Vec<f64>,
+}
+
+impl KnotWorkspace {
+    fn new<R: crate::sim::linearize::Residual, RT: crate::sim::linearize::Residual>(
+        problem: &crate::control::problem::Problem<'_, R, RT>,
+        fd: crate::sim::linearize::FdSettings,
+    ) -> Result<KnotWorkspace, crate::sim::SimError> {
+        use crate::sim::linearize::{Linearization, Linearizer};
+        let model = problem.model;
+        let s = model.sizes();
+        let (nx, nu) = (s.nx(), s.nu);
+        Ok(KnotWorkspace {
+            linearizer: Linearizer::new(model, fd)?,
+            running: Linearization::new(model, problem.running_residual.dim()),
+            terminal: Linearization::new(model, problem.terminal_residual.dim()),
+            running_terms: problem.running.clone(),
+            terminal_terms: problem.terminal.clone(),
+            lx: vec![0.0; nx],
+            lu: vec![0.0; nu],
+            lxx: vec![0.0; nx * nx],
+            luu: vec![0.0; nu * nu],
+            lux: vec![0.0; nu * nx],
+        })
+    }
+
+    /// The residual's value and Jacobians at (`x`, `u`) into `self.terminal` (`terminal`) or
+    /// `self.running`: from kinematics-only passes for a kinematic residual (the same numbers
+    /// as a step's linearization without its A and B), else from the linearized step.
+    fn residual_jacobians<R: crate::sim::linearize::Residual>(
+        &mut self,
+        model: &crate::sim::Model,
+        x: &crate::sim::State,
+        u: &[f64],
+        residual: &R,
+        terminal: bool,
+    ) -> Result<(), crate::sim::SimError> {
+        let out = if terminal {
+            &mut self.terminal
+        } else {
+            &mut self.running
+        };
+        if residual.kinematic() {
+            self.linearizer.kinematic_residual_jacobians(
+                model,
+                x,
+                u,
+                residual,
+                &mut out.rx,
+                &mut out.ru,
+                &mut out.residual,
+            )
+        } else {
+            self.linearizer.linearize(model, x, u, residual, out)
+        }
+    }
+
+    /// Step `t` of one sample (`xs`, `us`: its states and T × nu controls), weighted:
+    /// (`weight·C`, `weight·c`, `weight·c0`); the last step adds the terminal cost.
+    fn terms<R: crate::sim::linearize::Residual, RT: crate::sim::linearize::Residual>(
+        &mut self,
+        problem: &crate::control::problem::Problem<'_, R, RT>,
+        xs: &[crate::sim::State],
+        us: &[f64],
+        t: usize,
+        weight: f64,
+    ) -> Result<(DMatrix<f64>, DVector<f64>, f64), LqgKlError> {
+        let model = problem.model;
+        let s = model.sizes();
+        let (nx, nu) = (s.nx(), s.nu);
+        let nz = nx + nu;
+        let w = self;
+        let u = &us[t * nu..(t + 1) * nu];
+        w.residual_jacobians(model, &xs[t], u, &problem.running_residual, false)?;
+        let mut value = w.running_terms.quadratize(
+            &w.running.residual,
+            &w.running.rx,
+            &w.running.ru,
+            nx,
+            nu,
+            &mut w.lx,
+            &mut w.lu,
+            &mut w.lxx,
+            &mut w.luu,
+            &mut w.lux,
+        );
+        let mut h = DMatrix::zeros(nz, nz);
+        let mut g = DVector::zeros(nz);
+        for i in 0..nx {
+            g[i] = w.lx[i];
+            for j in 0..nx {
+                h[(i, j)] = w.lxx[i * nx + j];
+            }
+        }
+        for a in 0..nu {
+            g[nx + a] = w.lu[a];
+            for b in 0..nu {
+                h[(nx + a, nx + b)] = w.luu[a * nu + b];
+            }
+            for j in 0..nx {
+                h[(nx + a, j)] = w.lux[a * nx + j];
+                h[(j, nx + a)] = w.lux[a * nx + j];
+            }
+        }
+        if t + 1 == xs.len() {
+            w.residual_jacobians(model, &xs[t], u, &problem.terminal_residual, true)?;
+            value += w.terminal_terms.quadratize(
+                &w.terminal.residual,
+                &w.terminal.rx,
+                &[],
+                nx,
+                0,
+                &mut w.lx,
+                &mut [],
+                &mut w.lxx,
+                &mut [],
+                &mut [],
+            );
+            for i in 0..nx {
+                g[i] += w.lx[i];
+                for j in 0..nx {
+                    h[(i, j)] += w.lxx[i * nx + j];
+                }
+            }
+        }
+        let x = &xs[t];
+        let z = DVector::from_iterator(
+            nz,
+            x.qpos.iter().chain(&x.qvel).chain(&x.act).chain(u).copied(),
+        );
+        let hz = &h * &z;
+        Ok((
+            &h * weight,
+            (&g - &hz) * weight,
+            weight * (value - g.dot(&z) + 0.5 * z.dot(&hz)),
+        ))
+    }
 }

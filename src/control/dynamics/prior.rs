@@ -19,6 +19,7 @@ use std::collections::VecDeque;
 
 use nalgebra::{DMatrix, DVector};
 use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
 
 use super::{DynamicsError, Samples};
 
@@ -170,7 +171,9 @@ impl Gmm {
         let (d, n) = points.shape();
         let constant = d as f64 * (2.0 * std::f64::consts::PI).ln();
         // joint[k][i] = log w_k + log N(y_i | μ_k, Σ_k).
+        // (The clusters on the rayon pool: each one's numbers are computed as alone.)
         let joint: Vec<Vec<f64>> = (0..self.clusters())
+            .into_par_iter()
             .map(|k| {
                 let mut diff = points.clone();
                 for mut column in diff.column_iter_mut() {

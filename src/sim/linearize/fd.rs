@@ -227,6 +227,129 @@ impl Linearizer {
         result
     }
 
+    /// The Jacobians of a [`Residual::kinematic`] residual alone at `state` under `ctrl`,
+    /// without the dynamics: `rx` (nr × nx) and `ru` (nr × nu), row-major, and the value `r`
+    /// (nr). The perturbations, the rule at a control bound and the difference quotients are
+    /// those of [`Linearizer::linearize`], so these equal its `rx`, `ru` and `residual` bit for
+    /// bit wherever it does not group independent trees ([`FdSettings::separate_trees`]; where
+    /// it does, its `rx` differs from these by rounding). Each perturbed state costs one
+    /// kinematics-only pass (a perturbed control none), not a step: a cost quadratized around
+    /// many states (guided policy search's samples) needs no A or B.
+    ///
+    /// Errors: [`SimError::InvalidArgument`] for a residual that is not kinematic;
+    /// [`SimError::Dimension`] / [`SimError::NonFinite`] for a bad state, control or buffer;
+    /// [`SimError::Engine`] for an engine error (the workspace resets itself).
+    #[allow(clippy::too_many_arguments)]
+    pub fn kinematic_residual_jacobians<R: Residual + ?Sized>(
+        &mut self,
+        model: &Model,
+        state: &State,
+        ctrl: &[f64],
+        residual: &R,
+        rx: &mut [f64],
+        ru: &mut [f64],
+        r: &mut [f64],
+    ) -> SimResult<()> {
+        if !residual.kinematic() {
+            return Err(SimError::InvalidArgument(
+                "kinematic_residual_jacobians needs a residual that declares itself kinematic \
+                 (Residual::kinematic); linearize any other"
+                    .into(),
+            ));
+        }
+        self.data.ensure_ready(model)?;
+        state.check_sizes(self.data.sizes())?;
+        state.check_finite()?;
+        check_len("ctrl", model.nu(), ctrl.len())?;
+        check_finite("ctrl", ctrl)?;
+        let s = model.sizes();
+        let (nv, na, nu, nx) = (s.nv, s.na, s.nu, s.nx());
+        let nr = residual.dim();
+        check_len("residual", nr, r.len())?;
+        check_len("residual state jacobian", nr * nx, rx.len())?;
+        check_len("residual control jacobian", nr * nu, ru.len())?;
+        self.resize_residual(nr);
+        self.nominal.copy_from(state);
+        self.nominal.ctrl.copy_from_slice(ctrl);
+        let (eps, centered) = (self.settings.eps, self.settings.centered);
+        let result = (|| -> SimResult<()> {
+            self.data.restore_state_unchecked(&self.nominal);
+            self.data.kinematics_unchecked(model)?;
+            residual.eval(model, &self.data, r);
+            // Controls (the kinematics do not depend on them), with linearize's bound rule.
+            for j in 0..nu {
+                let u = self.nominal.ctrl[j];
+                let (room_up, room_down) = match self.ctrl_ranges[j] {
+                    Some((lo, hi)) => (u + eps <= hi, u - eps >= lo),
+                    None => (true, true),
+                };
+                let both = centered && room_up && room_down;
+                let h = if !room_up && room_down { -eps } else { eps };
+                self.data.ctrl_mut()[j] = u + h;
+                residual.eval(model, &self.data, &mut self.plus.residual);
+                let (reference, span) = if both {
+                    self.data.ctrl_mut()[j] = u + -h;
+                    residual.eval(model, &self.data, &mut self.minus.residual);
+                    (&self.minus.residual[..], 2.0 * h)
+                } else {
+                    (&*r, h)
+                };
+                self.data.ctrl_mut()[j] = u;
+                let inv = 1.0 / span;
+                for i in 0..nr {
+                    ru[i * nu + j] = (self.plus.residual[i] - reference[i]) * inv;
+                }
+            }
+            // Activations, velocities, positions, in linearize's order.
+            let columns = (0..na)
+                .map(|j| (Perturb::Act(j), 2 * nv + j))
+                .chain((0..nv).map(|j| (Perturb::Qvel(j), nv + j)))
+                .chain((0..nv).map(|j| (Perturb::Qpos(j), j)));
+            for (perturb, col) in columns {
+                for (sign, plus) in [(1.0, true), (-1.0, false)] {
+                    if !plus && !centered {
+                        break;
+                    }
+                    let h = sign * eps;
+                    self.data.restore_state_unchecked(&self.nominal);
+                    match perturb {
+                        Perturb::Act(j) => self.data.act_mut()[j] += h,
+                        Perturb::Qvel(j) => self.data.qvel_mut()[j] += h,
+                        Perturb::Qpos(j) => {
+                            self.dq.fill(0.0);
+                            self.dq[j] = h;
+                            model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
+                        }
+                        _ => unreachable!("only single coordinates are perturbed here"),
+                    }
+                    // A moved configuration needs its kinematics; after a position column
+                    // the nominal ones are recomputed (bit for bit) for the next.
+                    self.data.kinematics_unchecked(model)?;
+                    let out = if plus {
+                        &mut self.plus.residual
+                    } else {
+                        &mut self.minus.residual
+                    };
+                    residual.eval(model, &self.data, out);
+                }
+                let (reference, span) = if centered {
+                    (&self.minus.residual[..], 2.0 * eps)
+                } else {
+                    (&*r, eps)
+                };
+                let inv = 1.0 / span;
+                for i in 0..nr {
+                    rx[i * nx + col] = (self.plus.residual[i] - reference[i]) * inv;
+                }
+            }
+            Ok(())
+        })();
+        if let Err(SimError::Engine { .. }) = &result {
+            let _ = self.data.reset(model);
+        }
+        result
+    }
+
     /// Linearizes the control step at `state` under control `ctrl` (nu; it replaces
     /// `state.ctrl`), writing A, B, the residual Jacobians and the unperturbed next state into
     /// `out` (make it with [`Linearization::new`] for this model and residual).
