@@ -157,14 +157,12 @@ impl Linearizer {
         state.check_sizes(self.data.sizes())?;
         state.check_finite()?;
         let s = model.sizes();
-        let (nv, nx) = (s.nv, s.nx());
+        let nx = s.nx();
         let nr = residual.dim();
         check_len("residual", nr, r.len())?;
         check_len("residual jacobian", nr * nx, rx.len())?;
         self.resize_residual(nr);
         self.nominal.copy_from(state);
-        let eps = self.settings.eps;
-        let centered = self.settings.centered;
         // A kinematic residual needs only the kinematics at each perturbed state.
         let kinematic = residual.kinematic();
         self.warm_from_solution = solution_warm_starts(model);
@@ -182,44 +180,7 @@ impl Linearizer {
                     .qacc_warmstart
                     .copy_from_slice(self.data.qacc());
             }
-            for col in 0..nx {
-                for (sign, slot) in [(1.0, 0), (-1.0, 1)] {
-                    if slot == 1 && !centered {
-                        break;
-                    }
-                    self.data.restore_state_unchecked(&self.nominal);
-                    let h = sign * eps;
-                    if col < nv {
-                        self.dq.fill(0.0);
-                        self.dq[col] = h;
-                        model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
-                    } else if col < 2 * nv {
-                        self.data.qvel_mut()[col - nv] += h;
-                    } else {
-                        self.data.act_mut()[col - 2 * nv] += h;
-                    }
-                    if kinematic {
-                        self.data.kinematics_unchecked(model)?;
-                    } else {
-                        self.data.forward(model)?;
-                    }
-                    let out = if slot == 0 {
-                        &mut self.plus.residual
-                    } else {
-                        &mut self.minus.residual
-                    };
-                    residual.eval(model, &self.data, out);
-                }
-                let (reference, span) = if centered {
-                    (&self.minus.residual[..], 2.0 * eps)
-                } else {
-                    (&*r, eps)
-                };
-                for i in 0..nr {
-                    rx[i * nx + col] = (self.plus.residual[i] - reference[i]) / span;
-                }
-            }
-            Ok(())
+            self.state_columns(model, residual, !kinematic, Quotient::Divide, rx, r)
         })();
         if let Err(SimError::Engine { .. }) = &result {
             let _ = self.data.reset(model);
@@ -263,7 +224,7 @@ impl Linearizer {
         check_len("ctrl", model.nu(), ctrl.len())?;
         check_finite("ctrl", ctrl)?;
         let s = model.sizes();
-        let (nv, na, nu, nx) = (s.nv, s.na, s.nu, s.nx());
+        let (nu, nx) = (s.nu, s.nx());
         let nr = residual.dim();
         check_len("residual", nr, r.len())?;
         check_len("residual state jacobian", nr * nx, rx.len())?;
@@ -300,54 +261,81 @@ impl Linearizer {
                     ru[i * nu + j] = (self.plus.residual[i] - reference[i]) * inv;
                 }
             }
-            // Activations, velocities, positions, in linearize's order.
-            let columns = (0..na)
-                .map(|j| (Perturb::Act(j), 2 * nv + j))
-                .chain((0..nv).map(|j| (Perturb::Qvel(j), nv + j)))
-                .chain((0..nv).map(|j| (Perturb::Qpos(j), j)));
-            for (perturb, col) in columns {
-                for (sign, plus) in [(1.0, true), (-1.0, false)] {
-                    if !plus && !centered {
-                        break;
-                    }
-                    let h = sign * eps;
-                    self.data.restore_state_unchecked(&self.nominal);
-                    match perturb {
-                        Perturb::Act(j) => self.data.act_mut()[j] += h,
-                        Perturb::Qvel(j) => self.data.qvel_mut()[j] += h,
-                        Perturb::Qpos(j) => {
-                            self.dq.fill(0.0);
-                            self.dq[j] = h;
-                            model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
-                        }
-                        _ => unreachable!("only single coordinates are perturbed here"),
-                    }
-                    // A moved configuration needs its kinematics; after a position column
-                    // the nominal ones are recomputed (bit for bit) for the next.
-                    self.data.kinematics_unchecked(model)?;
-                    let out = if plus {
-                        &mut self.plus.residual
-                    } else {
-                        &mut self.minus.residual
-                    };
-                    residual.eval(model, &self.data, out);
-                }
-                let (reference, span) = if centered {
-                    (&self.minus.residual[..], 2.0 * eps)
-                } else {
-                    (&*r, eps)
-                };
-                let inv = 1.0 / span;
-                for i in 0..nr {
-                    rx[i * nx + col] = (self.plus.residual[i] - reference[i]) * inv;
-                }
-            }
-            Ok(())
+            // Positions, velocities, activations, each from its own kinematics-only passes.
+            self.state_columns(model, residual, false, Quotient::MultiplyInverse, rx, r)
         })();
         if let Err(SimError::Engine { .. }) = &result {
             let _ = self.data.reset(model);
         }
         result
+    }
+
+    /// The state columns of a residual's Jacobian at `self.nominal` into `rx` (nr × nx,
+    /// row-major): each tangent direction perturbed by ±eps (one-sided against `r`, the
+    /// nominal value, or centered), the residual read after a forward pass (`forward`) or a
+    /// kinematics-only one, the difference divided by the span or multiplied by its inverse
+    /// (`quotient`: the two callers' rounding, each kept as its results were measured).
+    fn state_columns<R: Residual + ?Sized>(
+        &mut self,
+        model: &Model,
+        residual: &R,
+        forward: bool,
+        quotient: Quotient,
+        rx: &mut [f64],
+        r: &[f64],
+    ) -> SimResult<()> {
+        let s = model.sizes();
+        let (nv, nx) = (s.nv, s.nx());
+        let (eps, centered) = (self.settings.eps, self.settings.centered);
+        for col in 0..nx {
+            for (sign, plus) in [(1.0, true), (-1.0, false)] {
+                if !plus && !centered {
+                    break;
+                }
+                self.data.restore_state_unchecked(&self.nominal);
+                let h = sign * eps;
+                if col < nv {
+                    self.dq.fill(0.0);
+                    self.dq[col] = h;
+                    model.integrate_pos(self.data.qpos_mut(), &self.dq, 1.0)?;
+                } else if col < 2 * nv {
+                    self.data.qvel_mut()[col - nv] += h;
+                } else {
+                    self.data.act_mut()[col - 2 * nv] += h;
+                }
+                if forward {
+                    self.data.forward(model)?;
+                } else {
+                    self.data.kinematics_unchecked(model)?;
+                }
+                let out = if plus {
+                    &mut self.plus.residual
+                } else {
+                    &mut self.minus.residual
+                };
+                residual.eval(model, &self.data, out);
+            }
+            let (reference, span) = if centered {
+                (&self.minus.residual[..], 2.0 * eps)
+            } else {
+                (r, eps)
+            };
+            let nr = reference.len();
+            match quotient {
+                Quotient::Divide => {
+                    for i in 0..nr {
+                        rx[i * nx + col] = (self.plus.residual[i] - reference[i]) / span;
+                    }
+                }
+                Quotient::MultiplyInverse => {
+                    let inv = 1.0 / span;
+                    for i in 0..nr {
+                        rx[i * nx + col] = (self.plus.residual[i] - reference[i]) * inv;
+                    }
+                }
+            }
+        }
+        Ok(())
     }
 
     /// Linearizes the control step at `state` under control `ctrl` (nu; it replaces
@@ -729,6 +717,15 @@ impl Linearizer {
 /// peg3d's plans lost insertions, so it keeps the knot's warm start.
 fn solution_warm_starts(model: &Model) -> bool {
     engine::SOLVER_STEPS_FROM_WARM_START && model.integrator() != Integrator::Rk4
+}
+
+/// How a difference becomes a quotient (two roundings of the same number).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quotient {
+    /// `(r⁺ − r_ref) / span`.
+    Divide,
+    /// `(r⁺ − r_ref) · (1 / span)`, as [`Linearizer::linearize`]'s columns.
+    MultiplyInverse,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
