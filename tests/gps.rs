@@ -95,6 +95,24 @@ fn the_plan_mpc_and_track_inits_start_from_the_true_models_controllers() {
 }
 
 #[test]
+fn the_pegs_lqr_start_inserts_peg3d_on_a_seed_zero_gains_missed() {
+    // From zero gains, seed 1 ended 0.35 m from the hole floor after 15 iterations (the peg
+    // beside the opening); peg3d's own defaults start from cbfinn/gps's init_lqr (final weight
+    // 50) and insert on every seed of 0 – 4, first in after 20 – 30 samples on both engines.
+    let model = Model::from_xml_path(apprentice::models::path("peg3d")).unwrap();
+    let task = Peg::new(PegKind::Arm3d, model).unwrap();
+    let settings = GpsSettings {
+        iterations: 8,
+        ..GpsSettings::for_task("peg3d")
+    };
+    assert_eq!(settings.init, InitKind::Lqr);
+    let run = train(&task, &settings, 1, |_| std::ops::ControlFlow::Continue(())).unwrap();
+    let last = run.history.last().unwrap();
+    assert!(last.success, "{last:?}");
+    assert!(last.distance.unwrap() < 0.02, "{last:?}");
+}
+
+#[test]
 fn gps_inserts_the_peg_on_peg3d() {
     // Before the RK4 fix in the linearizer, the cost's quadratization on this RK4 model was off
     // by orders of magnitude and GPS never moved the peg.

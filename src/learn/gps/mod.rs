@@ -151,8 +151,11 @@ impl GpsSettings {
     /// some samples fall; from zero gains or the plan's own law every iteration fell).
     /// Octopus: 30 iterations and a prior over the last 40 trajectories (with the
     /// actuator-limit penalty it gets within iLQG's final distance after about 100 samples;
-    /// 20 trajectories were slower to reach it). Every other task keeps
-    /// [`GpsSettings::default`].
+    /// 20 trajectories were slower to reach it). Peg2d and peg3d: `init = "lqr"` with
+    /// `init_final_weight` 50 (cbfinn/gps's MuJoCo peg examples start from `init_lqr`, final
+    /// weight 50 in its BADMM and MDGPS ones): over seeds 0 – 4 at 5 samples an iteration both
+    /// insert on all five, against 3 and 1 of 5 from zero gains, whose peg3d runs stopped beside
+    /// the hole. Every other task keeps [`GpsSettings::default`].
     pub fn for_task(task: &str) -> GpsSettings {
         let defaults = GpsSettings::default();
         match task {
@@ -174,6 +177,11 @@ impl GpsSettings {
                     max_trajectories: 40,
                     ..defaults.gmm
                 },
+                ..defaults
+            },
+            "peg2d" | "peg3d" => GpsSettings {
+                init: InitKind::Lqr,
+                init_final_weight: 50.0,
                 ..defaults
             },
             _ => defaults,
