@@ -398,8 +398,12 @@ fn a_tasks_tuned_gps_settings_survive_a_partial_gps_table() {
     assert_eq!(defaults.gps.kl_step, 0.1);
     assert_eq!(
         PlanningConfig::defaults_for(&peg2d()).gps,
-        apprentice::learn::gps::GpsSettings::default(),
-        "peg keeps the generic GPS defaults"
+        apprentice::learn::gps::GpsSettings {
+            init: apprentice::learn::gps::InitKind::Lqr,
+            init_final_weight: 50.0,
+            ..apprentice::learn::gps::GpsSettings::default()
+        },
+        "peg starts from init_lqr (final weight 50) and keeps the generic rest"
     );
     let c = merge_text(&defaults, "[gps]\nsamples = 7\n", Path::new("test.toml")).unwrap();
     assert_eq!(c.gps.samples, 7);
