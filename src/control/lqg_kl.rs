@@ -895,32 +895,29 @@ pub fn quadratize_samples<
     }
     let nz = nx + nu;
     let weight = 1.0 / states.len() as f64;
-    // Every (sample, step) knot's weighted terms on whichever worker is free (each worker
-    // with its own linearizer and term buffers), then summed in sample order: the same
-    // numbers on any thread count.
-    let knots: Vec<(usize, usize)> = (0..states.len())
-        .flat_map(|i| (0..steps).map(move |t| (i, t)))
-        .collect();
-    let terms: Vec<(DMatrix<f64>, DVector<f64>, f64)> = knots
-        .par_iter()
-        .map_init(
-            || KnotWorkspace::new(problem, fd),
-            |workspace, &(i, t)| {
-                let workspace = workspace.as_mut().map_err(|e| LqgKlError::Sim(e.clone()))?;
-                workspace.terms(problem, &states[i], &ctrls[i], t, weight)
-            },
-        )
-        .collect::<Result<_, LqgKlError>>()?;
     let mut out = QuadraticCost {
         hessian: vec![DMatrix::zeros(nz, nz); steps],
         gradient: vec![DVector::zeros(nz); steps],
         constant: vec![0.0; steps],
     };
-    for (&(_, t), (h, g, c)) in knots.iter().zip(&terms) {
-        out.constant[t] += c;
-        out.gradient[t] += g;
-        out.hessian[t] += h;
-    }
+    // The time steps on whichever worker is free (each worker with its own linearizer and
+    // buffers), each summing its samples' weighted terms in sample order: the same numbers on
+    // any thread count.
+    out.hessian
+        .par_iter_mut()
+        .zip(out.gradient.par_iter_mut())
+        .zip(out.constant.par_iter_mut())
+        .enumerate()
+        .try_for_each_init(
+            || KnotWorkspace::new(problem, fd),
+            |workspace, (t, ((hessian, gradient), constant))| {
+                let workspace = workspace.as_mut().map_err(|e| LqgKlError::Sim(e.clone()))?;
+                for (xs, us) in states.iter().zip(ctrls) {
+                    workspace.add_terms(problem, xs, us, t, weight, hessian, gradient, constant)?;
+                }
+                Ok::<(), LqgKlError>(())
+            },
+        )?;
     Ok(out)
 }
 
@@ -936,6 +933,9 @@ struct KnotWorkspace {
     lxx: Vec<f64>,
     luu: Vec<f64>,
     lux: Vec<f64>,
+    /// One knot's ℓ_zz and ℓ_z before the weighting.
+    h: DMatrix<f64>,
+    g: DVector<f64>,
 }
 
 impl KnotWorkspace {
@@ -958,6 +958,8 @@ impl KnotWorkspace {
             lxx: vec![0.0; nx * nx],
             luu: vec![0.0; nu * nu],
             lux: vec![0.0; nu * nx],
+            h: DMatrix::zeros(nx + nu, nx + nu),
+            g: DVector::zeros(nx + nu),
         })
     }
 
@@ -992,84 +994,87 @@ impl KnotWorkspace {
         }
     }
 
-    /// Step `t` of one sample (`xs`, `us`: its states and T × nu controls), weighted:
-    /// (`weight·C`, `weight·c`, `weight·c0`); the last step adds the terminal cost.
-    fn terms<R: crate::sim::linearize::Residual, RT: crate::sim::linearize::Residual>(
+    /// Adds step `t` of one sample (`xs`, `us`: its states and T × nu controls), weighted, to
+    /// the step's sums: `weight·C` to `hessian`, `weight·c` to `gradient`, `weight·c0` to
+    /// `constant`; the last step adds the terminal cost.
+    #[allow(clippy::too_many_arguments)]
+    fn add_terms<R: crate::sim::linearize::Residual, RT: crate::sim::linearize::Residual>(
         &mut self,
         problem: &crate::control::problem::Problem<'_, R, RT>,
         xs: &[crate::sim::State],
         us: &[f64],
         t: usize,
         weight: f64,
-    ) -> Result<(DMatrix<f64>, DVector<f64>, f64), LqgKlError> {
+        hessian: &mut DMatrix<f64>,
+        gradient: &mut DVector<f64>,
+        constant: &mut f64,
+    ) -> Result<(), LqgKlError> {
         let model = problem.model;
         let s = model.sizes();
         let (nx, nu) = (s.nx(), s.nu);
-        let nz = nx + nu;
-        let w = self;
         let u = &us[t * nu..(t + 1) * nu];
-        w.residual_jacobians(model, &xs[t], u, &problem.running_residual, false)?;
-        let mut value = w.running_terms.quadratize(
-            &w.running.residual,
-            &w.running.rx,
-            &w.running.ru,
+        self.residual_jacobians(model, &xs[t], u, &problem.running_residual, false)?;
+        let mut value = self.running_terms.quadratize(
+            &self.running.residual,
+            &self.running.rx,
+            &self.running.ru,
             nx,
             nu,
-            &mut w.lx,
-            &mut w.lu,
-            &mut w.lxx,
-            &mut w.luu,
-            &mut w.lux,
+            &mut self.lx,
+            &mut self.lu,
+            &mut self.lxx,
+            &mut self.luu,
+            &mut self.lux,
         );
-        let mut h = DMatrix::zeros(nz, nz);
-        let mut g = DVector::zeros(nz);
+        let (h, g) = (&mut self.h, &mut self.g);
         for i in 0..nx {
-            g[i] = w.lx[i];
+            g[i] = self.lx[i];
             for j in 0..nx {
-                h[(i, j)] = w.lxx[i * nx + j];
+                h[(i, j)] = self.lxx[i * nx + j];
             }
         }
         for a in 0..nu {
-            g[nx + a] = w.lu[a];
+            g[nx + a] = self.lu[a];
             for b in 0..nu {
-                h[(nx + a, nx + b)] = w.luu[a * nu + b];
+                h[(nx + a, nx + b)] = self.luu[a * nu + b];
             }
             for j in 0..nx {
-                h[(nx + a, j)] = w.lux[a * nx + j];
-                h[(j, nx + a)] = w.lux[a * nx + j];
+                h[(nx + a, j)] = self.lux[a * nx + j];
+                h[(j, nx + a)] = self.lux[a * nx + j];
             }
         }
         if t + 1 == xs.len() {
-            w.residual_jacobians(model, &xs[t], u, &problem.terminal_residual, true)?;
-            value += w.terminal_terms.quadratize(
-                &w.terminal.residual,
-                &w.terminal.rx,
+            self.residual_jacobians(model, &xs[t], u, &problem.terminal_residual, true)?;
+            value += self.terminal_terms.quadratize(
+                &self.terminal.residual,
+                &self.terminal.rx,
                 &[],
                 nx,
                 0,
-                &mut w.lx,
+                &mut self.lx,
                 &mut [],
-                &mut w.lxx,
+                &mut self.lxx,
                 &mut [],
                 &mut [],
             );
+            let (h, g) = (&mut self.h, &mut self.g);
             for i in 0..nx {
-                g[i] += w.lx[i];
+                g[i] += self.lx[i];
                 for j in 0..nx {
-                    h[(i, j)] += w.lxx[i * nx + j];
+                    h[(i, j)] += self.lxx[i * nx + j];
                 }
             }
         }
+        let (h, g) = (&self.h, &self.g);
         let x = &xs[t];
         let z = DVector::from_iterator(
-            nz,
+            h.nrows(),
             x.qpos.iter().chain(&x.qvel).chain(&x.act).chain(u).copied(),
         );
-        let hz = &h * &z;
-        Ok((
-            &h * weight,
-            (&g - &hz) * weight,
-            weight * (value - g.dot(&z) + 0.5 * z.dot(&hz)),
-        ))
+        let hz = h * &z;
+        *constant += weight * (value - g.dot(&z) + 0.5 * z.dot(&hz));
+        *gradient += (g - &hz) * weight;
+        *hessian += h * weight;
+        Ok(())
     }
 }
