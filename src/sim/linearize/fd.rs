@@ -232,7 +232,7 @@ impl Linearizer {
         self.resize_residual(nr);
         self.nominal.copy_from(state);
         self.nominal.ctrl.copy_from_slice(ctrl);
-        let (eps, centered) = (self.settings.eps, self.settings.centered);
+        let eps = self.settings.eps;
         let result = (|| -> SimResult<()> {
             self.data.restore_state_unchecked(&self.nominal);
             self.data.kinematics_unchecked(model)?;
@@ -240,12 +240,8 @@ impl Linearizer {
             // Controls (the kinematics do not depend on them), with linearize's bound rule.
             for j in 0..nu {
                 let u = self.nominal.ctrl[j];
-                let (room_up, room_down) = match self.ctrl_ranges[j] {
-                    Some((lo, hi)) => (u + eps <= hi, u - eps >= lo),
-                    None => (true, true),
-                };
-                let both = centered && room_up && room_down;
-                let h = if !room_up && room_down { -eps } else { eps };
+                let (both, downward) = self.ctrl_difference(j);
+                let h = if downward { -eps } else { eps };
                 self.data.ctrl_mut()[j] = u + h;
                 residual.eval(model, &self.data, &mut self.plus.residual);
                 let (reference, span) = if both {
@@ -268,6 +264,21 @@ impl Linearizer {
             let _ = self.data.reset(model);
         }
         result
+    }
+
+    /// How control `j` of `self.nominal` is differenced: (centered, downward). Centered when
+    /// the settings ask for it and both sides stay within the actuator's range; one-sided
+    /// downward at an upper bound (when there is room below); upward otherwise.
+    fn ctrl_difference(&self, j: usize) -> (bool, bool) {
+        let (u, eps) = (self.nominal.ctrl[j], self.settings.eps);
+        let (room_up, room_down) = match self.ctrl_ranges[j] {
+            Some((lo, hi)) => (u + eps <= hi, u - eps >= lo),
+            None => (true, true),
+        };
+        (
+            self.settings.centered && room_up && room_down,
+            !room_up && room_down,
+        )
     }
 
     /// The state columns of a residual's Jacobian at `self.nominal` into `rx` (nr × nx,
@@ -448,17 +459,13 @@ impl Linearizer {
 
         // Controls: B and Ru.
         for j in 0..nu {
-            let u = self.nominal.ctrl[j];
-            let (room_up, room_down) = match self.ctrl_ranges[j] {
-                Some((lo, hi)) => (u + eps <= hi, u - eps >= lo),
-                None => (true, true),
-            };
+            let (both, downward) = self.ctrl_difference(j);
             self.column_fd(
                 model,
                 Perturb::Ctrl(j),
                 eps,
-                centered && room_up && room_down,
-                !room_up && room_down,
+                both,
+                downward,
                 skip_vel,
                 residual,
             )?;
