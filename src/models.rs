@@ -31,9 +31,6 @@ pub fn adroit_dir() -> PathBuf {
     home.join(".cache/apprentice/adroit_hand")
 }
 
-/// The four ADROIT tasks.
-pub const ADROIT_TASKS: [&str; 4] = ["relocate", "door", "hammer", "pen"];
-
 /// Errors finding a model file.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelPathError {
@@ -48,17 +45,11 @@ pub enum ModelPathError {
         /// The directory searched.
         dir: PathBuf,
     },
-    /// Not one of the four ADROIT tasks.
-    #[error("unknown ADROIT task {0:?} (expected relocate, door, hammer or pen)")]
-    UnknownTask(String),
 }
 
 /// Path of an ADROIT task model (`relocate`, `door`, `hammer`, `pen`), checked to exist.
 /// Errors: [`ModelPathError::AdroitMissing`] says how to fetch the models.
 pub fn adroit_path(task: &str) -> Result<PathBuf, ModelPathError> {
-    if !ADROIT_TASKS.contains(&task) {
-        return Err(ModelPathError::UnknownTask(task.to_string()));
-    }
     let dir = adroit_dir();
     let path = dir.join(format!("adroit_{task}.xml"));
     if path.is_file() {

@@ -223,6 +223,20 @@ pub fn differences_of<S: serde::Serialize>(saved: &S, current: &S) -> Vec<String
     differences(&table(saved), &table(current), &[])
 }
 
+/// Merges `over` into `base` at every depth: tables merge key by key, anything else (numbers,
+/// strings, arrays) replaces. The one rule of every config layer (`cli::config`, the task
+/// files of [`crate::task::registry`]).
+pub fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (key, value) in over {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(key, v);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

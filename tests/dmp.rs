@@ -470,7 +470,7 @@ fn arm_task(objective: Objective) -> apprentice::task::reach::DmpArmTask {
 #[test]
 fn the_simulated_arm_tracks_the_dmp() {
     let task = arm_task(Objective::MinimumMotorCommand);
-    let r = task.simulate(&[0.0; 20], &[], None).unwrap();
+    let r = apprentice::learn::dmp_policy::rollout(&task, &[0.0; 20], &[]).unwrap();
     let dofs = 2;
     let last = &r.q[100 * dofs..];
     assert!(
@@ -533,7 +533,7 @@ fn the_reach_arm_is_an_environment_and_the_dmp_a_policy() {
     );
     // Weights that bend the path; the environment's return is the simulated rollout's.
     let theta: Vec<f64> = (0..20).map(|i| 30.0 * ((i as f64) * 0.7).sin()).collect();
-    let direct = task.simulate(&theta, &[], None).unwrap();
+    let direct = apprentice::learn::dmp_policy::rollout(&task, &theta, &[]).unwrap();
     let mut envs = VecEnv::new(&task, 2).unwrap();
     let run = |envs: &mut VecEnv<_>, options: EpisodeOptions, sigma: f64| {
         envs.run_episodes(
@@ -573,4 +573,121 @@ fn the_reach_arm_is_an_environment_and_the_dmp_a_policy() {
     }
     assert!(DmpPolicy::new(&task, &theta, f64::NAN).is_err());
     assert!(DmpPolicy::new(&task, &theta[..3], 0.0).is_err());
+}
+
+/// The DMP rollout as the reach task computed it before it ran on the one episode function:
+/// the primitive integrated beside the arm in one direct loop (an independent reference).
+fn reference_rollout(
+    task: &apprentice::task::reach::DmpArmTask,
+    theta: &[f64],
+    noise: &[f64],
+) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
+    use apprentice::dmp::discrete::StepInput;
+    use apprentice::sim::Data;
+    use apprentice::task::Task;
+    use apprentice::task::reach::Tracking;
+    let model = task.model();
+    let mut dmp = task.dmp.clone();
+    dmp.set_weights(theta).unwrap();
+    let (y0, g, tau) = (dmp.start().to_vec(), dmp.goal().to_vec(), dmp.tau());
+    dmp.reset(&y0, &g, tau).unwrap();
+    let dofs = dmp.dofs();
+    let (n, k) = (dmp.weights().len(), dmp.kernels());
+    let dt = tau / task.steps as f64;
+    let joints: Vec<(usize, usize)> = (0..model.nu())
+        .map(|a| {
+            let j = model.actuator_joint(a).unwrap().unwrap();
+            (
+                model.joint_qpos_address(j).unwrap(),
+                model.joint_dof_address(j).unwrap(),
+            )
+        })
+        .collect();
+    let ranges = model.ctrl_ranges();
+    let mut data = Data::new(model).unwrap();
+    for (d, &(adr, _)) in joints.iter().enumerate() {
+        data.qpos_mut()[adr] = y0[d];
+    }
+    data.forward(model).unwrap();
+    let read = |data: &Data| -> (Vec<f64>, Vec<f64>) {
+        (
+            joints.iter().map(|&(a, _)| data.qpos()[a]).collect(),
+            joints.iter().map(|&(_, a)| data.qvel()[a]).collect(),
+        )
+    };
+    let (mut ys, mut qs, mut rewards, mut features) = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        vec![0.0; task.steps * n],
+    );
+    ys.extend_from_slice(&dmp.state().y);
+    qs.extend(read(&data).0);
+    let mut phi = vec![0.0; k];
+    let mut ctrl = vec![0.0; dofs];
+    for t in 0..task.steps {
+        let x = dmp.state().x;
+        for d in 0..dofs {
+            dmp.features(d, x, &mut phi);
+            features[t * n + d * k..t * n + (d + 1) * k].copy_from_slice(&phi);
+        }
+        let e = (!noise.is_empty()).then(|| &noise[t * dofs..(t + 1) * dofs]);
+        dmp.step(
+            dt,
+            StepInput {
+                noise: e,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let target = dmp.state().y.clone();
+        let target_vel: Vec<f64> = dmp.state().z.iter().map(|z| z / tau).collect();
+        let (q, qd) = read(&data);
+        for d in 0..dofs {
+            ctrl[d] = match task.tracking {
+                Tracking::PositionActuators => target[d],
+                Tracking::Pd { kp, kd } => kp * (target[d] - q[d]) + kd * (target_vel[d] - qd[d]),
+            };
+            if let Some(Some((lo, hi))) = ranges.get(d) {
+                ctrl[d] = ctrl[d].clamp(*lo, *hi);
+            }
+        }
+        data.control_step(model, &ctrl, task.substeps).unwrap();
+        let (q1, qd1) = read(&data);
+        let mut r = 0.0;
+        for d in 0..dofs {
+            let qdd = (qd1[d] - qd[d]) / dt;
+            r += task
+                .objective
+                .reward(t, task.steps, q1[d], qd1[d], qdd, g[d]);
+        }
+        r -= task.effort_weight * ctrl.iter().map(|u| u * u).sum::<f64>();
+        rewards.push(r);
+        ys.extend_from_slice(&target);
+        qs.extend_from_slice(&q1);
+    }
+    (ys, qs, rewards, features)
+}
+
+#[test]
+fn the_dmp_rollout_on_the_episode_function_is_the_direct_loops_bit_for_bit() {
+    use apprentice::learn::dmp_policy::rollout;
+    use rand::{Rng, SeedableRng};
+    let mut task = arm_task(Objective::ViaPoint);
+    task.effort_weight = 1e-3;
+    let theta: Vec<f64> = (0..20).map(|i| 30.0 * ((i as f64) * 0.7).sin()).collect();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let noise: Vec<f64> = (0..100 * 2)
+        .map(|_| rng.random_range(-20.0..20.0))
+        .collect();
+    for noise in [&[][..], &noise[..]] {
+        let r = rollout(&task, &theta, noise).unwrap();
+        let (y, q, rewards, features) = reference_rollout(&task, &theta, noise);
+        assert_eq!(r.dmp_y, y);
+        assert_eq!(r.q, q);
+        assert_eq!(r.rewards, rewards);
+        assert_eq!(r.features, features);
+    }
+    // Noise of a length that is not a multiple of the dofs is refused, not misread.
+    assert!(rollout(&task, &theta, &noise[..3]).is_err());
 }

@@ -220,14 +220,7 @@ fn the_gps_command_writes_its_run_directory() {
         "4",
     ];
     let cli = apprentice::cli::planning::Cli::try_parse_from(args).unwrap();
-    apprentice::cli::planning::run(
-        "peg2d",
-        apprentice::models::path("peg2d"),
-        |m| Ok(Peg::new(PegKind::Planar, m)?),
-        &cli.common,
-        &cli.command,
-    )
-    .unwrap();
+    apprentice::cli::planning::run::<Peg>("peg2d", &cli.common, &cli.command).unwrap();
     let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
     assert_eq!(metrics.lines().count(), 2);
     let controller: serde_json::Value =
@@ -251,14 +244,8 @@ fn the_gps_command_writes_its_run_directory() {
     std::fs::write(&bad, "[gps]\nkl_stepp = 1.0\n").unwrap();
     let args = ["peg2d", "--config", bad.to_str().unwrap(), "gps"];
     let cli = apprentice::cli::planning::Cli::try_parse_from(args).unwrap();
-    let err = apprentice::cli::planning::run(
-        "peg2d",
-        apprentice::models::path("peg2d"),
-        |m| Ok(Peg::new(PegKind::Planar, m)?),
-        &cli.common,
-        &cli.command,
-    )
-    .unwrap_err();
+    let err =
+        apprentice::cli::planning::run::<Peg>("peg2d", &cli.common, &cli.command).unwrap_err();
     assert!(format!("{err:#}").contains("kl_stepp"), "{err:#}");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -50,7 +50,7 @@ fn the_main_jobs_tuned_dapg_sits_under_a_config_file_and_the_flags() {
     let file = file.to_str().unwrap();
     let config = |kind: AdroitKind, args: &[&str]| {
         let cli = Cli::try_parse_from(args).unwrap();
-        let defaults = main_job_defaults(kind, &cli.command);
+        let defaults = main_job_defaults(kind, &cli.common, &cli.command).unwrap();
         load_config_over(&defaults, &cli.common, &cli.command).unwrap()
     };
     let load = |kind: AdroitKind, args: &[&str]| config(kind, args).pg.learner.dapg;

@@ -20,24 +20,19 @@ use apprentice::learn::experts::{ExpertKind, PlannedExperts, SamplingExpert, Tvl
 use apprentice::nn::{GaussianPolicy, PolicyWorkspace};
 use apprentice::sim::Model;
 use apprentice::task::Task;
-use apprentice::task::adroit::{Adroit, AdroitKind};
+use apprentice::task::adroit::Adroit;
 use apprentice::task::cartpole::Cartpole;
 use apprentice::task::octopus::Octopus;
-use apprentice::task::peg::{Peg, PegKind};
+use apprentice::task::peg::Peg;
 use apprentice::task::pendulum::Pendulum;
 use apprentice::task::reach::DmpArmTask;
+use apprentice::task::registry::{self, AnyTask};
 use apprentice::task::swimmer::Swimmer;
 use apprentice::task::walker::Walker;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-
-/// The task names the package knows.
-const TASKS: [&str; 12] = [
-    "pendulum", "cartpole", "peg2d", "peg3d", "swimmer", "walker", "octopus", "reach", "relocate",
-    "door", "hammer", "pen",
-];
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -54,77 +49,25 @@ fn env_error(e: EnvError) -> PyErr {
     }
 }
 
-/// One task of any kind.
-#[derive(Clone)]
-// One per environment object: the size of the largest task is no concern.
-#[allow(clippy::large_enum_variant)]
-enum AnyTask {
-    Pendulum(Pendulum),
-    Cartpole(Cartpole),
-    Peg(Peg),
-    Swimmer(Swimmer),
-    Walker(Walker),
-    Octopus(Octopus),
-    Reach(DmpArmTask),
-    Adroit(Adroit),
+/// The task `name` from the registry, on its own model or on `model` (an MJCF file of the
+/// same task); ADROIT tasks with their default task settings.
+fn load_task(name: &str, model: Option<PathBuf>) -> PyResult<AnyTask> {
+    let info = registry::find(name).map_err(value_error)?;
+    let settings = AdroitConfig::default().task;
+    match model {
+        Some(path) => {
+            let m = Model::from_xml_path(&path).map_err(value_error)?;
+            info.build(m, settings).map_err(value_error)
+        }
+        None => info.load(settings).map_err(value_error),
+    }
 }
 
 /// Runs `$body` with `$t` bound to the concrete value inside any of the `Any*` enums.
 macro_rules! dispatch {
     ($value:expr, $enum:ident, $t:ident => $body:expr) => {
-        match $value {
-            $enum::Pendulum($t) => $body,
-            $enum::Cartpole($t) => $body,
-            $enum::Peg($t) => $body,
-            $enum::Swimmer($t) => $body,
-            $enum::Walker($t) => $body,
-            $enum::Octopus($t) => $body,
-            $enum::Reach($t) => $body,
-            $enum::Adroit($t) => $body,
-        }
+        apprentice::dispatch_task!($value, $enum, $t => $body)
     };
-}
-
-impl AnyTask {
-    /// The task `name`, on its own model or on `model` (an MJCF file of the same task).
-    fn load(name: &str, model: Option<PathBuf>) -> PyResult<AnyTask> {
-        let model_of = |default: &str| -> PyResult<Model> {
-            let path = model
-                .clone()
-                .unwrap_or_else(|| apprentice::models::path(default));
-            Model::from_xml_path(&path).map_err(value_error)
-        };
-        Ok(match name {
-            "pendulum" => AnyTask::Pendulum(Pendulum::new(model_of(name)?).map_err(value_error)?),
-            "cartpole" => AnyTask::Cartpole(Cartpole::new(model_of(name)?).map_err(value_error)?),
-            "peg2d" => {
-                AnyTask::Peg(Peg::new(PegKind::Planar, model_of(name)?).map_err(value_error)?)
-            }
-            "swimmer" => AnyTask::Swimmer(Swimmer::new(model_of(name)?).map_err(value_error)?),
-            "walker" => AnyTask::Walker(Walker::new(model_of(name)?).map_err(value_error)?),
-            "octopus" => AnyTask::Octopus(Octopus::new(model_of(name)?).map_err(value_error)?),
-            "reach" => AnyTask::Reach(DmpArmTask::standard(model_of(name)?).map_err(value_error)?),
-            "peg3d" => {
-                AnyTask::Peg(Peg::new(PegKind::Arm3d, model_of(name)?).map_err(value_error)?)
-            }
-            _ => {
-                let Some(kind) = AdroitKind::from_name(name) else {
-                    return Err(value_error(format!(
-                        "unknown task {name:?} (the tasks: {})",
-                        TASKS.join(", ")
-                    )));
-                };
-                let settings = AdroitConfig::defaults_for(kind).task;
-                AnyTask::Adroit(match model {
-                    Some(path) => {
-                        let m = Model::from_xml_path(&path).map_err(value_error)?;
-                        Adroit::new(kind, m, settings).map_err(value_error)?
-                    }
-                    None => Adroit::load(kind, settings).map_err(value_error)?,
-                })
-            }
-        })
-    }
 }
 
 /// Vectorized environments of any task.
@@ -231,7 +174,7 @@ impl PyVecEnv {
             ..TeamSettings::default()
         };
         settings.validate().map_err(value_error)?;
-        let any = AnyTask::load(task, model)?;
+        let any = load_task(task, model)?;
         let inner = AnyVec::new(&any, num_envs, settings).map_err(env_error)?;
         let (obs_dim, action_dim, horizon, conditions, (low, high), state_dim, control_dt) = dispatch!(&any, AnyTask, t => (
             t.obs_dim(),
@@ -680,7 +623,7 @@ impl PyExpert {
         seed: u64,
         model: Option<PathBuf>,
     ) -> PyResult<PyExpert> {
-        let any = AnyTask::load(task, model)?;
+        let any = load_task(task, model)?;
         PyExpert::build(py, &any, task, kind, seed)
     }
 
@@ -833,7 +776,7 @@ fn episode_seed(seed: u64, index: usize) -> u64 {
 /// The task names.
 #[pyfunction]
 fn tasks() -> Vec<&'static str> {
-    TASKS.to_vec()
+    registry::names()
 }
 
 /// The MuJoCo version in use (e.g. "2.2.2").

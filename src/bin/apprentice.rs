@@ -167,7 +167,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
         video: p.video,
     })));
     // The pipeline's tuned DAPG, as defaults: a --config file and the flags go over them.
-    let defaults = apprentice::cli::adroit::main_job_defaults(kind, &command);
+    let defaults = apprentice::cli::adroit::main_job_defaults(kind, &common, &command)?;
     apprentice::cli::adroit::run_over(kind, &defaults, &common, &command)
 }
 

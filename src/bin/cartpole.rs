@@ -3,9 +3,5 @@
 use apprentice::task::cartpole::Cartpole;
 
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::planning::main(
-        "cartpole",
-        apprentice::models::path("cartpole"),
-        |m| Ok(Cartpole::new(m)?),
-    ))
+    apprentice::cli::exit(apprentice::cli::planning::main::<Cartpole>("cartpole"))
 }

@@ -1,7 +1,5 @@
 //! `hammer`: the ADROIT hammer task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
 //! `eval`. `--help` lists the flags.
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::adroit::main(
-        apprentice::task::adroit::AdroitKind::Hammer,
-    ))
+    apprentice::cli::exit(apprentice::cli::adroit::main("hammer"))
 }

@@ -4,9 +4,5 @@
 use apprentice::task::octopus::Octopus;
 
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::planning::main(
-        "octopus",
-        apprentice::models::path("octopus"),
-        |m| Ok(Octopus::new(m)?),
-    ))
+    apprentice::cli::exit(apprentice::cli::planning::main::<Octopus>("octopus"))
 }

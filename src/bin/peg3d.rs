@@ -1,11 +1,7 @@
 //! `peg3d`: peg insertion on models/peg3d.xml (4 hole offsets: `--condition 0..3`) —
 //! `plan`, `mpc`, `demos`, `bc`, `dagger`, `eval`. `--help` lists the flags.
-use apprentice::task::peg::{Peg, PegKind};
+use apprentice::task::peg::Peg;
 
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::planning::main(
-        "peg3d",
-        apprentice::models::path("peg3d"),
-        |m| Ok(Peg::new(PegKind::Arm3d, m)?),
-    ))
+    apprentice::cli::exit(apprentice::cli::planning::main::<Peg>("peg3d"))
 }

@@ -3,9 +3,5 @@
 use apprentice::task::pendulum::Pendulum;
 
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::planning::main(
-        "pendulum",
-        apprentice::models::path("pendulum"),
-        |m| Ok(Pendulum::new(m)?),
-    ))
+    apprentice::cli::exit(apprentice::cli::planning::main::<Pendulum>("pendulum"))
 }

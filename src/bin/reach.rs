@@ -227,7 +227,7 @@ fn imitate(
     let control_dt = 0.01;
     let steps = (tau / control_dt).round() as usize;
     let task = DmpArmTask::new(model, dmp.clone(), tracking, steps, Objective::ViaPoint)?;
-    let sim = task.simulate(dmp.weights(), &[], None)?;
+    let sim = apprentice::learn::dmp_policy::rollout(&task, dmp.weights(), &[])?;
     // Compare the simulated joints with the demo at the control steps.
     let stride = ((t.len() - 1) as f64 / steps as f64).round().max(1.0) as usize;
     let demo_at: Vec<f64> = (0..=steps)

@@ -4,9 +4,5 @@
 use apprentice::task::swimmer::Swimmer;
 
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::planning::main(
-        "swimmer",
-        apprentice::models::path("swimmer"),
-        |m| Ok(Swimmer::new(m)?),
-    ))
+    apprentice::cli::exit(apprentice::cli::planning::main::<Swimmer>("swimmer"))
 }

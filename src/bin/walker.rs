@@ -4,9 +4,5 @@
 use apprentice::task::walker::Walker;
 
 fn main() -> std::process::ExitCode {
-    apprentice::cli::exit(apprentice::cli::planning::main(
-        "walker",
-        apprentice::models::path("walker"),
-        |m| Ok(Walker::new(m)?),
-    ))
+    apprentice::cli::exit(apprentice::cli::planning::main::<Walker>("walker"))
 }

@@ -327,18 +327,21 @@ impl Validate for AdroitConfig {
     }
 }
 
-/// Loads the config of an ADROIT run: the task's defaults, the file merged over them, the
-/// flags over that, all validated.
+/// Loads the config of an ADROIT run: the generic defaults, the task's settings file
+/// ([`config::task_layers`]; a resumed run's saved config), the user's file merged over them,
+/// the flags over that, all validated.
 pub fn load_config(
     kind: AdroitKind,
     common: &Common,
     command: &Command,
 ) -> Result<AdroitConfig, ConfigError> {
-    load_config_over(&command_defaults(kind, command), common, command)
+    let defaults = layered_defaults(kind, common, command, None)?;
+    load_config_over(&defaults, common, command)
 }
 
-/// The defaults a command starts from: the task's ([`AdroitConfig::defaults_for`]), with the
-/// learner's defaults for a policy-gradient command.
+/// The defaults a command starts from: the generic ADROIT defaults
+/// ([`AdroitConfig::defaults_for`]), with the learner's defaults for a policy-gradient
+/// command.
 pub fn command_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
     let mut defaults = AdroitConfig::defaults_for(kind);
     if let Some((algorithm, _, _)) = command.pg() {
@@ -347,35 +350,44 @@ pub fn command_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
     defaults
 }
 
-/// The main job's defaults (`apprentice` with no subcommand): [`command_defaults`] with
-/// DAPG's exploration σ at 0.3 × the demonstrations' after cloning (pen: 1, mjrl's), the
-/// step δ 0.2 on relocate and door, mjrl's 0.05 on hammer and the paper's 0.1 on pen, only
-/// the expert's successful episodes as demonstrations, and, on relocate, λ1 0.99
-/// and demonstrations recorded under noise σ 0.1, ρ 0.7 on the expert's executed actions
-/// (DART; docs/results.md has the runs that chose them).
-pub fn main_job_defaults(kind: AdroitKind, command: &Command) -> AdroitConfig {
-    let mut defaults = command_defaults(kind, command);
-    defaults.learn.demos_successful_only = true;
-    defaults.pg.learner.npg.step_size = match kind {
-        AdroitKind::Relocate | AdroitKind::Door => 0.2,
-        AdroitKind::Hammer => 0.05,
-        AdroitKind::Pen => 0.1,
-    };
-    let dapg = &mut defaults.pg.learner.dapg;
-    dapg.bc_std_scale = match kind {
-        AdroitKind::Pen => 1.0,
-        _ => 0.3,
-    };
-    if kind == AdroitKind::Relocate {
-        dapg.lambda1 = 0.99;
-        // DART: the expert records under AR(1) noise on its executed actions, the labels
-        // stay its clean actions, so the clone sees the expert's corrections off its path.
-        defaults.learn.demo_noise = crate::learn::experts::DemoNoise {
-            std: 0.1,
-            correlation: 0.7,
-        };
-    }
-    defaults
+/// [`command_defaults`] with the layers of [`config::task_layers`]: the task's settings file,
+/// `layer`'s own choices (`[command.<layer>]` of the file: `apprentice` for the main job) and
+/// a resumed run's saved config.
+///
+/// Errors: a layer that does not fit ([`ConfigError`], naming it).
+pub fn layered_defaults(
+    kind: AdroitKind,
+    common: &Common,
+    command: &Command,
+    layer: Option<&str>,
+) -> Result<AdroitConfig, ConfigError> {
+    let info = crate::task::registry::find(kind.name()).map_err(|e| ConfigError::Parse {
+        path: PathBuf::from("<registry>"),
+        message: e.to_string(),
+    })?;
+    let saved = super::saved_config(common, command.name());
+    config::task_layers(
+        &command_defaults(kind, command),
+        info,
+        layer,
+        saved.as_deref(),
+    )
+}
+
+/// The main job's defaults (`apprentice` with no subcommand): [`layered_defaults`] with the
+/// `[command.apprentice]` layer of the task's settings file — DAPG's exploration σ at 0.3 ×
+/// the demonstrations' after cloning (pen: 1, mjrl's), the step δ 0.2 on relocate and door,
+/// mjrl's 0.05 on hammer and the paper's 0.1 on pen, only the expert's successful episodes as
+/// demonstrations, and, on relocate, λ1 0.99 and demonstrations recorded under noise σ 0.1,
+/// ρ 0.7 on the expert's executed actions (DART; docs/results.md has the runs that chose them).
+///
+/// Errors: as [`layered_defaults`].
+pub fn main_job_defaults(
+    kind: AdroitKind,
+    common: &Common,
+    command: &Command,
+) -> Result<AdroitConfig, ConfigError> {
+    layered_defaults(kind, common, command, Some("apprentice"))
 }
 
 /// [`load_config`] from other `defaults` (the main job's tuned DAPG): the file merged over
@@ -419,16 +431,31 @@ fn episode_line(s: &EpisodeSummary) -> EpisodeLine {
     }
 }
 
-/// Runs an ADROIT binary.
-pub fn main(kind: AdroitKind) -> Result<()> {
+/// Runs the ADROIT binary of the registered task `name` ([`crate::task::registry`]).
+pub fn main(name: &str) -> Result<()> {
     super::init_logging();
     let cli = Cli::parse();
-    run(kind, &cli.common, &cli.command)
+    run(kind_of(name)?, &cli.common, &cli.command)
+}
+
+/// The ADROIT task the registry names `name`.
+///
+/// Errors: an unknown name (listing the known ones), or a task that is not ADROIT's.
+pub fn kind_of(name: &str) -> Result<AdroitKind> {
+    match crate::task::registry::find(name)?.family {
+        crate::task::registry::Family::Adroit(kind) => Ok(kind),
+        _ => anyhow::bail!("{name} is not an ADROIT task (relocate, door, hammer, pen)"),
+    }
 }
 
 /// [`main`] on parsed arguments.
 pub fn run(kind: AdroitKind, common: &Common, command: &Command) -> Result<()> {
-    run_over(kind, &command_defaults(kind, command), common, command)
+    run_over(
+        kind,
+        &layered_defaults(kind, common, command, None)?,
+        common,
+        command,
+    )
 }
 
 /// [`run`] from other `defaults` (see [`load_config_over`]).

@@ -40,18 +40,7 @@ pub enum ConfigError {
     },
 }
 
-/// Merges `over` into `base` at every depth: tables merge key by key, anything else (numbers,
-/// strings, arrays) replaces.
-pub fn merge(base: &mut toml::Table, over: toml::Table) {
-    for (key, value) in over {
-        match (base.get_mut(&key), value) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
-            (_, v) => {
-                base.insert(key, v);
-            }
-        }
-    }
-}
+pub use crate::settings::merge_tables as merge;
 
 /// The first non-finite float in `table` (TOML allows `nan` and `inf`), by its dotted name.
 fn non_finite(table: &toml::Table, prefix: &str) -> Option<(String, f64)> {
@@ -139,3 +128,60 @@ pub fn load<C: Serialize + DeserializeOwned + Validate>(
 }
 
 pub use crate::settings::differences;
+
+/// `defaults` with a layer merged over them (the task's file, a command's own choices, a saved
+/// run's config), validated; `name` names the layer in messages.
+///
+/// Errors: [`ConfigError::Parse`] for a key or type that does not fit, [`ConfigError::Setting`]
+/// for a value [`Validate`] refuses.
+pub fn merge_layer<C: Serialize + DeserializeOwned + Validate>(
+    defaults: &C,
+    layer: toml::Table,
+    name: &Path,
+) -> Result<C, ConfigError> {
+    let parse = |message: String| ConfigError::Parse {
+        path: name.to_path_buf(),
+        message,
+    };
+    let mut base = toml::Table::try_from(defaults).map_err(|e| parse(e.to_string()))?;
+    crate::settings::merge_tables(&mut base, layer);
+    let config: C = base
+        .try_into()
+        .map_err(|e: toml::de::Error| parse(e.to_string()))?;
+    config.validate().map_err(|source| ConfigError::Setting {
+        path: name.to_path_buf(),
+        source,
+    })?;
+    Ok(config)
+}
+
+/// The layers under a user's `--config`, lowest first: `generic` (the generic defaults), the
+/// task's settings file (`configs/<task>.toml`, built in: [`crate::task::registry`]), the
+/// command's own choices (`[command.<command>]` of that file; the main job's, say), and — for
+/// a resumable command rerun on a run directory that holds a `config.toml` — that saved config,
+/// so that a run made before a task file changed resumes with the settings it recorded.
+///
+/// Errors: as [`merge_layer`] and [`load`] (the saved config unreadable or not fitting).
+pub fn task_layers<C: Serialize + DeserializeOwned + Validate>(
+    generic: &C,
+    task: &crate::task::registry::TaskInfo,
+    command: Option<&str>,
+    saved: Option<&Path>,
+) -> Result<C, ConfigError> {
+    let file = PathBuf::from(format!("configs/{}.toml (built in)", task.name));
+    let mut config = merge_layer(generic, task.base_layer(), &file)?;
+    if let Some(command) = command {
+        let layer = task.command_layer(command);
+        if !layer.is_empty() {
+            let name = PathBuf::from(format!(
+                "configs/{}.toml [command.{command}] (built in)",
+                task.name
+            ));
+            config = merge_layer(&config, layer, &name)?;
+        }
+    }
+    match saved {
+        Some(path) if path.is_file() => load(&config, Some(path)),
+        _ => Ok(config),
+    }
+}

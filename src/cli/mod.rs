@@ -21,7 +21,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use clap::Args;
 
-use crate::models::{self, ModelPathError};
+use crate::models::ModelPathError;
 
 /// Flags every task binary has.
 #[derive(Args, Debug, Clone)]
@@ -88,18 +88,30 @@ pub fn init_logging() {
         .try_init();
 }
 
-/// Resolves a `--model` argument: an ADROIT task name (`relocate`, `door`, `hammer`, `pen`)
-/// becomes the fetched model's path (an error says how to fetch it); anything else is taken as
-/// an MJCF path. Returns (short name for output, path).
+/// Resolves a `--model` argument: a registered task's name ([`crate::task::registry`]:
+/// `relocate`, `cartpole` …) becomes its model file (for ADROIT the fetched one; an error says
+/// how to fetch it); anything else is taken as an MJCF path. Returns (short name for output,
+/// path).
 pub fn resolve_model(arg: &str) -> Result<(String, PathBuf), ModelPathError> {
-    if models::ADROIT_TASKS.contains(&arg) {
-        return Ok((arg.to_string(), models::adroit_path(arg)?));
+    if let Ok(info) = crate::task::registry::find(arg) {
+        return Ok((arg.to_string(), info.model_path()?));
     }
     let path = PathBuf::from(arg);
     let name = path
         .file_stem()
         .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
     Ok((name, path))
+}
+
+/// The saved `config.toml` of the run directory `--out` names, for a resumable command
+/// ([`RESUMABLE`]) rerun there: the layer that keeps a run's recorded settings when a task
+/// file changed since ([`config::task_layers`]). `None` for other commands or without `--out`.
+pub fn saved_config(common: &Common, command: &str) -> Option<PathBuf> {
+    let out = common.out.as_ref()?;
+    RESUMABLE
+        .contains(&command)
+        .then(|| out.join("config.toml"))
+        .filter(|p| p.is_file())
 }
 
 /// The commands that resume a saved run when rerun on the same `--out`.

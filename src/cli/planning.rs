@@ -28,6 +28,7 @@ use crate::learn::mpc::{MpcPolicy, run_disturbed};
 use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
 use crate::sim::{Model, State};
+use crate::task::registry::FromAny;
 use crate::task::{PlanningTask, ResetNoise, plan_with_progress};
 
 /// Flags of the planning subcommands that select the task's condition and size the plan.
@@ -471,8 +472,9 @@ fn trajectory_file<'a>(states: &'a [State], ctrls: &'a [f64], nu: usize) -> Traj
     }
 }
 
-/// Loads the config of a planning run: the task's defaults, the file merged over them, the
-/// flags over that, all validated. Errors: [`ConfigError`] naming the file or the setting.
+/// Loads the config of a planning run: the generic defaults, the task's settings file and the
+/// command's own layer ([`config::task_layers`]; a resumed run's saved config), the user's
+/// file merged over them, the flags over that, all validated. Errors: [`ConfigError`] naming the file or the setting.
 pub fn load_config<T: PlanningTask>(
     task: &T,
     common: &Common,
@@ -481,6 +483,10 @@ pub fn load_config<T: PlanningTask>(
     let mut defaults = PlanningConfig::defaults_for(task);
     if let Some((algorithm, _)) = command.pg() {
         defaults.pg = PgConfig::defaults_for(algorithm);
+    }
+    if let Ok(info) = crate::task::registry::find(task.name()) {
+        let saved = super::saved_config(common, command.name());
+        defaults = config::task_layers(&defaults, info, Some(command.name()), saved.as_deref())?;
     }
     let mut config = config::load(&defaults, common.config.as_deref())?;
     config.apply(common, command);
@@ -491,31 +497,29 @@ pub fn load_config<T: PlanningTask>(
     Ok(config)
 }
 
-/// Runs a planning binary: `make(model)` builds the task on a model (the default model file
-/// is `default_model`).
-pub fn main<T: PlanningTask>(
-    name: &str,
-    default_model: PathBuf,
-    make: impl Fn(Model) -> Result<T>,
-) -> Result<()> {
+/// Runs the planning binary of the registered task `name` ([`crate::task::registry`]: its
+/// model file, its settings file; the task built as `T`).
+pub fn main<T: PlanningTask + FromAny>(name: &str) -> Result<()> {
     super::init_logging();
     let cli = Cli::parse();
-    run(name, default_model, make, &cli.common, &cli.command)
+    run::<T>(name, &cli.common, &cli.command)
 }
 
 /// [`main`] on parsed arguments.
-pub fn run<T: PlanningTask>(
+pub fn run<T: PlanningTask + FromAny>(
     name: &str,
-    default_model: PathBuf,
-    make: impl Fn(Model) -> Result<T>,
     common: &Common,
     command: &Command,
 ) -> Result<()> {
     let threads = common.thread_pool()?;
-    let model_path = common.model.clone().unwrap_or(default_model);
+    let info = crate::task::registry::find(name)?;
+    let model_path = match &common.model {
+        Some(path) => path.clone(),
+        None => info.model_path()?,
+    };
     let model =
         Model::from_xml_path(&model_path).with_context(|| format!("loading the {name} model"))?;
-    let mut task = make(model)?;
+    let mut task: T = crate::task::registry::build_as(name, model, Default::default())?;
     let config = load_config(&task, common, command)?;
     if config.run.horizon > 0 {
         task.set_horizon(config.run.horizon);

@@ -4,6 +4,8 @@
 //!   terminated, truncated, info (the per-step goal, the goal steps so far, episode success);
 //! - [`TaskEnv`]: the one implementation, over any [`Task`] (its own model copy and `Data`);
 //! - [`policy`]: the [`Policy`] trait every expert and learner implements;
+//! - [`episode::run_episode`]: the one episode function (an environment, a policy, a start,
+//!   and an [`EpisodeHook`] that sees every step);
 //! - [`vec_env::VecEnv`]: one environment per rayon worker, whole episodes per worker,
 //!   deterministic per-episode seeds (results do not depend on the thread count), episodes
 //!   recorded as the dataset's [`crate::io::dataset::EpisodeRecord`];
@@ -11,6 +13,7 @@
 //!   step per call) on a [`team::Team`] (the calling thread and workers that spin between
 //!   calls), for callers that step from outside at a high rate (the Python `VectorEnv`).
 
+pub mod episode;
 pub mod lockstep;
 pub mod policy;
 pub mod team;
@@ -21,6 +24,9 @@ use rand::{Rng, SeedableRng};
 use crate::sim::{Data, SimError, State};
 use crate::task::{Task, TaskError};
 
+pub use episode::{
+    Episode, EpisodeBuffers, EpisodeError, EpisodeHook, EpisodeSpec, Seen, run_episode,
+};
 pub use lockstep::{Lockstep, StepRow};
 pub use policy::{EpisodeStart, FnPolicy, Policy, PolicyError, PolicyInput};
 pub use team::{Team, TeamError, TeamSettings};

@@ -15,11 +15,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
-use super::policy::{EpisodeStart, Policy, PolicyError, PolicyInput};
-use super::{Env, EnvError, EnvState, TaskEnv};
+use super::episode::{EpisodeBuffers, EpisodeHook, EpisodeSpec, run_episode};
+use super::policy::{Policy, PolicyError};
+use super::{EnvError, EnvState, TaskEnv};
 use crate::io::dataset::EpisodeRecord;
-use crate::seeds::{self, Stream};
-use crate::sim::State;
+use crate::seeds;
 use crate::task::Task;
 
 /// The seed of episode `index` of a run seeded `seed` ([`crate::seeds::episode`]).
@@ -89,6 +89,9 @@ pub struct EpisodeSummary {
     pub success: bool,
     /// Whether it ended in a terminal state.
     pub terminated: bool,
+    /// Whether an [`EpisodeHook`] stopped it before its end (Ctrl-C): the figures are those
+    /// of the steps taken, and it is not a success.
+    pub stopped: bool,
     /// The state right after the reset.
     pub initial_state: EnvState,
     /// The trajectory, if recorded: observations before each action, the labels (the action
@@ -226,19 +229,46 @@ impl<T: Task> VecEnv<T> {
         P: Policy + Send,
         M: Fn(usize) -> Result<P, PolicyError> + Sync,
     {
+        self.run_episodes_hooked(seed, options, make_policy, |_| (), progress, stop)
+    }
+
+    /// [`VecEnv::run_episodes_until`] with a hook on every step of every episode
+    /// ([`EpisodeHook`]; each worker its own, from `make_hook(worker)`, told of each of its
+    /// episodes by [`EpisodeHook::begin`]). A hook that changes what the policy sees or what
+    /// the physics gets keeps the numbers independent of the thread count as long as what it
+    /// does depends only on the episode (seed it from [`EpisodeSpec::seed`]).
+    ///
+    /// Errors: as [`VecEnv::run_episodes`].
+    pub fn run_episodes_hooked<P, M, H, MH>(
+        &mut self,
+        seed: u64,
+        options: EpisodeOptions,
+        make_policy: M,
+        make_hook: MH,
+        progress: &(dyn Fn(usize) + Sync),
+        stop: &(dyn Fn() -> bool + Sync),
+    ) -> Result<Vec<EpisodeSummary>, PolicyError>
+    where
+        P: Policy + Send,
+        M: Fn(usize) -> Result<P, PolicyError> + Sync,
+        H: EpisodeHook + Send,
+        MH: Fn(usize) -> H + Sync,
+    {
         let episodes = options.count;
         let workers = self.envs.len().min(episodes.max(1));
         let mut policies = (0..workers)
             .map(&make_policy)
             .collect::<Result<Vec<P>, _>>()?;
+        let mut hooks: Vec<H> = (0..workers).map(&make_hook).collect();
         let next = AtomicUsize::new(0);
         let finished = AtomicUsize::new(0);
         let results: Mutex<Vec<Option<EpisodeSummary>>> = Mutex::new(vec![None; episodes]);
         self.envs[..workers]
             .par_iter_mut()
             .zip(policies.par_iter_mut())
-            .for_each(|(env, policy)| {
-                let mut buffers = Buffers::new(env);
+            .zip(hooks.par_iter_mut())
+            .for_each(|((env, policy), hook)| {
+                let mut buffers = EpisodeBuffers::new(env);
                 loop {
                     if stop() {
                         break;
@@ -247,8 +277,15 @@ impl<T: Task> VecEnv<T> {
                     if k >= episodes {
                         break;
                     }
-                    let summary =
-                        run_one(env, policy, seed, options, options.first + k, &mut buffers);
+                    let episode = options.first + k;
+                    let spec = EpisodeSpec {
+                        episode,
+                        seed: episode_seed(seed, episode),
+                        condition: episode % env.task().conditions().max(1),
+                        record: options.record,
+                        sample: options.sample,
+                    };
+                    let summary = run_episode(env, policy, &spec, &mut *hook, &mut buffers).summary;
                     results.lock().expect("no worker panicked")[k] = Some(summary);
                     progress(finished.fetch_add(1, Ordering::Relaxed) + 1);
                 }
@@ -261,123 +298,4 @@ impl<T: Task> VecEnv<T> {
             .map_while(|s| s)
             .collect())
     }
-}
-
-/// A worker's buffers, reused across its episodes.
-struct Buffers {
-    action: Vec<f64>,
-    state: State,
-}
-
-impl Buffers {
-    fn new<T: Task>(env: &TaskEnv<T>) -> Buffers {
-        Buffers {
-            action: vec![0.0; env.action_dim()],
-            state: env.data().state(),
-        }
-    }
-}
-
-fn run_one<T: Task, P: Policy>(
-    env: &mut TaskEnv<T>,
-    policy: &mut P,
-    seed: u64,
-    options: EpisodeOptions,
-    episode: usize,
-    buffers: &mut Buffers,
-) -> EpisodeSummary {
-    let episode_seed = episode_seed(seed, episode);
-    let condition = episode % env.task().conditions().max(1);
-    let reset = env.reset_in(episode_seed, condition).map(|_| ());
-    let initial_state = env.state();
-    let mut summary = EpisodeSummary {
-        episode,
-        seed: episode_seed,
-        condition,
-        episode_return: 0.0,
-        steps: 0,
-        goal_steps: 0,
-        success: false,
-        terminated: false,
-        record: options.record.then(|| EpisodeRecord {
-            observations: Vec::with_capacity(env.task().horizon() * env.obs_dim()),
-            actions: Vec::with_capacity(env.task().horizon() * env.action_dim()),
-            rewards: Vec::with_capacity(env.task().horizon()),
-            terminated: false,
-            initial_state: initial_state.to_flat(),
-            condition,
-            success: false,
-        }),
-        initial_state,
-        error: reset.as_ref().err().map(ToString::to_string),
-    };
-    if reset.is_err() {
-        return summary;
-    }
-    let Buffers { action, state } = buffers;
-    env.data().save_state(state);
-    let start = EpisodeStart {
-        episode,
-        seed: episode_seed,
-        condition,
-        params: &summary.initial_state.params,
-        state,
-    };
-    if let Err(e) = policy.begin(&start) {
-        summary.error = Some(e.to_string());
-        return summary;
-    }
-    let mut rng = seeds::rng(episode_seed, Stream::Exploration, 0);
-    while !env.is_done() {
-        env.data().save_state(state);
-        let input = PolicyInput {
-            step: env.steps_taken(),
-            obs: env.observation(),
-            state,
-        };
-        let acted = if options.sample {
-            policy.sample(&input, &mut rng, action)
-        } else {
-            policy.act(&input, action)
-        };
-        if let Err(e) = acted {
-            summary.error = Some(e.to_string());
-            break;
-        }
-        if let Some(r) = summary.record.as_mut() {
-            r.observations.extend_from_slice(env.observation());
-            r.actions
-                .extend_from_slice(policy.label().unwrap_or(action.as_slice()));
-        }
-        match env.step(action) {
-            Ok(t) => {
-                summary.episode_return += t.reward;
-                summary.steps = t.info.step;
-                summary.goal_steps = t.info.goal_steps;
-                summary.success = t.info.episode_success;
-                summary.terminated = t.terminated;
-                if let Some(r) = summary.record.as_mut() {
-                    r.rewards.push(t.reward);
-                }
-            }
-            Err(e) => {
-                summary.error = Some(e.to_string());
-                if let Some(r) = summary.record.as_mut() {
-                    let (o, a) = (env.obs_dim(), env.action_dim());
-                    r.observations.truncate(r.observations.len() - o);
-                    r.actions.truncate(r.actions.len() - a);
-                }
-                break;
-            }
-        }
-    }
-    if summary.error.is_some() {
-        // A failed episode is never a success, whatever its goal steps so far.
-        summary.success = false;
-    }
-    if let Some(r) = summary.record.as_mut() {
-        r.terminated = summary.terminated;
-        r.success = summary.success;
-    }
-    summary
 }

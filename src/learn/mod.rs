@@ -169,3 +169,14 @@ pub(crate) fn saved_vector(
         _ => Ok(v),
     }
 }
+
+impl From<crate::env::EpisodeError> for LearnError {
+    fn from(e: crate::env::EpisodeError) -> LearnError {
+        match e {
+            crate::env::EpisodeError::Reset(e) | crate::env::EpisodeError::Step(e) => {
+                LearnError::Env(e)
+            }
+            crate::env::EpisodeError::Policy(e) => LearnError::Policy(e),
+        }
+    }
+}

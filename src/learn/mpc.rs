@@ -4,7 +4,10 @@
 //! improved by the per-step budget; the action is the plan's first.
 
 use crate::control::planner::{Budget, Planner};
-use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
+use crate::env::{
+    EpisodeBuffers, EpisodeHook, EpisodeSpec, EpisodeStart, Policy, PolicyError, PolicyInput, Seen,
+    run_episode,
+};
 
 /// Receding-horizon control with a [`Planner`].
 #[derive(Debug)]
@@ -92,12 +95,70 @@ pub struct MpcRun {
     pub stopped: bool,
 }
 
-/// One episode of `env` in `condition` (reset seeded `seed`) with `policy`, disturbed: the
-/// pushes act on the simulated system (its `qfrc_applied` is cleared before every step) and
-/// the sensor noise corrupts the state the policy sees. `progress(step, model, data)` before
-/// every step and once after the last (with `step` = the steps taken; what it returns then
-/// is ignored), with the simulated system as it is (a video recorder draws it); when it
-/// breaks, the episode ends there ([`MpcRun::stopped`]).
+/// The hook of [`run_disturbed`]: the pushes on the simulated system, the sensor noise on the
+/// state the policy sees, the executed positions and controls, and `progress`.
+struct Disturbed<'d, F> {
+    disturbances: &'d mut crate::control::mpc::Disturbances,
+    progress: F,
+    qpos: Vec<f64>,
+    ctrl: Vec<f64>,
+    final_state: Option<crate::sim::State>,
+    /// When the first step began (the warm-up plan is not timed).
+    started: Option<std::time::Instant>,
+    sim_start: f64,
+    sim_end: f64,
+}
+
+impl<F> EpisodeHook for Disturbed<'_, F>
+where
+    F: FnMut(usize, &crate::sim::Model, &crate::sim::Data) -> std::ops::ControlFlow<()>,
+{
+    fn begin(&mut self, _spec: &EpisodeSpec, _model: &crate::sim::Model, data: &crate::sim::Data) {
+        self.sim_start = data.time();
+    }
+    fn before_act(
+        &mut self,
+        step: usize,
+        model: &crate::sim::Model,
+        data: &crate::sim::Data,
+        seen: &mut Seen<'_>,
+    ) -> std::ops::ControlFlow<()> {
+        self.started.get_or_insert_with(std::time::Instant::now);
+        (self.progress)(step, model, data)?;
+        self.qpos.extend_from_slice(&seen.state.qpos);
+        self.disturbances.noise.apply(seen.state);
+        std::ops::ControlFlow::Continue(())
+    }
+    fn before_step(&mut self, step: usize, data: &mut crate::sim::Data, _action: &[f64]) {
+        data.qfrc_applied_mut().fill(0.0);
+        data.xfrc_applied_mut().fill(0.0);
+        self.disturbances.pushes.apply(step, data);
+    }
+    fn after_step(
+        &mut self,
+        _step: usize,
+        _model: &crate::sim::Model,
+        data: &crate::sim::Data,
+        _transition: &crate::env::Transition<'_>,
+    ) {
+        self.ctrl.extend_from_slice(data.ctrl());
+    }
+    fn end(&mut self, steps: usize, model: &crate::sim::Model, data: &crate::sim::Data) {
+        self.qpos.extend_from_slice(data.qpos());
+        self.final_state = Some(data.state());
+        self.sim_end = data.time();
+        // What progress returns after the last step is ignored.
+        let _ = (self.progress)(steps, model, data);
+    }
+}
+
+/// One episode of `env` in `condition` (reset seeded `seed`) with `policy`, disturbed, on the
+/// one episode function ([`crate::env::run_episode`]): the pushes act on the simulated system
+/// (its `qfrc_applied` and `xfrc_applied` are cleared before every step) and the sensor noise
+/// corrupts the state the policy sees. `progress(step, model, data)` before every step and
+/// once after the last (with `step` = the steps taken; what it returns then is ignored), with
+/// the simulated system as it is (a video recorder draws it); when it breaks, the episode
+/// ends there ([`MpcRun::stopped`]).
 ///
 /// Errors: the reset's, the policy's, the simulator's (an unstable state ends the run).
 pub fn run_disturbed<T: crate::task::Task, P: Policy>(
@@ -106,66 +167,38 @@ pub fn run_disturbed<T: crate::task::Task, P: Policy>(
     seed: u64,
     condition: usize,
     disturbances: &mut crate::control::mpc::Disturbances,
-    mut progress: impl FnMut(usize, &crate::sim::Model, &crate::sim::Data) -> std::ops::ControlFlow<()>,
+    progress: impl FnMut(usize, &crate::sim::Model, &crate::sim::Data) -> std::ops::ControlFlow<()>,
 ) -> Result<MpcRun, super::LearnError> {
-    use crate::env::Env;
-    env.reset_in(seed, condition)?;
     let (nq, nu) = (env.task().model().nq(), env.task().model().nu());
     let horizon = env.task().horizon();
-    let mut state = env.data().state();
-    let params = env.task().params();
-    policy.begin(&EpisodeStart {
-        episode: 0,
-        seed,
-        condition,
-        params: &params,
-        state: &state,
-    })?;
-    let mut run = MpcRun {
-        steps: 0,
-        episode_return: 0.0,
-        success: false,
+    let mut hook = Disturbed {
+        disturbances,
+        progress,
         qpos: Vec::with_capacity((horizon + 1) * nq),
         ctrl: Vec::with_capacity(horizon * nu),
-        final_state: state.clone(),
-        realtime_factor: 0.0,
-        stopped: false,
+        final_state: None,
+        started: None,
+        sim_start: 0.0,
+        sim_end: 0.0,
     };
-    let mut action = vec![0.0; env.action_dim()];
-    let started = std::time::Instant::now();
-    let sim_start = env.data().time();
-    while !env.is_done() {
-        let step = env.steps_taken();
-        if progress(step, env.task().model(), env.data()).is_break() {
-            run.stopped = true;
-            run.success = false;
-            break;
-        }
-        env.data().save_state(&mut state);
-        run.qpos.extend_from_slice(&state.qpos);
-        disturbances.noise.apply(&mut state);
-        policy.act(
-            &PolicyInput {
-                step,
-                obs: env.observation(),
-                state: &state,
-            },
-            &mut action,
-        )?;
-        let data = env.data_mut();
-        data.qfrc_applied_mut().fill(0.0);
-        data.xfrc_applied_mut().fill(0.0);
-        disturbances.pushes.apply(step, data);
-        let t = env.step(&action)?;
-        run.episode_return += t.reward;
-        run.success = t.info.episode_success;
-        run.steps = t.info.step;
-        run.ctrl.extend_from_slice(env.data().ctrl());
-    }
-    run.qpos.extend_from_slice(env.data().qpos());
-    run.final_state = env.data().state();
-    let _ = progress(env.steps_taken(), env.task().model(), env.data());
-    let wall = started.elapsed().as_secs_f64();
-    run.realtime_factor = (env.data().time() - sim_start) / wall.max(1e-12);
-    Ok(run)
+    let mut buffers = EpisodeBuffers::new(env);
+    let episode = run_episode(
+        env,
+        policy,
+        &EpisodeSpec::new(seed, condition),
+        &mut hook,
+        &mut buffers,
+    );
+    let summary = episode.into_result()?;
+    let wall = hook.started.map_or(0.0, |s| s.elapsed().as_secs_f64());
+    Ok(MpcRun {
+        steps: summary.steps,
+        episode_return: summary.episode_return,
+        success: summary.success,
+        qpos: hook.qpos,
+        ctrl: hook.ctrl,
+        final_state: hook.final_state.expect("the hook's end ran"),
+        realtime_factor: (hook.sim_end - hook.sim_start) / wall.max(1e-12),
+        stopped: summary.stopped,
+    })
 }

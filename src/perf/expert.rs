@@ -6,11 +6,13 @@
 
 use std::time::Instant;
 
-use crate::env::{Env, EpisodeStart, Policy, PolicyInput, TaskEnv};
+use crate::env::{
+    EpisodeBuffers, EpisodeHook, EpisodeSpec, EpisodeStart, Policy, PolicyError, PolicyInput, Seen,
+    TaskEnv, run_episode,
+};
 use crate::learn::experts::{ExpertSettings, SamplingExpert};
 use crate::sim::raw::raw_step_loop;
 use crate::sim::{Data, State};
-use crate::task::Task;
 use crate::task::adroit::Adroit;
 
 /// What [`expert_timing`] measured.
@@ -45,6 +47,53 @@ impl ExpertTiming {
     }
 }
 
+/// The expert, its `act` timed and the candidates of every replan kept.
+struct Timed {
+    expert: SamplingExpert,
+    acting: f64,
+    plans: Vec<Vec<f64>>,
+}
+
+impl Policy for Timed {
+    fn name(&self) -> String {
+        self.expert.name()
+    }
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        self.expert.begin(start)
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        let start = Instant::now();
+        self.expert.act(input, action)?;
+        self.acting += start.elapsed().as_secs_f64();
+        let mut candidates = Vec::new();
+        self.expert.planner().candidate_ctrls(&mut candidates);
+        self.plans.push(candidates);
+        Ok(())
+    }
+}
+
+/// The states the expert acts from, for the first `steps` control steps.
+struct Visits {
+    steps: usize,
+    visited: Vec<State>,
+}
+
+impl EpisodeHook for Visits {
+    fn before_act(
+        &mut self,
+        step: usize,
+        _model: &crate::sim::Model,
+        _data: &Data,
+        seen: &mut Seen<'_>,
+    ) -> std::ops::ControlFlow<()> {
+        if step >= self.steps {
+            return std::ops::ControlFlow::Break(());
+        }
+        self.visited.push(seen.state.clone());
+        std::ops::ControlFlow::Continue(())
+    }
+}
+
 /// Runs the expert of `task` for `steps` control steps of one episode (reset seeded `seed`)
 /// on the current rayon pool, timing every step, then the raw rate of its planning model from
 /// every visited state: every candidate of the replan there, replayed with raw `mj_step`
@@ -56,43 +105,31 @@ pub fn expert_timing(
     seed: u64,
 ) -> anyhow::Result<ExpertTiming> {
     let mut env = TaskEnv::new(task.clone())?;
-    env.reset(seed)?;
-    let mut expert = SamplingExpert::new(task, settings)?;
-    let mut state = env.data().state();
-    let params = env.task().params();
-    expert.begin(&EpisodeStart {
-        episode: 0,
-        seed,
-        condition: 0,
-        params: &params,
-        state: &state,
-    })?;
-    let before = expert.planner().timings();
-    let mut action = vec![0.0; env.action_dim()];
-    let mut visited: Vec<State> = Vec::with_capacity(steps);
-    let mut plans: Vec<Vec<f64>> = Vec::with_capacity(steps);
-    let mut acting = 0.0;
-    for step in 0..steps {
-        if env.is_done() {
-            break;
-        }
-        env.data().save_state(&mut state);
-        visited.push(state.clone());
-        let start = Instant::now();
-        expert.act(
-            &PolicyInput {
-                step,
-                obs: env.observation(),
-                state: &state,
-            },
-            &mut action,
-        )?;
-        acting += start.elapsed().as_secs_f64();
-        let mut candidates = Vec::new();
-        expert.planner().candidate_ctrls(&mut candidates);
-        plans.push(candidates);
-        env.step(&action)?;
-    }
+    let mut timed = Timed {
+        expert: SamplingExpert::new(task, settings)?,
+        acting: 0.0,
+        plans: Vec::with_capacity(steps),
+    };
+    let mut visits = Visits {
+        steps,
+        visited: Vec::with_capacity(steps),
+    };
+    let mut buffers = EpisodeBuffers::new(&env);
+    let before = timed.expert.planner().timings();
+    run_episode(
+        &mut env,
+        &mut timed,
+        &EpisodeSpec::new(seed, 0),
+        &mut visits,
+        &mut buffers,
+    )
+    .into_result()?;
+    let Timed {
+        expert,
+        acting,
+        plans,
+    } = timed;
+    let visited = visits.visited;
     let after = expert.planner().timings();
     let n = visited.len().max(1) as f64;
     // The raw rate of the planning model from the visited states.

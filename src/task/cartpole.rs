@@ -99,17 +99,6 @@ impl PlanningTask for Cartpole {
         }
         data.state()
     }
-    /// 256 candidates over 0.5 s (6 knots, noise 0.1 of the force range): swings up from
-    /// hanging and holds (`cartpole mpc --planner sampling`: 5 of seeds 0–5 end within the
-    /// success rule; the held pole chatters by a few hundredths of a radian).
-    fn sampling_settings(&self) -> crate::control::sampling::SamplingSettings {
-        crate::control::sampling::SamplingSettings {
-            samples: 256,
-            horizon: 50,
-            knots: 6,
-            noise: 0.1,
-        }
-    }
     fn initial_ctrls(&self) -> Vec<f64> {
         if self.start_upright {
             Vec::new()

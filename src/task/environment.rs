@@ -41,6 +41,14 @@ pub enum TaskError {
     /// The task's movement primitive could not be built (the reach task's DMP).
     #[error("the task's DMP: {0}")]
     Dmp(#[from] crate::dmp::DmpError),
+    /// No task of that name is registered ([`crate::task::registry`]).
+    #[error("unknown task {name:?} (the tasks: {known})")]
+    UnknownTask {
+        /// The name asked for.
+        name: String,
+        /// The registered names, comma-separated.
+        known: String,
+    },
     /// The model file could not be found (the ADROIT models not fetched, say).
     #[error(transparent)]
     ModelPath(#[from] ModelPathError),

@@ -10,7 +10,9 @@
 //! - [`swimmer`], [`walker`], [`octopus`]: GPS's swimming, walking and octopus-arm reaching
 //!   tasks (NIPS 2014) on our own models;
 //! - [`reach`]: DMP tracking on arms (episodic movement-primitive tasks);
-//! - [`adroit`]: the four ADROIT hand tasks of the DAPG paper.
+//! - [`adroit`]: the four ADROIT hand tasks of the DAPG paper;
+//! - [`registry`]: every task by name (constructor, model file, settings file
+//!   `configs/<task>.toml`).
 
 pub mod adroit;
 pub mod cartpole;
@@ -20,6 +22,7 @@ pub mod peg;
 pub mod pendulum;
 pub mod planning;
 pub mod reach;
+pub mod registry;
 pub mod swimmer;
 pub mod walker;
 
@@ -50,14 +53,16 @@ pub trait PlanningTask: Task {
     fn running(&self) -> (Vec<Term>, Self::Running);
     /// Terminal cost terms and their residual.
     fn terminal(&self) -> (Vec<Term>, Self::Terminal);
-    /// The iLQG settings this task plans best with (defaults otherwise).
+    /// The iLQG settings this task plans best with: the `[ilqg]` table of its settings file
+    /// (`configs/<task>.toml`, [`registry`]) over the defaults; the defaults for a task that
+    /// is not registered.
     fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
-        crate::control::ilqg::IlqgSettings::default()
+        registry::table_or_default(self.name(), "ilqg")
     }
     /// The predictive-sampling settings this task's sampling MPC works best with (horizon in
-    /// control steps; defaults otherwise).
+    /// control steps): the `[mpc.sampling]` table of its settings file over the defaults.
     fn sampling_settings(&self) -> crate::control::sampling::SamplingSettings {
-        crate::control::sampling::SamplingSettings::default()
+        registry::table_or_default(self.name(), "mpc.sampling")
     }
     /// Number of planning stages (continuation): stage 0 is the easiest version of the task,
     /// the last is the task itself; each stage starts from the previous stage's plan.

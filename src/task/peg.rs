@@ -348,22 +348,6 @@ impl PlanningTask for Peg {
         )
     }
     /// 32 candidates over 1 s (5 knots, noise 0.2 of each torque range).
-    fn sampling_settings(&self) -> crate::control::sampling::SamplingSettings {
-        crate::control::sampling::SamplingSettings {
-            samples: 32,
-            horizon: 20,
-            knots: 5,
-            noise: 0.2,
-        }
-    }
-    fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
-        // Contacts with the walls make one-sided differences too noisy to slide the peg in.
-        crate::control::ilqg::IlqgSettings {
-            fd_centered: true,
-            max_iterations: 150,
-            ..Default::default()
-        }
-    }
     fn stages(&self) -> usize {
         Self::STAGE_HEIGHTS.len()
     }

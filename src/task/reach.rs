@@ -13,15 +13,15 @@
 //!   (N·m) for [`Tracking::Pd`] (the tracking law is then the policy's) — clamped to the
 //!   control range;
 //! - **reward** per step: the [`Objective`] on the simulated joints (summed over joints) minus
-//!   `effort_weight · Σ u²`, the reward [`DmpArmTask::simulate`] returns;
+//!   `effort_weight · Σ u²` (the episodic learners' reward too: their rollouts are episodes of
+//!   this environment, [`crate::learn::dmp_policy::rollout`]);
 //! - **goal**: judged on the final step — every joint within [`GOAL_TOLERANCE`] rad of the
 //!   goal and slower than [`GOAL_SPEED`] rad/s;
 //! - **reset**: the joints at the DMP's start, at rest (one condition, no noise, no reset
 //!   parameters).
 
-use crate::dmp::DmpError;
-use crate::dmp::discrete::{DiscreteDmp, StepInput};
-use crate::dmp::episodic::{EpisodicTask, Objective};
+use crate::dmp::discrete::DiscreteDmp;
+use crate::dmp::episodic::Objective;
 use crate::sim::{Data, Model, SimResult};
 use crate::task::{Task, TaskError, environment::StepEval, planning};
 
@@ -166,134 +166,6 @@ impl DmpArmTask {
     /// The control period `tau / steps` (s).
     pub fn control_period(&self) -> f64 {
         self.dmp.tau() / self.steps.max(1) as f64
-    }
-
-    /// One rollout: the DMP's output and the simulated joints, each (steps + 1) × dofs, and the
-    /// rewards (steps).
-    ///
-    /// Errors: [`DmpError::Invalid`] wrapping a simulation failure or bad input.
-    pub fn simulate(
-        &self,
-        theta: &[f64],
-        noise: &[f64],
-        features: Option<&mut [f64]>,
-    ) -> Result<ArmRollout, DmpError> {
-        let sim = |e: crate::sim::SimError| DmpError::Invalid(format!("simulation: {e}"));
-        let mut dmp = self.dmp.clone();
-        dmp.set_weights(theta)?;
-        let (y0, g, tau) = (dmp.start().to_vec(), dmp.goal().to_vec(), dmp.tau());
-        dmp.reset(&y0, &g, tau)?;
-        let dofs = dmp.dofs();
-        let (n, k) = (dmp.weights().len(), dmp.kernels());
-        let dt = tau / self.steps as f64;
-        let mut data = Data::new(&self.model).map_err(sim)?;
-        for (d, &adr) in self.joints_qpos.iter().enumerate() {
-            data.qpos_mut()[adr] = y0[d];
-        }
-        data.forward(&self.model).map_err(sim)?;
-        let mut out = ArmRollout {
-            dmp_y: Vec::with_capacity((self.steps + 1) * dofs),
-            q: Vec::with_capacity((self.steps + 1) * dofs),
-            rewards: Vec::with_capacity(self.steps),
-        };
-        let read = |data: &Data| -> (Vec<f64>, Vec<f64>) {
-            (
-                self.joints_qpos.iter().map(|&a| data.qpos()[a]).collect(),
-                self.joints_dof.iter().map(|&a| data.qvel()[a]).collect(),
-            )
-        };
-        out.dmp_y.extend_from_slice(&dmp.state().y);
-        out.q.extend(read(&data).0);
-        let mut features = features;
-        let mut phi = vec![0.0; k];
-        let mut ctrl = vec![0.0; dofs];
-        let ranges = &self.ranges;
-        for t in 0..self.steps {
-            if let Some(f) = features.as_deref_mut() {
-                let row = &mut f[t * n..(t + 1) * n];
-                row.fill(0.0);
-                let x = dmp.state().x;
-                for d in 0..dofs {
-                    dmp.features(d, x, &mut phi);
-                    row[d * k..(d + 1) * k].copy_from_slice(&phi);
-                }
-            }
-            let e = if noise.is_empty() {
-                None
-            } else {
-                Some(&noise[t * dofs..(t + 1) * dofs])
-            };
-            dmp.step(
-                dt,
-                StepInput {
-                    noise: e,
-                    ..Default::default()
-                },
-            )?;
-            let target = dmp.state().y.clone();
-            let target_vel: Vec<f64> = dmp.state().z.iter().map(|z| z / tau).collect();
-            let (q, qd) = read(&data);
-            for d in 0..dofs {
-                ctrl[d] = match self.tracking {
-                    Tracking::PositionActuators => target[d],
-                    Tracking::Pd { kp, kd } => {
-                        kp * (target[d] - q[d]) + kd * (target_vel[d] - qd[d])
-                    }
-                };
-                if let Some(Some((lo, hi))) = ranges.get(d) {
-                    ctrl[d] = ctrl[d].clamp(*lo, *hi);
-                }
-            }
-            data.control_step(&self.model, &ctrl, self.substeps)
-                .map_err(sim)?;
-            let (q1, qd1) = read(&data);
-            let mut r = 0.0;
-            for d in 0..dofs {
-                let qdd = (qd1[d] - qd[d]) / dt;
-                r += self
-                    .objective
-                    .reward(t, self.steps, q1[d], qd1[d], qdd, g[d]);
-            }
-            r -= self.effort_weight * ctrl.iter().map(|u| u * u).sum::<f64>();
-            out.rewards.push(r);
-            out.dmp_y.extend_from_slice(&target);
-            out.q.extend_from_slice(&q1);
-        }
-        Ok(out)
-    }
-}
-
-/// What [`DmpArmTask::simulate`] records.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ArmRollout {
-    /// The DMP's output ((steps + 1) × dofs).
-    pub dmp_y: Vec<f64>,
-    /// The simulated joint positions ((steps + 1) × dofs).
-    pub q: Vec<f64>,
-    /// Rewards (steps).
-    pub rewards: Vec<f64>,
-}
-
-impl EpisodicTask for DmpArmTask {
-    fn params(&self) -> usize {
-        self.dmp.weights().len()
-    }
-    fn steps(&self) -> usize {
-        self.steps
-    }
-    fn dofs(&self) -> usize {
-        self.dmp.dofs()
-    }
-    fn rollout(
-        &self,
-        theta: &[f64],
-        noise: &[f64],
-        rewards: &mut [f64],
-        features: &mut [f64],
-    ) -> Result<(), DmpError> {
-        let r = self.simulate(theta, noise, Some(features))?;
-        rewards.copy_from_slice(&r.rewards);
-        Ok(())
     }
 }
 

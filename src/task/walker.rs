@@ -118,14 +118,6 @@ impl PlanningTask for Walker {
     fn initial_state(&self) -> State {
         Data::new(&self.model).expect("Data").state()
     }
-    /// Contacts make one-sided differences noisy: centered, up to 150 iterations.
-    fn ilqg_settings(&self) -> crate::control::ilqg::IlqgSettings {
-        crate::control::ilqg::IlqgSettings {
-            fd_centered: true,
-            max_iterations: 150,
-            ..Default::default()
-        }
-    }
     fn running(&self) -> (Vec<Term>, WalkerResidual) {
         (
             vec![

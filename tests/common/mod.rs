@@ -103,10 +103,8 @@ pub fn noisy_ctrl(model: &Model, t: usize, scale: f64, ctrl: &mut [f64]) {
 pub fn run_pendulum(args: &[&str]) -> anyhow::Result<()> {
     use clap::Parser;
     let cli = apprentice::cli::planning::Cli::try_parse_from(args)?;
-    apprentice::cli::planning::run(
+    apprentice::cli::planning::run::<apprentice::task::pendulum::Pendulum>(
         "pendulum",
-        models::path("pendulum"),
-        |m| Ok(apprentice::task::pendulum::Pendulum::new(m)?),
         &cli.common,
         &cli.command,
     )

@@ -65,34 +65,12 @@ impl Default for ExpertSettings {
 }
 
 impl ExpertSettings {
-    /// The defaults with the cost weights tuned for `kind` ([`CostWeights::for_task`]) and the
-    /// sampling noise tuned per task (measured over 12–24 reset seeds each; the figures are in
-    /// the README): door noise 0.4, hammer 0.6 (each doubled or more the successes of 0.15 on
-    /// the seeds 0.15 failed), pen 32 candidates with noise 0.8 (16 at 0.15 solved 3 of 12,
-    /// this 12 of 12); relocate keeps the defaults.
+    /// The defaults with the task's own expert settings: the `[expert]` table of its settings
+    /// file (`configs/<task>.toml`, [`crate::task::registry`]; door's and hammer's candidate
+    /// noise, pen's 32 candidates, each task's cost weights in `[expert.weights]`, with the
+    /// figures that chose them).
     pub fn for_task(kind: AdroitKind) -> ExpertSettings {
-        let defaults = ExpertSettings::default();
-        let sampling = match kind {
-            AdroitKind::Door => SamplingSettings {
-                noise: 0.4,
-                ..defaults.sampling
-            },
-            AdroitKind::Hammer => SamplingSettings {
-                noise: 0.6,
-                ..defaults.sampling
-            },
-            AdroitKind::Pen => SamplingSettings {
-                samples: 32,
-                noise: 0.8,
-                ..defaults.sampling
-            },
-            AdroitKind::Relocate => defaults.sampling,
-        };
-        ExpertSettings {
-            sampling,
-            weights: CostWeights::for_task(kind),
-            ..defaults
-        }
+        crate::task::registry::table_or_default(kind.name(), "expert")
     }
 }
 

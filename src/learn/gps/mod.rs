@@ -140,52 +140,12 @@ impl Default for GpsSettings {
 }
 
 impl GpsSettings {
-    /// The defaults with the exploration tuned for the task named `task` (measured with
-    /// `<task> gps`, seeds 0 – 2; the figures are in docs/control.md). Swimmer: 60
-    /// iterations, `init_var` 0.1, white noise (`smoothing` 0), `kl_step` 0.1: the defaults'
-    /// torque noise (σ 1 against motors clamped at ±1, smoothed over 2 steps) drowns the
-    /// travelling wave the controller starts from, and the swimmer ended 0.49 m from the
-    /// target after 75 samples; with these it ends within 0.1 m on seeds 0 and 2 of 0 – 2
-    /// (at `kl_step` 0.2 on none). Walker: `init = "track"` (the demonstration with a
-    /// stabilizing controller NIPS 2014 started it from), `init_var` 0.001 (σ 0.03: at 0.01
-    /// some samples fall; from zero gains or the plan's own law every iteration fell).
-    /// Octopus: 30 iterations and a prior over the last 40 trajectories (with the
-    /// actuator-limit penalty it gets within iLQG's final distance after about 100 samples;
-    /// 20 trajectories were slower to reach it). Peg2d and peg3d: `init = "lqr"` with
-    /// `init_final_weight` 50 (cbfinn/gps's MuJoCo peg examples start from `init_lqr`, final
-    /// weight 50 in its BADMM and MDGPS ones): over seeds 0 – 4 at 5 samples an iteration both
-    /// insert on all five, against 3 and 1 of 5 from zero gains, whose peg3d runs stopped beside
-    /// the hole. Every other task keeps [`GpsSettings::default`].
+    /// The defaults with the task's own GPS settings: the `[gps]` table of its settings file
+    /// (`configs/<task>.toml`, [`crate::task::registry`]; the swimmer's exploration, the
+    /// walker's tracked start, the octopus arm's prior window, the pegs' `init_lqr` start,
+    /// each with the figures that chose it); the defaults for a task that is not registered.
     pub fn for_task(task: &str) -> GpsSettings {
-        let defaults = GpsSettings::default();
-        match task {
-            "swimmer" => GpsSettings {
-                iterations: 60,
-                init_var: 0.1,
-                smoothing: 0.0,
-                kl_step: 0.1,
-                ..defaults
-            },
-            "walker" => GpsSettings {
-                init: InitKind::Track,
-                init_var: 0.001,
-                ..defaults
-            },
-            "octopus" => GpsSettings {
-                iterations: 30,
-                gmm: GmmSettings {
-                    max_trajectories: 40,
-                    ..defaults.gmm
-                },
-                ..defaults
-            },
-            "peg2d" | "peg3d" => GpsSettings {
-                init: InitKind::Lqr,
-                init_final_weight: 50.0,
-                ..defaults
-            },
-            _ => defaults,
-        }
+        crate::task::registry::table_or_default(task, "gps")
     }
 
     /// Errors: [`LearnError::Setting`] naming a value out of range; the prior's and the

@@ -82,31 +82,11 @@ impl Default for CostWeights {
 }
 
 impl CostWeights {
-    /// The defaults tuned for `kind`: the door's handle is thinner than the ball, so the palm
-    /// stops farther from it and the grasp term acts within 5 cm (3 cm elsewhere); the hammer
-    /// asks for a firmer grip (closure 0.6), lift weight 5 and `hammer_on_table` 0.1;
-    /// relocate weighs effort at 0.2 (steadier actions that a policy can clone: its label at a
-    /// state varies about 4× less across planner seeds than at 0.001; docs/results.md).
+    /// The task's own cost weights: the `[expert.weights]` table of its settings file
+    /// (`configs/<task>.toml`, [`crate::task::registry`]: the door's grasp radius, the
+    /// hammer's grip and lift, relocate's effort, with the reasons).
     pub fn for_task(kind: AdroitKind) -> CostWeights {
-        match kind {
-            AdroitKind::Relocate => CostWeights {
-                effort: 0.2,
-                ..CostWeights::default()
-            },
-            AdroitKind::Door => CostWeights {
-                grasp_radius: 0.05,
-                ..CostWeights::default()
-            },
-            // The hammer's handle is heavier and thinner than the ball: a firmer grip, and a
-            // strong push to lift it before the head is aimed.
-            AdroitKind::Hammer => CostWeights {
-                grasp_closure: 0.6,
-                lift: 5.0,
-                hammer_on_table: 0.1,
-                ..CostWeights::default()
-            },
-            _ => CostWeights::default(),
-        }
+        crate::task::registry::table_or_default(kind.name(), "expert.weights")
     }
 }
 
