@@ -9,7 +9,7 @@ use super::error::{SimError, SimResult, Warning};
 #[cfg(feature = "mujoco4")]
 use super::model::Flag;
 use super::model::{Model, Sizes, check_finite, check_len, raw_slice, raw_slice_mut};
-use super::names::ObjectKind;
+use super::object::ObjectKind;
 
 /// The simulation state and workspace of one simulation of a [`Model`].
 ///

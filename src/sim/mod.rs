@@ -25,6 +25,7 @@ mod error;
 pub mod linearize;
 mod model;
 mod names;
+mod object;
 pub mod raw;
 pub mod render;
 mod rollout;
@@ -33,7 +34,7 @@ mod state;
 pub use data::{Contact, Data};
 pub use error::{SimError, SimResult, Warning};
 pub use model::{Integrator, JointType, Model, Sizes};
-pub use names::ObjectKind;
+pub use object::ObjectKind;
 pub use rollout::{ControlLaw, Rollout, RolloutSettings, replicate, rollout, rollout_sequential};
 pub use state::State;
 

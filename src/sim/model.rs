@@ -8,7 +8,7 @@ use mujoco_sys as ffi;
 
 use super::engine;
 use super::error::{SimError, SimResult};
-use super::names::ObjectKind;
+use super::object::ObjectKind;
 
 /// Length of the buffer MuJoCo writes load errors into (100 bytes truncates real messages).
 const LOAD_ERROR_LEN: usize = 2000;
@@ -421,15 +421,6 @@ impl Model {
     /// Gravity (m/s²).
     pub fn gravity(&self) -> [f64; 3] {
         self.m().opt.gravity
-    }
-
-    pub(crate) fn check_index(&self, kind: ObjectKind, index: usize) -> SimResult<()> {
-        let count = kind.count(self);
-        if index < count {
-            Ok(())
-        } else {
-            Err(SimError::IndexOutOfRange { kind, index, count })
-        }
     }
 
     /// The control range `(low, high)` of actuator `index`, or `None` if it is not

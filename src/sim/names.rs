@@ -1,4 +1,4 @@
-//! Kinds of named model objects, and name ↔ index lookups.
+//! Name ↔ index lookups of model objects, and index checks ([`ObjectKind`] counts).
 
 use std::ffi::{CStr, CString};
 
@@ -6,51 +6,9 @@ use mujoco_sys as ffi;
 
 use super::error::{SimError, SimResult};
 use super::model::Model;
-
-/// The kinds of model objects that have names (a subset of MuJoCo's `mjtObj`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum ObjectKind {
-    /// A body (`<body>`); index into `xpos`, `body_pos`, … (`nbody` of them, 0 = world).
-    Body,
-    /// A joint (`<joint>`, `<freejoint>`).
-    Joint,
-    /// A geom (`<geom>`).
-    Geom,
-    /// A site (`<site>`).
-    Site,
-    /// A camera (`<camera>`).
-    Camera,
-    /// A tendon (`<tendon>`).
-    Tendon,
-    /// An actuator (`<actuator>`); index into `ctrl`.
-    Actuator,
-    /// A sensor (`<sensor>`).
-    Sensor,
-    /// A keyframe (`<key>`).
-    Keyframe,
-    /// An equality constraint.
-    Equality,
-    /// A mesh asset.
-    Mesh,
-}
+use super::object::ObjectKind;
 
 impl ObjectKind {
-    pub(crate) fn mjt_obj(self) -> i32 {
-        (match self {
-            ObjectKind::Body => ffi::mjOBJ_BODY,
-            ObjectKind::Joint => ffi::mjOBJ_JOINT,
-            ObjectKind::Geom => ffi::mjOBJ_GEOM,
-            ObjectKind::Site => ffi::mjOBJ_SITE,
-            ObjectKind::Camera => ffi::mjOBJ_CAMERA,
-            ObjectKind::Tendon => ffi::mjOBJ_TENDON,
-            ObjectKind::Actuator => ffi::mjOBJ_ACTUATOR,
-            ObjectKind::Sensor => ffi::mjOBJ_SENSOR,
-            ObjectKind::Keyframe => ffi::mjOBJ_KEY,
-            ObjectKind::Equality => ffi::mjOBJ_EQUALITY,
-            ObjectKind::Mesh => ffi::mjOBJ_MESH,
-        }) as i32
-    }
-
     /// How many objects of this kind the model has.
     pub fn count(self, model: &Model) -> usize {
         let s = model.sizes();
@@ -70,25 +28,16 @@ impl ObjectKind {
     }
 }
 
-impl std::fmt::Display for ObjectKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            ObjectKind::Body => "body",
-            ObjectKind::Joint => "joint",
-            ObjectKind::Geom => "geom",
-            ObjectKind::Site => "site",
-            ObjectKind::Camera => "camera",
-            ObjectKind::Tendon => "tendon",
-            ObjectKind::Actuator => "actuator",
-            ObjectKind::Sensor => "sensor",
-            ObjectKind::Keyframe => "keyframe",
-            ObjectKind::Equality => "equality constraint",
-            ObjectKind::Mesh => "mesh",
-        })
-    }
-}
-
 impl Model {
+    pub(crate) fn check_index(&self, kind: ObjectKind, index: usize) -> SimResult<()> {
+        let count = kind.count(self);
+        if index < count {
+            Ok(())
+        } else {
+            Err(SimError::IndexOutOfRange { kind, index, count })
+        }
+    }
+
     /// The index of the object of `kind` named `name`.
     ///
     /// Errors: [`SimError::UnknownName`] naming the kind and the name when there is none.

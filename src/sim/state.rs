@@ -41,6 +41,13 @@ pub struct State {
 }
 
 impl State {
+    /// The stacked state vector `x = [qpos; qvel; act]` (nq + nv + na values): the state of
+    /// fitted linear dynamics and of linear-Gaussian controllers in absolute form (a tangent
+    /// state only without free or ball joints, nq = nv).
+    pub fn stacked(&self) -> impl Iterator<Item = f64> + '_ {
+        self.qpos.iter().chain(&self.qvel).chain(&self.act).copied()
+    }
+
     /// A zero state with the lengths `model` requires (not a valid configuration if the model
     /// has quaternions: take [`Data::state`] of a reset `Data` for that).
     pub fn zeros(model: &Model) -> State {
@@ -183,6 +190,16 @@ fn copy_into(dst: &mut Vec<f64>, src: &[f64]) {
 }
 
 impl Data {
+    /// The stacked state vector `x = [qpos; qvel; act]` of the current state (as
+    /// [`State::stacked`], without saving a state).
+    pub fn stacked_state(&self) -> impl Iterator<Item = f64> + '_ {
+        self.qpos()
+            .iter()
+            .chain(self.qvel())
+            .chain(self.act())
+            .copied()
+    }
+
     /// The full physical state (allocates; see [`Data::save_state`] to reuse a buffer).
     pub fn state(&self) -> State {
         let mut state = State::default();

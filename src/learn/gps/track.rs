@@ -120,7 +120,7 @@ pub fn tracker_of_plan<T: PlanningTask>(
     let mut lin = Linearization::new(model, 0);
     let nominal: Vec<DVector<f64>> = plan.states[..steps]
         .iter()
-        .map(|s| DVector::from_iterator(dx, s.qpos.iter().chain(&s.qvel).chain(&s.act).copied()))
+        .map(|s| DVector::from_iterator(dx, s.stacked()))
         .collect();
     let mut fm = Vec::with_capacity(steps);
     let mut fv = Vec::with_capacity(steps);

@@ -1,0 +1,98 @@
+//! The forward pass of the LQG-KL step under fitted dynamics: the state marginals
+//! ([`forward`]), the expected cost ([`expected_cost`]) and the KL divergence to the reference
+//! ([`kl_divergence`]).
+
+use nalgebra::{DMatrix, DVector};
+
+use super::{GaussianController, QuadraticCost};
+use crate::control::dynamics::LinearGaussianDynamics;
+
+/// State–action marginals of a controller under the dynamics: per step, μ_z and Σ_z.
+pub fn forward(
+    controller: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+) -> Vec<(DVector<f64>, DMatrix<f64>)> {
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    let mut mu_x = dynamics.x0_mean.clone();
+    let mut sigma_x = dynamics.x0_cov.clone();
+    let mut out = Vec::with_capacity(controller.steps());
+    for t in 0..controller.steps() {
+        let k = &controller.gain[t];
+        let mut mu = DVector::zeros(dx + du);
+        mu.rows_mut(0, dx).copy_from(&mu_x);
+        mu.rows_mut(dx, du)
+            .copy_from(&(k * &mu_x + &controller.bias[t]));
+        let mut sigma = DMatrix::zeros(dx + du, dx + du);
+        let sx_kt = &sigma_x * k.transpose();
+        sigma.view_mut((0, 0), (dx, dx)).copy_from(&sigma_x);
+        sigma.view_mut((0, dx), (dx, du)).copy_from(&sx_kt);
+        sigma
+            .view_mut((dx, 0), (du, dx))
+            .copy_from(&sx_kt.transpose());
+        sigma
+            .view_mut((dx, dx), (du, du))
+            .copy_from(&(k * &sx_kt + &controller.cov[t]));
+        if t + 1 < controller.steps() {
+            let f = &dynamics.fm[t];
+            mu_x = f * &mu + &dynamics.fv[t];
+            sigma_x = f * &sigma * f.transpose() + &dynamics.cov[t];
+            sigma_x = (&sigma_x + sigma_x.transpose()) * 0.5;
+        }
+        out.push((mu, sigma));
+    }
+    out
+}
+
+/// The Laplace estimate of a controller's expected cost: Σ_t c0 + ½ tr(C Σ_z) + ½ μ_zᵀ C μ_z
+/// + cᵀ μ_z under the forward pass.
+pub fn expected_cost(
+    controller: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+) -> f64 {
+    forward(controller, dynamics)
+        .iter()
+        .enumerate()
+        .map(|(t, (mu, sigma))| {
+            let c = &cost.hessian[t];
+            cost.constant[t]
+                + 0.5 * (c * sigma).trace()
+                + 0.5 * mu.dot(&(c * mu))
+                + cost.gradient[t].dot(mu)
+        })
+        .sum()
+}
+
+/// KL(p ‖ p̄) summed over steps under p's state marginals (each step clamped at 0).
+pub fn kl_divergence(
+    new: &GaussianController,
+    old: &GaussianController,
+    dynamics: &LinearGaussianDynamics,
+) -> f64 {
+    let dx = dynamics.dx;
+    let du = dynamics.du;
+    forward(new, dynamics)
+        .iter()
+        .enumerate()
+        .map(|(t, (mu, sigma))| {
+            let mu_x = mu.rows(0, dx);
+            let sigma_x = sigma.view((0, 0), (dx, dx));
+            let old_chol = old.cov[t].clone().cholesky();
+            let new_chol = new.cov[t].clone().cholesky();
+            let (Some(oc), Some(nc)) = (old_chol, new_chol) else {
+                return f64::INFINITY;
+            };
+            let p_old = oc.inverse();
+            let log_det = |l: &DMatrix<f64>| 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
+            let dk = &new.gain[t] - &old.gain[t];
+            let db = &new.bias[t] - &old.bias[t];
+            let mean_diff = &dk * mu_x + db;
+            let kl = 0.5
+                * ((&p_old * &new.cov[t]).trace() - du as f64 + log_det(&oc.l())
+                    - log_det(&nc.l())
+                    + mean_diff.dot(&(&p_old * &mean_diff))
+                    + (dk.transpose() * &p_old * &dk * sigma_x).trace());
+            kl.max(0.0)
+        })
+        .sum()
+}
