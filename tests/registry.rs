@@ -218,3 +218,54 @@ fn a_resumed_run_keeps_the_settings_it_recorded_when_the_task_file_changed() {
         apprentice::cli::adroit::load_config(AdroitKind::Door, &cli.common, &cli.command).unwrap();
     assert_eq!(fresh.expert.sampling.noise, 0.4);
 }
+
+#[test]
+fn every_family_declares_the_shared_commands_once_and_its_flags_do_not_collide() {
+    use clap::CommandFactory;
+    // clap's own consistency checks (two flags with one id, a flag declared twice) on the
+    // planning and ADROIT front ends, which flatten the one declaration of the learning
+    // commands beside their own.
+    apprentice::cli::planning::Cli::command().debug_assert();
+    AdroitCli::command().debug_assert();
+    let names = |c: clap::Command| -> Vec<String> {
+        c.get_subcommands()
+            .map(|s| s.get_name().to_string())
+            .collect()
+    };
+    let planning = names(apprentice::cli::planning::Cli::command());
+    let adroit = names(AdroitCli::command());
+    for shared in [
+        "demos",
+        "bc",
+        "dagger",
+        "eval",
+        "reinforce",
+        "npg",
+        "dapg",
+        "ppo",
+        "mpc",
+    ] {
+        assert!(
+            planning.iter().any(|n| n == shared),
+            "planning lacks {shared}"
+        );
+        assert!(adroit.iter().any(|n| n == shared), "adroit lacks {shared}");
+    }
+    // A learner's iteration budget and the planner's are two flags.
+    let cli = apprentice::cli::planning::Cli::try_parse_from([
+        "peg2d",
+        "npg",
+        "--pg-iterations",
+        "3",
+        "--iterations",
+        "7",
+    ])
+    .unwrap();
+    let peg = apprentice::task::peg::Peg::new(
+        apprentice::task::peg::PegKind::Planar,
+        common::project_model("peg2d"),
+    )
+    .unwrap();
+    let c = apprentice::cli::planning::load_config(&peg, &cli.common, &cli.command).unwrap();
+    assert_eq!((c.pg.learner.iterations, c.ilqg.max_iterations), (3, 7));
+}

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use apprentice::cli::Common;
 use apprentice::cli::adroit::{AdroitArgs, Command};
-use apprentice::cli::learning::LearnArgs;
+use apprentice::cli::learning::{LearnArgs, LearnCommand};
 use apprentice::cli::pg::{PgArgs, PgCommand, PgCommandArgs};
 use apprentice::learn::experts::ExpertKind;
 use apprentice::perf;
@@ -145,7 +145,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
         threads: p.threads,
         overwrite: false,
     };
-    let command = Command::Pg(Box::new(PgCommand::Dapg(PgCommandArgs {
+    let command = Command::Learn(LearnCommand::Pg(Box::new(PgCommand::Dapg(PgCommandArgs {
         task: AdroitArgs::default(),
         pg: PgArgs {
             iterations: Some(p.iterations),
@@ -165,7 +165,7 @@ fn pipeline(p: Pipeline) -> Result<()> {
             successful_only: false,
         },
         video: p.video,
-    })));
+    }))));
     // The pipeline's tuned DAPG, as defaults: a --config file and the flags go over them.
     let defaults = apprentice::cli::adroit::main_job_defaults(kind, &common, &command)?;
     apprentice::cli::adroit::run_over(kind, &defaults, &common, &command)

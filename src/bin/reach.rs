@@ -23,6 +23,9 @@ use serde::{Deserialize, Serialize};
 #[derive(Parser)]
 #[command(about = "DMPs on a simulated arm: imitation and episodic policy-gradient learning")]
 struct Cli {
+    /// Flags every binary has (`--model`, `--config`, `--out`, `--seed`, `--threads`).
+    #[command(flatten)]
+    common: apprentice::cli::Common,
     #[command(subcommand)]
     command: Command,
 }
@@ -35,26 +38,19 @@ enum Arm {
     Peg3d,
 }
 
+/// The DMP commands' own flag beside the shared ones.
 #[derive(Args, Debug, Clone)]
-struct Common {
+struct ArmArgs {
     /// Which arm.
     #[arg(long, value_enum, default_value_t = Arm::Reach)]
     arm: Arm,
-    /// Swap in another MJCF of the same arm (same actuated joints).
-    #[arg(long, value_name = "FILE.xml")]
+}
+
+/// What the commands read of the flags: the shared ones resolved, and the arm.
+struct Common {
+    arm: Arm,
     model: Option<PathBuf>,
-    /// A TOML config (the run's config.toml lists every field).
-    #[arg(long, value_name = "FILE.toml")]
-    config: Option<PathBuf>,
-    /// Run directory (default runs/reach/<unix-time>-<command>).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Seed.
-    #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Worker threads (default: all cores).
-    #[arg(long)]
-    threads: Option<usize>,
 }
 
 #[derive(Subcommand)]
@@ -64,7 +60,7 @@ enum Command {
     /// rollout.json, dmp.json.
     DmpImitate {
         #[command(flatten)]
-        common: Common,
+        arm: ArmArgs,
         /// Demonstration CSV: rows `t,q1,…,qn` (n = the arm's actuated joints), t in seconds
         /// from 0, increasing. Default: a built-in 1-s movement with a bump.
         #[arg(long, value_name = "FILE.csv")]
@@ -78,7 +74,7 @@ enum Command {
     /// rollouts) and summary.json.
     DmpLearn {
         #[command(flatten)]
-        common: Common,
+        arm: ArmArgs,
         /// The learning rule.
         #[arg(long, value_enum, default_value_t = Method::Enac)]
         method: Method,
@@ -109,6 +105,18 @@ struct Config {
     seeds: usize,
     /// Joint goal (rad) of every joint in dmp-learn.
     goal: f64,
+}
+
+impl apprentice::settings::Validate for Config {
+    fn validate(&self) -> Result<(), apprentice::settings::SettingError> {
+        use apprentice::settings::{at_least, finite, positive};
+        at_least("kernels", self.kernels, 1)?;
+        at_least("seeds", self.seeds, 1)?;
+        finite("goal", self.goal)?;
+        at_least("learn.rollouts", self.learn.rollouts, 1)?;
+        positive("learn.sigma", self.learn.sigma)?;
+        positive("learn.step", self.learn.step)
+    }
 }
 
 impl Default for Config {
@@ -190,15 +198,6 @@ fn builtin_demo(start: &[f64]) -> (Vec<f64>, Vec<f64>) {
         }
     }
     (t, q)
-}
-
-fn load_config(path: Option<&PathBuf>) -> Result<Config> {
-    let Some(path) = path else {
-        return Ok(Config::default());
-    };
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    toml::from_str(&text).with_context(|| format!("invalid config {}", path.display()))
 }
 
 fn imitate(
@@ -452,18 +451,19 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<()> {
     apprentice::cli::init_logging();
     let cli = Cli::parse();
-    let (common, name) = match &cli.command {
-        Command::DmpImitate { common, .. } => (common, "dmp-imitate"),
-        Command::DmpLearn { common, .. } => (common, "dmp-learn"),
+    let (arm, name) = match &cli.command {
+        Command::DmpImitate { arm, .. } => (arm.arm, "dmp-imitate"),
+        Command::DmpLearn { arm, .. } => (arm.arm, "dmp-learn"),
     };
-    if let Some(t) = common.threads {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(t.max(1))
-            .build_global()
-            .ok();
-    }
-    let mut config = load_config(common.config.as_ref())?;
-    let run = RunDir::create(common.out.as_deref(), "reach", name)?;
+    cli.common.thread_pool()?;
+    let common = &Common {
+        arm,
+        model: cli.common.model.clone(),
+        seed: cli.common.seed.unwrap_or(0),
+    };
+    let mut config =
+        apprentice::cli::config::load(&Config::default(), cli.common.config.as_deref())?;
+    let run = RunDir::create(cli.common.out.as_deref(), "reach", name)?;
     match &cli.command {
         Command::DmpImitate { demo, kernels, .. } => {
             run.write_toml("config.toml", &config)?;

@@ -12,8 +12,11 @@ use serde::{Deserialize, Serialize};
 
 use super::Common;
 use super::config::{self, ConfigError};
-use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
-use super::pg::{PgArgs, PgCommand, PgConfig};
+use super::learning::{
+    self, Experts, LearnArgs, LearnCommand, LearnConfig, LearnCounts, LearnRunSettings,
+    progress_bar,
+};
+use super::pg::{PgArgs, PgConfig};
 use super::video::{Recorder, VideoArgs, control_dt, record_episode};
 use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
 use crate::io::run_dir::RunDir;
@@ -74,104 +77,38 @@ pub enum Command {
         #[command(flatten)]
         video: VideoArgs,
     },
-    /// Records expert demonstrations to an .npz dataset (observations, actions in [−1, 1],
-    /// rewards, terminated/truncated, episode boundaries, each episode's initial task state:
-    /// the physics state then the reset parameters; numpy opens it with np.load).
-    Demos {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Learning flags (`--demo-noise`, `--demo-noise-correlation`).
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// Dataset file to append to (default: demos.npz in the run directory). An existing
-        /// file is extended (the episode numbering, and so the seeds, continue after its
-        /// episodes); it is replaced only once the new file is complete. Ctrl-C keeps the
-        /// episodes finished so far.
-        #[arg(long, value_name = "FILE.npz")]
-        dataset: Option<PathBuf>,
-    },
-    /// Behaviour cloning on a dataset (from `demos`); evaluates the policy over
-    /// --eval-episodes episodes; writes policy.safetensors (+ .json), metrics.jsonl, loss.svg /
-    /// .png, summary.json; prints success_rate last.
-    Bc {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Learning flags.
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// The dataset.
-        #[arg(long, value_name = "FILE.npz")]
-        dataset: PathBuf,
-    },
-    /// DAgger with the sampling expert: β-mixed roll-outs, expert labels at every visited
-    /// state, aggregated data, retraining, evaluation after every iteration. `--compare-bc`
-    /// also runs behaviour cloning with the same budget of expert labels.
-    Dagger {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// Learning flags.
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// Also run behaviour cloning with the same label budget.
-        #[arg(long)]
-        compare_bc: bool,
-    },
-    /// Evaluates a neural checkpoint (policy.safetensors from a trainer) with its mean action
-    /// over --episodes episodes: success rate and mean return.
-    Eval {
-        /// Task flags.
-        #[command(flatten)]
-        task: AdroitArgs,
-        /// The checkpoint.
-        #[arg(long, value_name = "FILE.safetensors")]
-        checkpoint: PathBuf,
-        /// A video of the first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
-    /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`).
+    /// The learning commands every binary has (`demos`, `bc`, `dagger`, `eval`, `reinforce`,
+    /// `npg`, `dapg`, `ppo`), with the sampling expert.
     #[command(flatten)]
-    Pg(Box<PgCommand<AdroitArgs>>),
+    Learn(LearnCommand<AdroitArgs>),
 }
 
 impl Command {
     /// The video flags of the commands that have them.
     pub fn video(&self) -> Option<&VideoArgs> {
         match self {
-            Command::Mpc { video, .. } | Command::Eval { video, .. } => Some(video),
-            Command::Pg(c) => Some(&c.args().video),
-            _ => None,
+            Command::Mpc { video, .. } => Some(video),
+            Command::Learn(l) => l.video(),
         }
     }
 
     fn name(&self) -> &'static str {
         match self {
             Command::Mpc { .. } => "mpc",
-            Command::Demos { .. } => "demos",
-            Command::Bc { .. } => "bc",
-            Command::Dagger { .. } => "dagger",
-            Command::Eval { .. } => "eval",
-            Command::Pg(c) => c.algorithm().name(),
+            Command::Learn(l) => l.name(),
         }
     }
     fn task_args(&self) -> &AdroitArgs {
         match self {
-            Command::Mpc { task, .. }
-            | Command::Demos { task, .. }
-            | Command::Bc { task, .. }
-            | Command::Dagger { task, .. }
-            | Command::Eval { task, .. } => task,
-            Command::Pg(c) => &c.args().task,
+            Command::Mpc { task, .. } => task,
+            Command::Learn(l) => l.task_args(),
         }
     }
     /// The policy-gradient learner, its flags and the learning flags, for those commands.
     pub fn pg(&self) -> Option<(Algorithm, &PgArgs, &LearnArgs)> {
         match self {
-            Command::Pg(c) => Some((c.algorithm(), &c.args().pg, &c.args().learn)),
-            _ => None,
+            Command::Learn(l) => l.pg().map(|(a, pg)| (a, pg, l.learn_args())),
+            Command::Mpc { .. } => None,
         }
     }
 }
@@ -285,33 +222,19 @@ impl AdroitConfig {
         if t.velocities {
             self.task.velocities = true;
         }
-        match command {
-            Command::Bc { learn, dataset, .. } => {
-                self.learn.apply(learn);
-                self.run.dataset = Some(dataset.clone());
-            }
-            Command::Dagger {
-                learn, compare_bc, ..
-            } => {
-                self.learn.apply(learn);
-                self.run.compare_bc |= *compare_bc;
-            }
-            Command::Demos { dataset, learn, .. } => {
-                self.learn.apply(learn);
-                if let Some(d) = dataset {
-                    self.run.dataset = Some(d.clone());
-                }
-            }
-            Command::Eval { checkpoint, .. } => self.run.checkpoint = Some(checkpoint.clone()),
-            Command::Mpc { .. } => {}
-            _ => {
-                if let Some((_, pg, learn)) = command.pg() {
-                    self.learn.apply(learn);
-                    if let Some(e) = learn.eval_episodes {
-                        self.pg.final_episodes = e;
-                    }
-                    self.pg.apply(pg);
-                }
+        if let Command::Learn(l) = command {
+            let mut entries = LearnRunSettings {
+                dataset: self.run.dataset.clone(),
+                checkpoint: self.run.checkpoint.clone(),
+                compare_bc: self.run.compare_bc,
+            };
+            l.apply(&mut self.learn, &mut self.pg, &mut entries);
+            self.run.dataset = entries.dataset;
+            self.run.checkpoint = entries.checkpoint;
+            self.run.compare_bc = entries.compare_bc;
+            // `eval` runs --episodes episodes; --eval-episodes says the same.
+            if let (LearnCommand::Eval { .. }, Some(e)) = (l, l.learn_args().eval_episodes) {
+                self.run.episodes = e;
             }
         }
     }
@@ -431,6 +354,25 @@ fn episode_line(s: &EpisodeSummary) -> EpisodeLine {
     }
 }
 
+/// The ADROIT tasks' expert for the learning commands: the sampling MPC with the config's
+/// `[expert]` settings.
+struct AdroitExperts<'a> {
+    task: &'a Adroit,
+    settings: ExpertSettings,
+}
+
+impl Experts<Adroit> for AdroitExperts<'_> {
+    type Source = (Adroit, ExpertSettings);
+    fn source(&self) -> Result<Self::Source> {
+        Ok((self.task.clone(), self.settings))
+    }
+    fn expert<'s>(
+        (task, settings): &'s Self::Source,
+    ) -> Result<Box<dyn Policy + Send + 's>, crate::env::PolicyError> {
+        Ok(Box::new(SamplingExpert::new(task, *settings)?))
+    }
+}
+
 /// Runs the ADROIT binary of the registered task `name` ([`crate::task::registry`]).
 pub fn main(name: &str) -> Result<()> {
     super::init_logging();
@@ -486,53 +428,34 @@ pub fn run_over(
         kind.name(),
         run.path().display()
     );
-    let make_expert = || -> Result<Box<dyn Policy + Send>, crate::env::PolicyError> {
-        Ok(Box::new(SamplingExpert::new(&task, expert)?))
-    };
     let ctx = learning::RunContext {
         task: &task,
         run: &run,
         seed: config.run.seed,
     };
-    match command {
-        Command::Mpc { .. } => {}
-        Command::Demos { .. } => {
-            return learning::demos(
-                &ctx,
-                &make_expert,
-                config.run.episodes,
-                config.run.dataset.as_deref(),
-                None,
-                config.learn.recording(),
-            );
-        }
-        Command::Bc { dataset, .. } => {
-            return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);
-        }
-        Command::Dagger { .. } => {
-            return learning::run_dagger(
-                &ctx,
-                &make_expert,
-                &config.learn.dagger,
-                config.run.compare_bc,
-            );
-        }
-        Command::Eval {
-            checkpoint, video, ..
-        } => {
-            return learning::eval(&ctx, checkpoint, config.run.episodes, video);
-        }
-        _ => {
-            let (algorithm, _, _) = command.pg().context("a policy-gradient command")?;
-            return super::pg::run_pg(
-                &ctx,
-                algorithm,
-                &config.pg,
-                Some(&make_expert),
-                config.learn.recording(),
-                command.video(),
-            );
-        }
+    if let Command::Learn(l) = command {
+        let counts = LearnCounts {
+            demo_episodes: config.run.episodes,
+            eval_episodes: config.run.episodes,
+        };
+        let entries = LearnRunSettings {
+            dataset: config.run.dataset.clone(),
+            checkpoint: config.run.checkpoint.clone(),
+            compare_bc: config.run.compare_bc,
+        };
+        let experts = AdroitExperts {
+            task: &task,
+            settings: expert,
+        };
+        return learning::run_learning(
+            &ctx,
+            l,
+            &experts,
+            &config.learn,
+            &config.pg,
+            &entries,
+            counts,
+        );
     }
     // `mpc`: the expert over the episodes.
     let recorder = match command {

@@ -1,16 +1,20 @@
-//! The learning subcommands every task binary has, over any [`Task`] and any expert:
-//! `demos` (expert episodes to an .npz dataset), `bc` (behaviour cloning on a dataset),
-//! `dagger` (DAgger, and with `--compare-bc` behaviour cloning at the same label budget) and
-//! `eval` (a checkpoint over episodes). Each writes into the run directory and prints
+//! The learning subcommands every task binary has, over any [`Task`] and any expert, declared
+//! once ([`LearnCommand`], flattened into every binary family's commands) and run by one
+//! dispatcher ([`run_learning`]): `demos` (expert episodes to an .npz dataset), `bc`
+//! (behaviour cloning on a dataset), `dagger` (DAgger, and with `--compare-bc` behaviour
+//! cloning at the same label budget), `eval` (a checkpoint over episodes) and the
+//! policy-gradient learners ([`super::pg`]). Each writes into the run directory and prints
 //! `name: value` lines, the success rate last.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, ValueEnum};
+use clap::{Args, Subcommand, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
+use super::pg::{PgArgs, PgCommand, PgConfig};
+use super::video::VideoArgs;
 use crate::env::{EpisodeOptions, Evaluation, Policy, PolicyError, VecEnv};
 use crate::io::checkpoint::{load_policy, save_policy};
 use crate::io::dataset::Dataset;
@@ -20,6 +24,7 @@ use crate::learn::bc::{BcSettings, new_policy, train, training_arrays};
 use crate::learn::dagger::{DaggerSettings, IterationReport, dagger};
 use crate::learn::evaluate::{evaluate, evaluate_until};
 use crate::learn::experts::{DemoNoise, ExpertKind, NoisyExpert};
+use crate::learn::pg::Algorithm;
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::BcTrainer;
 use crate::seeds::{self, Stream};
@@ -739,6 +744,256 @@ pub fn run_dagger<T: Task>(
         println!("{label}_success_rate: {:.3}", r.success_rate);
     }
     Ok(())
+}
+
+/// The learning commands every task binary has, declared once: `demos`, `bc`, `dagger`,
+/// `eval` and the policy-gradient learners ([`PgCommand`]); `T` holds the binary family's own
+/// task flags (`AdroitArgs` on the ADROIT binaries, `PlanLearnArgs` on the planning ones),
+/// flattened into each. A family's command enum flattens this one beside its own commands
+/// (`plan`, `mpc`, `gps`), and [`run_learning`] runs them for every family.
+#[derive(Subcommand, Debug, Clone)]
+pub enum LearnCommand<T: Args> {
+    /// Records expert demonstrations to an .npz dataset (observations, the expert's actions —
+    /// in [−1, 1] on ADROIT —, rewards, terminated/truncated, episode boundaries, each
+    /// episode's initial task state: the physics state then the reset parameters; numpy opens
+    /// it with np.load). Conditions cycle; on the planning tasks the experts are planned for
+    /// every condition first, and episodes start from each condition's start state plus noise.
+    Demos {
+        /// Task flags.
+        #[command(flatten)]
+        task: T,
+        /// Learning flags (`--demo-noise`, `--demo-noise-correlation`, `--successful-only`).
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// Dataset file to append to (default: demos.npz in the run directory). An existing
+        /// file is extended (the episode numbering, and so the seeds, continue after its
+        /// episodes); it is replaced only once the new file is complete. Ctrl-C keeps the
+        /// episodes finished so far.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: Option<PathBuf>,
+    },
+    /// Behaviour cloning on a dataset (from `demos`); evaluates the policy over
+    /// --eval-episodes episodes; writes policy.safetensors (+ .json), metrics.jsonl, loss.svg /
+    /// .png, summary.json; prints success_rate last.
+    Bc {
+        /// Task flags.
+        #[command(flatten)]
+        task: T,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// The dataset.
+        #[arg(long, value_name = "FILE.npz")]
+        dataset: PathBuf,
+    },
+    /// DAgger with the task's expert: β-mixed roll-outs, expert labels at every visited state,
+    /// aggregated data, retraining, evaluation after every iteration. `--compare-bc` also runs
+    /// behaviour cloning with the same budget of expert labels and prints both success rates.
+    /// Writes metrics.jsonl, learning_curve.svg / .png, checkpoints and datasets per method;
+    /// rerunning on the same --out resumes.
+    Dagger {
+        /// Task flags.
+        #[command(flatten)]
+        task: T,
+        /// Learning flags.
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// Also run behaviour cloning with the same label budget.
+        #[arg(long)]
+        compare_bc: bool,
+    },
+    /// Evaluates a neural checkpoint (policy.safetensors from a trainer) with its mean action
+    /// over episodes from the reset distribution: success rate and mean return.
+    Eval {
+        /// Task flags.
+        #[command(flatten)]
+        task: T,
+        /// Learning flags (`--eval-episodes`: the episodes).
+        #[command(flatten)]
+        learn: LearnArgs,
+        /// The checkpoint.
+        #[arg(long, value_name = "FILE.safetensors")]
+        checkpoint: PathBuf,
+        /// A video of the first evaluation episode.
+        #[command(flatten)]
+        video: VideoArgs,
+    },
+    /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`; DAPG's demonstrations
+    /// recorded from the task's expert).
+    #[command(flatten)]
+    Pg(Box<PgCommand<T>>),
+}
+
+impl<T: Args> LearnCommand<T> {
+    /// The command's name (its run directory's suffix, the config's resume rule).
+    pub fn name(&self) -> &'static str {
+        match self {
+            LearnCommand::Demos { .. } => "demos",
+            LearnCommand::Bc { .. } => "bc",
+            LearnCommand::Dagger { .. } => "dagger",
+            LearnCommand::Eval { .. } => "eval",
+            LearnCommand::Pg(c) => c.algorithm().name(),
+        }
+    }
+
+    /// The family's task flags.
+    pub fn task_args(&self) -> &T {
+        match self {
+            LearnCommand::Demos { task, .. }
+            | LearnCommand::Bc { task, .. }
+            | LearnCommand::Dagger { task, .. }
+            | LearnCommand::Eval { task, .. } => task,
+            LearnCommand::Pg(c) => &c.args().task,
+        }
+    }
+
+    /// The learning flags.
+    pub fn learn_args(&self) -> &LearnArgs {
+        match self {
+            LearnCommand::Demos { learn, .. }
+            | LearnCommand::Bc { learn, .. }
+            | LearnCommand::Dagger { learn, .. }
+            | LearnCommand::Eval { learn, .. } => learn,
+            LearnCommand::Pg(c) => &c.args().learn,
+        }
+    }
+
+    /// The video flags of the commands that have them.
+    pub fn video(&self) -> Option<&VideoArgs> {
+        match self {
+            LearnCommand::Eval { video, .. } => Some(video),
+            LearnCommand::Pg(c) => Some(&c.args().video),
+            _ => None,
+        }
+    }
+
+    /// The policy-gradient learner and its flags, for those commands.
+    pub fn pg(&self) -> Option<(Algorithm, &PgArgs)> {
+        match self {
+            LearnCommand::Pg(c) => Some((c.algorithm(), &c.args().pg)),
+            _ => None,
+        }
+    }
+
+    /// Applies the flags every family shares to its config's `[learn]` and `[pg]` tables and
+    /// to `run`, the `[run]` entries of the learning commands (the family applies its own
+    /// task flags).
+    pub fn apply(&self, learn: &mut LearnConfig, pg: &mut PgConfig, run: &mut LearnRunSettings) {
+        learn.apply(self.learn_args());
+        match self {
+            LearnCommand::Demos { dataset, .. } => {
+                if let Some(d) = dataset {
+                    run.dataset = Some(d.clone());
+                }
+            }
+            LearnCommand::Bc { dataset, .. } => run.dataset = Some(dataset.clone()),
+            LearnCommand::Dagger { compare_bc, .. } => run.compare_bc |= *compare_bc,
+            LearnCommand::Eval { checkpoint, .. } => run.checkpoint = Some(checkpoint.clone()),
+            LearnCommand::Pg(c) => {
+                if let Some(e) = c.args().learn.eval_episodes {
+                    pg.final_episodes = e;
+                }
+                pg.apply(&c.args().pg);
+            }
+        }
+    }
+}
+
+/// The `[run]` entries of the learning commands, the same in every family's `[run]` table.
+#[derive(Debug, Clone, Default)]
+pub struct LearnRunSettings {
+    /// The dataset of `bc` (input) or `demos` (file to extend).
+    pub dataset: Option<PathBuf>,
+    /// The checkpoint of `eval`.
+    pub checkpoint: Option<PathBuf>,
+    /// DAgger: also run BC at the same label budget.
+    pub compare_bc: bool,
+}
+
+/// What a binary family gives the shared learning commands: its experts, made only when a
+/// command needs them (the planning tasks plan one per condition first).
+pub trait Experts<T: Task> {
+    /// What the experts are made from (planned controllers, a planner's settings).
+    type Source: Sync;
+    /// Makes the source (plans, say). Errors: the planning's.
+    fn source(&self) -> Result<Self::Source>;
+    /// One expert (one per worker of the episode runner) from `source`.
+    ///
+    /// Errors: an expert that cannot be built (a condition without a plan).
+    fn expert<'s>(source: &'s Self::Source) -> Result<Box<dyn Policy + Send + 's>, PolicyError>;
+}
+
+/// The figures of a learning command that differ by family.
+#[derive(Debug, Clone, Copy)]
+pub struct LearnCounts {
+    /// Episodes `demos` records.
+    pub demo_episodes: usize,
+    /// Episodes `eval` runs.
+    pub eval_episodes: usize,
+}
+
+/// Runs a learning command on `ctx` — the one dispatcher every binary family shares: `demos`,
+/// `bc`, `dagger`, `eval` and the policy-gradient learners, with the family's `experts` made
+/// only for the commands that use them (`demos`, `dagger`, and DAPG without demonstrations).
+///
+/// Errors: the command's.
+#[allow(clippy::too_many_arguments)]
+pub fn run_learning<T: Task, A: Args, E: Experts<T>>(
+    ctx: &RunContext<'_, T>,
+    command: &LearnCommand<A>,
+    experts: &E,
+    learn: &LearnConfig,
+    pg: &PgConfig,
+    run: &LearnRunSettings,
+    counts: LearnCounts,
+) -> Result<()> {
+    match command {
+        LearnCommand::Demos { .. } => {
+            let source = experts.source()?;
+            let make = || E::expert(&source);
+            demos(
+                ctx,
+                &make,
+                counts.demo_episodes,
+                run.dataset.as_deref(),
+                None,
+                learn.recording(),
+            )
+        }
+        LearnCommand::Bc { dataset, .. } => bc(ctx, dataset, &learn.bc, learn.eval_episodes),
+        LearnCommand::Dagger { .. } => {
+            let source = experts.source()?;
+            let make = || E::expert(&source);
+            run_dagger(ctx, &make, &learn.dagger, run.compare_bc)
+        }
+        LearnCommand::Eval {
+            checkpoint, video, ..
+        } => eval(ctx, checkpoint, counts.eval_episodes, video),
+        LearnCommand::Pg(c) => {
+            let algorithm = c.algorithm();
+            // The expert is made only if DAPG's demonstrations must be recorded.
+            let needs_expert = algorithm == Algorithm::Dapg
+                && pg.demos.is_none()
+                && !ctx.run.file("demos.npz").is_file();
+            let source = if needs_expert {
+                Some(experts.source()?)
+            } else {
+                None
+            };
+            let make = || match &source {
+                Some(s) => E::expert(s),
+                None => Err(PolicyError::Unavailable("no expert was made".into())),
+            };
+            super::pg::run_pg(
+                ctx,
+                algorithm,
+                pg,
+                needs_expert.then_some(&make as &ExpertFactory<'_>),
+                learn.recording(),
+                command.video(),
+            )
+        }
+    }
 }
 
 impl crate::settings::Validate for LearnConfig {

@@ -31,7 +31,7 @@ use crate::settings::{SettingError, Validate};
 use crate::task::Task;
 
 /// The flags of one policy-gradient command on any task binary; `T` holds the binary's own
-/// task flags (`AdroitArgs` on the ADROIT binaries, [`NoTaskArgs`] on the planning ones).
+/// task flags (`AdroitArgs` on the ADROIT binaries, `PlanLearnArgs` on the planning ones).
 #[derive(Args, Debug, Clone)]
 pub struct PgCommandArgs<T: Args> {
     /// Task flags.
@@ -47,10 +47,6 @@ pub struct PgCommandArgs<T: Args> {
     #[command(flatten)]
     pub video: VideoArgs,
 }
-
-/// No task flags: the planning binaries' policy-gradient commands take none.
-#[derive(Args, Debug, Clone, Default)]
-pub struct NoTaskArgs {}
 
 /// The policy-gradient subcommands, flattened into every binary's command enum so that each
 /// binary has the same four with the same flags.
@@ -103,7 +99,7 @@ impl<T: Args> PgCommand<T> {
 #[derive(Args, Debug, Clone, Default)]
 pub struct PgArgs {
     /// Iterations at most (`[pg.learner] iterations`; default 100).
-    #[arg(long = "pg-iterations", value_name = "N")]
+    #[arg(id = "pg_iterations", long = "pg-iterations", value_name = "N")]
     pub iterations: Option<usize>,
     /// Trajectories sampled per iteration (default 200).
     #[arg(long)]

@@ -12,8 +12,10 @@ use serde::{Deserialize, Serialize};
 use super::Common;
 use super::config::{self, ConfigError};
 use super::gps::GpsArgs;
-use super::learning::{self, LearnArgs, LearnConfig, progress_bar};
-use super::pg::{NoTaskArgs, PgArgs, PgCommand, PgConfig};
+use super::learning::{
+    self, Experts, LearnCommand, LearnConfig, LearnCounts, LearnRunSettings, progress_bar,
+};
+use super::pg::{PgArgs, PgConfig};
 use super::video::{Recorder, VideoArgs};
 use crate::control::ilqg::{IlqgSettings, IterationStats};
 use crate::control::mpc::{Disturbances, MpcSettings, planner_for};
@@ -91,70 +93,6 @@ pub enum Command {
         #[command(flatten)]
         video: VideoArgs,
     },
-    /// Expert demonstrations to an .npz dataset (observations, expert actions, rewards,
-    /// episode boundaries, initial states; numpy opens it with np.load). Experts are planned
-    /// for every condition; episodes start from each condition's start state plus noise.
-    Demos {
-        /// Planning flags.
-        #[command(flatten)]
-        plan: PlanArgs,
-        /// Learning flags.
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// Episodes to record (conditions cycle; default 8).
-        #[arg(long)]
-        episodes: Option<usize>,
-        /// Dataset file to append to (default: demos.npz in the run directory). An existing
-        /// file is extended (the episode numbering, and so the seeds, continue after its
-        /// episodes); it is replaced only once the new file is complete. Ctrl-C keeps the
-        /// episodes finished so far.
-        #[arg(long, value_name = "FILE.npz")]
-        dataset: Option<PathBuf>,
-    },
-    /// Behaviour cloning on a dataset (from `demos`); writes policy.safetensors (+ .json),
-    /// metrics.jsonl, loss.svg / loss.png, summary.json; prints success_rate last.
-    Bc {
-        /// Planning flags.
-        #[command(flatten)]
-        plan: PlanArgs,
-        /// Learning flags.
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// The dataset.
-        #[arg(long, value_name = "FILE.npz")]
-        dataset: PathBuf,
-    },
-    /// DAgger with the chosen expert: β-mixed roll-outs, expert labels at every visited state,
-    /// aggregated data, retraining, evaluation after every iteration. `--compare-bc` also runs
-    /// behaviour cloning with the same budget of expert labels and prints both success rates.
-    /// Writes metrics.jsonl, learning_curve.svg / .png, checkpoints and datasets per method.
-    Dagger {
-        /// Planning flags.
-        #[command(flatten)]
-        plan: PlanArgs,
-        /// Learning flags.
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// Also run behaviour cloning with the same label budget.
-        #[arg(long)]
-        compare_bc: bool,
-    },
-    /// Evaluates a checkpoint over episodes from the reset distribution: success rate and mean
-    /// return.
-    Eval {
-        /// Planning flags.
-        #[command(flatten)]
-        plan: PlanArgs,
-        /// Learning flags.
-        #[command(flatten)]
-        learn: LearnArgs,
-        /// The checkpoint (policy.safetensors).
-        #[arg(long, value_name = "FILE.safetensors")]
-        checkpoint: PathBuf,
-        /// A video of the first evaluation episode.
-        #[command(flatten)]
-        video: VideoArgs,
-    },
     /// Guided policy search with unknown dynamics, trajectory-centric (Levine & Abbeel 2014):
     /// samples of a linear-Gaussian controller with smoothed noise, dynamics fitted under a
     /// GMM prior, KL-constrained LQG steps; the controller is the result. On --condition.
@@ -170,21 +108,30 @@ pub enum Command {
         #[command(flatten)]
         gps: GpsArgs,
     },
-    /// The policy-gradient learners (`reinforce`, `npg`, `dapg`, `ppo`; DAPG's demonstrations
-    /// recorded from --expert).
+    /// The learning commands every binary has (`demos`, `bc`, `dagger`, `eval`, `reinforce`,
+    /// `npg`, `dapg`, `ppo`), with the iLQG experts (`--expert tvlg|mpc`).
     #[command(flatten)]
-    Pg(Box<PgCommand<NoTaskArgs>>),
+    Learn(LearnCommand<PlanLearnArgs>),
+}
+
+/// The planning binaries' task flags on the learning commands.
+#[derive(Args, Debug, Clone, Default)]
+pub struct PlanLearnArgs {
+    /// Planning flags (the experts' plans and MPC; the episodes' horizon).
+    #[command(flatten)]
+    pub plan: PlanArgs,
+    /// Episodes `demos` records (conditions cycle); overrides `[run] episodes` (default 8).
+    #[arg(long)]
+    pub episodes: Option<usize>,
 }
 
 impl Command {
     /// The video flags of the commands that have them.
     pub fn video(&self) -> Option<&VideoArgs> {
         match self {
-            Command::Plan { video, .. }
-            | Command::Mpc { video, .. }
-            | Command::Eval { video, .. } => Some(video),
-            Command::Pg(c) => Some(&c.args().video),
-            _ => None,
+            Command::Plan { video, .. } | Command::Mpc { video, .. } => Some(video),
+            Command::Learn(l) => l.video(),
+            Command::Gps { .. } => None,
         }
     }
 
@@ -192,40 +139,22 @@ impl Command {
         match self {
             Command::Plan { .. } => "plan",
             Command::Mpc { .. } => "mpc",
-            Command::Demos { .. } => "demos",
-            Command::Bc { .. } => "bc",
-            Command::Dagger { .. } => "dagger",
-            Command::Eval { .. } => "eval",
-            Command::Pg(c) => c.algorithm().name(),
             Command::Gps { .. } => "gps",
+            Command::Learn(l) => l.name(),
         }
     }
-    fn plan_args(&self) -> Option<&PlanArgs> {
+    fn plan_args(&self) -> &PlanArgs {
         match self {
-            Command::Plan { plan, .. }
-            | Command::Mpc { plan, .. }
-            | Command::Demos { plan, .. }
-            | Command::Bc { plan, .. }
-            | Command::Dagger { plan, .. }
-            | Command::Eval { plan, .. }
-            | Command::Gps { plan, .. } => Some(plan),
-            _ => None,
-        }
-    }
-    fn learn_args(&self) -> Option<&LearnArgs> {
-        match self {
-            Command::Demos { learn, .. }
-            | Command::Bc { learn, .. }
-            | Command::Dagger { learn, .. }
-            | Command::Eval { learn, .. } => Some(learn),
-            Command::Pg(c) => Some(&c.args().learn),
-            Command::Plan { .. } | Command::Mpc { .. } | Command::Gps { .. } => None,
+            Command::Plan { plan, .. } | Command::Mpc { plan, .. } | Command::Gps { plan, .. } => {
+                plan
+            }
+            Command::Learn(l) => &l.task_args().plan,
         }
     }
     /// The policy-gradient learner and its flags, for those commands.
     pub fn pg(&self) -> Option<(Algorithm, &PgArgs)> {
         match self {
-            Command::Pg(c) => Some((c.algorithm(), &c.args().pg)),
+            Command::Learn(l) => l.pg(),
             _ => None,
         }
     }
@@ -291,6 +220,23 @@ impl Default for RunSettings {
             dataset: None,
             checkpoint: None,
         }
+    }
+}
+
+impl RunSettings {
+    /// The learning commands' entries ([`LearnRunSettings`]).
+    pub fn learn_entries(&self) -> LearnRunSettings {
+        LearnRunSettings {
+            dataset: self.dataset.clone(),
+            checkpoint: self.checkpoint.clone(),
+            compare_bc: self.compare_bc,
+        }
+    }
+    /// Sets the learning commands' entries.
+    pub fn set_learn_entries(&mut self, entries: LearnRunSettings) {
+        self.dataset = entries.dataset;
+        self.checkpoint = entries.checkpoint;
+        self.compare_bc = entries.compare_bc;
     }
 }
 
@@ -371,32 +317,18 @@ impl PlanningConfig {
         if let Some(m) = &common.model {
             run.model = Some(m.clone());
         }
-        if let Some(p) = command.plan_args() {
-            if let Some(c) = p.condition {
-                run.condition = c;
-            }
-            if let Some(h) = p.horizon {
-                run.horizon = h;
-            }
-            if let Some(n) = p.iterations {
-                self.ilqg.max_iterations = n;
-            }
-            if let Some(k) = p.planner {
-                self.mpc.planner = k;
-            }
+        let p = command.plan_args();
+        if let Some(c) = p.condition {
+            run.condition = c;
         }
-        if let Some(l) = command.learn_args() {
-            run.expert = l.expert;
-            if let Some(n) = l.init_noise {
-                self.reset.qpos_std = n;
-            }
-            self.learn.apply(l);
-            if let (Some(_), Some(e)) = (command.pg(), l.eval_episodes) {
-                self.pg.final_episodes = e;
-            }
+        if let Some(h) = p.horizon {
+            run.horizon = h;
         }
-        if let Some((_, pg)) = command.pg() {
-            self.pg.apply(pg);
+        if let Some(n) = p.iterations {
+            self.ilqg.max_iterations = n;
+        }
+        if let Some(k) = p.planner {
+            self.mpc.planner = k;
         }
         match command {
             Command::Mpc {
@@ -412,24 +344,24 @@ impl PlanningConfig {
                     run.noise = *n;
                 }
             }
-            Command::Demos {
-                episodes, dataset, ..
-            } => {
-                if let Some(e) = episodes {
-                    run.episodes = *e;
-                }
-                if let Some(d) = dataset {
-                    run.dataset = Some(d.clone());
-                }
-            }
-            Command::Bc { dataset, .. } => run.dataset = Some(dataset.clone()),
-            Command::Dagger { compare_bc, .. } => run.compare_bc |= *compare_bc,
             Command::Gps { gps, .. } => {
                 run.compare |= gps.compare;
                 gps.apply(&mut self.gps, &mut self.gps_compare);
             }
-            Command::Eval { checkpoint, .. } => run.checkpoint = Some(checkpoint.clone()),
-            _ => {}
+            Command::Learn(l) => {
+                let flags = l.learn_args();
+                run.expert = flags.expert;
+                if let Some(n) = flags.init_noise {
+                    self.reset.qpos_std = n;
+                }
+                if let (LearnCommand::Demos { .. }, Some(e)) = (l, l.task_args().episodes) {
+                    run.episodes = e;
+                }
+                let mut entries = self.run.learn_entries();
+                l.apply(&mut self.learn, &mut self.pg, &mut entries);
+                self.run.set_learn_entries(entries);
+            }
+            Command::Plan { .. } => {}
         }
     }
 }
@@ -552,68 +484,24 @@ pub fn run<T: PlanningTask + FromAny>(
                 threads,
             );
         }
-        Command::Bc { dataset, .. } => {
-            return learning::bc(&ctx, dataset, &config.learn.bc, config.learn.eval_episodes);
-        }
-        Command::Eval {
-            checkpoint, video, ..
-        } => {
-            return learning::eval(&ctx, checkpoint, config.learn.eval_episodes, video);
-        }
-        Command::Pg(c) if matches!(**c, PgCommand::Dapg(_)) => {
-            // The expert is planned only if the demonstrations must be recorded.
-            let needs_expert = config.pg.demos.is_none() && !run.file("demos.npz").is_file();
-            let experts = if needs_expert {
-                Some(plan_experts(&task, &config)?)
-            } else {
-                None
+        Command::Learn(l) => {
+            let experts = PlanningExperts {
+                task: &task,
+                config: &config,
             };
-            let kind = config.run.expert;
-            let make_expert = || match &experts {
-                Some(e) => e.policy(kind),
-                None => Err(crate::env::PolicyError::Unavailable(
-                    "no expert was planned".into(),
-                )),
+            let counts = LearnCounts {
+                demo_episodes: config.run.episodes,
+                eval_episodes: config.learn.eval_episodes,
             };
-            return super::pg::run_pg(
+            return learning::run_learning(
                 &ctx,
-                Algorithm::Dapg,
+                l,
+                &experts,
+                &config.learn,
                 &config.pg,
-                needs_expert.then_some(&make_expert as &super::learning::ExpertFactory<'_>),
-                config.learn.recording(),
-                command.video(),
+                &config.run.learn_entries(),
+                counts,
             );
-        }
-        Command::Pg(c) => {
-            return super::pg::run_pg(
-                &ctx,
-                c.algorithm(),
-                &config.pg,
-                None,
-                config.learn.recording(),
-                command.video(),
-            );
-        }
-        Command::Demos { .. } | Command::Dagger { .. } => {
-            let experts = plan_experts(&task, &config)?;
-            let kind = config.run.expert;
-            let make_expert = || experts.policy(kind);
-            return match command {
-                Command::Demos { .. } => learning::demos(
-                    &ctx,
-                    &make_expert,
-                    config.run.episodes,
-                    config.run.dataset.as_deref(),
-                    None,
-                    config.learn.recording(),
-                ),
-                _ => learning::run_dagger(
-                    &ctx,
-                    &make_expert,
-                    &config.learn.dagger,
-                    config.run.compare_bc,
-                ),
-            };
         }
     }
     task.set_condition(config.run.condition)?;
@@ -625,163 +513,18 @@ pub fn run<T: PlanningTask + FromAny>(
         Some(args) => Recorder::start(args, task.model(), control_dt)?,
         None => None,
     };
-    // Offline plan: the `plan` result, and iLQG-MPC's warm start.
-    let mut all_stats: Vec<(usize, IterationStats)> = Vec::new();
     // `plan` keeps the best plan so far and `mpc` the steps taken at Ctrl-C.
     super::install_interrupt_handler();
-    let plan = if is_plan || config.mpc.planner == PlannerKind::Ilqg {
-        let bar = progress_bar(
-            (config.ilqg.max_iterations * task.stages().max(1)) as u64,
-            "iLQG",
-        );
-        let plan = plan_with_progress(
-            &mut task,
-            config.ilqg,
-            config.covariance_scale,
-            |stage, s| {
-                bar.inc(1);
-                bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
-                all_stats.push((stage, *s));
-                // `plan` stops at Ctrl-C and keeps the best plan so far.
-                if super::interrupted() {
-                    std::ops::ControlFlow::Break(())
-                } else {
-                    std::ops::ControlFlow::Continue(())
-                }
-            },
-        )?;
-        bar.finish_and_clear();
-        #[derive(Serialize)]
-        struct StatsLine<'a> {
-            stage: usize,
-            #[serde(flatten)]
-            stats: &'a IterationStats,
-        }
-        let lines: Vec<StatsLine<'_>> = all_stats
-            .iter()
-            .map(|(stage, stats)| StatsLine {
-                stage: *stage,
-                stats,
-            })
-            .collect();
-        run.write_jsonl("stats.jsonl", &lines)?;
-        Some(plan)
+    // Offline plan: the `plan` result, and iLQG-MPC's warm start.
+    let (plan, all_stats) = if is_plan || config.mpc.planner == PlannerKind::Ilqg {
+        let (plan, stats) = offline_plan(&mut task, &config, &run)?;
+        (Some(plan), stats)
     } else {
-        None
+        (None, Vec::new())
     };
-    let nu = task.model().nu();
-
     let (success, final_cost, summary) = match (command, plan) {
-        (Command::Plan { .. }, Some(plan)) => {
-            run.write_json(
-                "trajectory.json",
-                &trajectory_file(&plan.states, &plan.ctrls, nu),
-            )?;
-            plan.controller.save(run.file("controller.json"))?;
-            if let Some(rec) = recorder.as_mut() {
-                let stride = rec.stride();
-                for state in plan.states.iter().step_by(stride) {
-                    rec.push_state(task.model(), state)?;
-                }
-            }
-            let summary = serde_json::json!({
-                "task": name,
-                "command": "plan",
-                "status": format!("{:?}", plan.outcome.status),
-                "iterations": plan.stats.len(),
-                "final_cost": plan.outcome.cost,
-                "success": plan.success,
-                "measures": plan.measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
-            });
-            for (k, v) in &plan.measures {
-                println!("{k}: {v:.6}");
-            }
-            println!("iterations: {}", plan.stats.len());
-            (plan.success, plan.outcome.cost, summary)
-        }
-        (_, plan) => {
-            let steps = if config.run.steps > 0 {
-                config.run.steps
-            } else {
-                task.horizon() * 3 / 2
-            };
-            let planner = planner_for(task.problem()?, &config.mpc)?;
-            println!("planner: {}", planner.name());
-            let mut policy = MpcPolicy::new(
-                planner,
-                plan.map(|p| p.ctrls),
-                config.mpc.warmup(),
-                config.mpc.per_step(),
-            );
-            let mut env_task = task.clone();
-            env_task.set_horizon(steps);
-            env_task.set_reset_noise(ResetNoise {
-                qpos_std: 0.0,
-                qvel_std: 0.0,
-            })?;
-            let mut env = TaskEnv::new(env_task)?;
-            let mut disturbances = Disturbances::new(
-                config.run.seed,
-                steps,
-                task.model().nv(),
-                config.run.push,
-                config.run.noise,
-            );
-            let bar = progress_bar(steps as u64, "MPC");
-            let report = run_disturbed(
-                &mut env,
-                &mut policy,
-                config.run.seed,
-                config.run.condition,
-                &mut disturbances,
-                |step, model, data| {
-                    bar.set_position(step as u64);
-                    if let Some(rec) = recorder.as_mut() {
-                        rec.offer(step, model, data);
-                    }
-                    if super::interrupted() {
-                        std::ops::ControlFlow::Break(())
-                    } else {
-                        std::ops::ControlFlow::Continue(())
-                    }
-                },
-            )?;
-            bar.finish_and_clear();
-            let nq = task.model().nq();
-            let measures = task.measures(&report.final_state);
-            #[derive(Serialize)]
-            struct Executed<'a> {
-                qpos: Vec<&'a [f64]>,
-                ctrl: Vec<&'a [f64]>,
-            }
-            run.write_json(
-                "trajectory.json",
-                &Executed {
-                    qpos: report.qpos.chunks(nq.max(1)).collect(),
-                    ctrl: report.ctrl.chunks(nu.max(1)).collect(),
-                },
-            )?;
-            for (k, v) in &measures {
-                println!("{k}: {v:.6}");
-            }
-            println!("realtime_factor: {:.3}", report.realtime_factor);
-            let cost = -report.episode_return;
-            let summary = serde_json::json!({
-                "task": name,
-                "command": "mpc",
-                "planner": config.mpc.planner.name(),
-                "steps": steps,
-                "final_cost": cost,
-                "success": report.success,
-                "realtime_factor": report.realtime_factor,
-                "steps_taken": report.steps,
-                "interrupted": report.stopped,
-                "push": config.run.push,
-                "noise": config.run.noise,
-                "measures": measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
-            });
-            (report.success, cost, summary)
-        }
+        (Command::Plan { .. }, Some(plan)) => plan_command(name, &task, &run, plan, &mut recorder)?,
+        (_, plan) => mpc_command(name, &task, &config, &run, plan, &mut recorder)?,
     };
     run.write_json("summary.json", &summary)?;
     if let Some(rec) = recorder {
@@ -821,6 +564,208 @@ pub fn run<T: PlanningTask + FromAny>(
         )));
     }
     Ok(())
+}
+
+/// The offline iLQG plan of `task` (all its stages) with a progress bar, its iteration stats
+/// written to `stats.jsonl`; Ctrl-C stops it and keeps the best plan so far.
+///
+/// Errors: the planner's, writing the file.
+fn offline_plan<T: PlanningTask>(
+    task: &mut T,
+    config: &PlanningConfig,
+    run: &RunDir,
+) -> Result<(crate::task::Plan, Vec<(usize, IterationStats)>)> {
+    let mut all_stats: Vec<(usize, IterationStats)> = Vec::new();
+    let bar = progress_bar(
+        (config.ilqg.max_iterations * task.stages().max(1)) as u64,
+        "iLQG",
+    );
+    let plan = plan_with_progress(task, config.ilqg, config.covariance_scale, |stage, s| {
+        bar.inc(1);
+        bar.set_message(format!("iLQG stage {stage}: cost {:.4}", s.cost));
+        all_stats.push((stage, *s));
+        // `plan` stops at Ctrl-C and keeps the best plan so far.
+        if super::interrupted() {
+            std::ops::ControlFlow::Break(())
+        } else {
+            std::ops::ControlFlow::Continue(())
+        }
+    })?;
+    bar.finish_and_clear();
+    #[derive(Serialize)]
+    struct StatsLine<'a> {
+        stage: usize,
+        #[serde(flatten)]
+        stats: &'a IterationStats,
+    }
+    let lines: Vec<StatsLine<'_>> = all_stats
+        .iter()
+        .map(|(stage, stats)| StatsLine {
+            stage: *stage,
+            stats,
+        })
+        .collect();
+    run.write_jsonl("stats.jsonl", &lines)?;
+    Ok((plan, all_stats))
+}
+
+/// `plan`: writes the plan's trajectory, its controller and its video frames; returns
+/// (success, final cost, the summary).
+///
+/// Errors: writing the files, the recorder's.
+fn plan_command<T: PlanningTask>(
+    name: &str,
+    task: &T,
+    run: &RunDir,
+    plan: crate::task::Plan,
+    recorder: &mut Option<Recorder>,
+) -> Result<(bool, f64, serde_json::Value)> {
+    let nu = task.model().nu();
+    run.write_json(
+        "trajectory.json",
+        &trajectory_file(&plan.states, &plan.ctrls, nu),
+    )?;
+    plan.controller.save(run.file("controller.json"))?;
+    if let Some(rec) = recorder.as_mut() {
+        let stride = rec.stride();
+        for state in plan.states.iter().step_by(stride) {
+            rec.push_state(task.model(), state)?;
+        }
+    }
+    let summary = serde_json::json!({
+        "task": name,
+        "command": "plan",
+        "status": format!("{:?}", plan.outcome.status),
+        "iterations": plan.stats.len(),
+        "final_cost": plan.outcome.cost,
+        "success": plan.success,
+        "measures": plan.measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
+    });
+    for (k, v) in &plan.measures {
+        println!("{k}: {v:.6}");
+    }
+    println!("iterations: {}", plan.stats.len());
+    Ok((plan.success, plan.outcome.cost, summary))
+}
+
+/// `mpc`: MPC over the configured planner (warm-started by `plan` for iLQG) against the
+/// simulator from the condition's start state, disturbed by the configured pushes and sensor
+/// noise, on the one episode function; writes the executed trajectory; returns (success, final
+/// cost, the summary).
+///
+/// Errors: the planner's, the episode's, writing the files.
+fn mpc_command<T: PlanningTask>(
+    name: &str,
+    task: &T,
+    config: &PlanningConfig,
+    run: &RunDir,
+    plan: Option<crate::task::Plan>,
+    recorder: &mut Option<Recorder>,
+) -> Result<(bool, f64, serde_json::Value)> {
+    let nu = task.model().nu();
+    let steps = if config.run.steps > 0 {
+        config.run.steps
+    } else {
+        task.horizon() * 3 / 2
+    };
+    let planner = planner_for(task.problem()?, &config.mpc)?;
+    println!("planner: {}", planner.name());
+    let mut policy = MpcPolicy::new(
+        planner,
+        plan.map(|p| p.ctrls),
+        config.mpc.warmup(),
+        config.mpc.per_step(),
+    );
+    let mut env_task = task.clone();
+    env_task.set_horizon(steps);
+    env_task.set_reset_noise(ResetNoise {
+        qpos_std: 0.0,
+        qvel_std: 0.0,
+    })?;
+    let mut env = TaskEnv::new(env_task)?;
+    let mut disturbances = Disturbances::new(
+        config.run.seed,
+        steps,
+        task.model().nv(),
+        config.run.push,
+        config.run.noise,
+    );
+    let bar = progress_bar(steps as u64, "MPC");
+    let report = run_disturbed(
+        &mut env,
+        &mut policy,
+        config.run.seed,
+        config.run.condition,
+        &mut disturbances,
+        |step, model, data| {
+            bar.set_position(step as u64);
+            if let Some(rec) = recorder.as_mut() {
+                rec.offer(step, model, data);
+            }
+            if super::interrupted() {
+                std::ops::ControlFlow::Break(())
+            } else {
+                std::ops::ControlFlow::Continue(())
+            }
+        },
+    )?;
+    bar.finish_and_clear();
+    let nq = task.model().nq();
+    let measures = task.measures(&report.final_state);
+    #[derive(Serialize)]
+    struct Executed<'a> {
+        qpos: Vec<&'a [f64]>,
+        ctrl: Vec<&'a [f64]>,
+    }
+    run.write_json(
+        "trajectory.json",
+        &Executed {
+            qpos: report.qpos.chunks(nq.max(1)).collect(),
+            ctrl: report.ctrl.chunks(nu.max(1)).collect(),
+        },
+    )?;
+    for (k, v) in &measures {
+        println!("{k}: {v:.6}");
+    }
+    println!("realtime_factor: {:.3}", report.realtime_factor);
+    let cost = -report.episode_return;
+    let summary = serde_json::json!({
+        "task": name,
+        "command": "mpc",
+        "planner": config.mpc.planner.name(),
+        "steps": steps,
+        "final_cost": cost,
+        "success": report.success,
+        "realtime_factor": report.realtime_factor,
+        "steps_taken": report.steps,
+        "interrupted": report.stopped,
+        "push": config.run.push,
+        "noise": config.run.noise,
+        "measures": measures.iter().map(|(k, v)| (k.to_string(), *v)).collect::<std::collections::BTreeMap<_, _>>(),
+    });
+    Ok((report.success, cost, summary))
+}
+
+/// The planning tasks' experts for the learning commands: iLQG planned for every condition
+/// (`[run] expert`: the plan's linear-Gaussian controller, or MPC warm-started by it).
+struct PlanningExperts<'a, T: PlanningTask> {
+    task: &'a T,
+    config: &'a PlanningConfig,
+}
+
+impl<T: PlanningTask> Experts<T> for PlanningExperts<'_, T> {
+    type Source = (PlannedExperts<T>, ExpertKind);
+    fn source(&self) -> Result<Self::Source> {
+        Ok((
+            plan_experts(self.task, self.config)?,
+            self.config.run.expert,
+        ))
+    }
+    fn expert<'s>(
+        (experts, kind): &'s Self::Source,
+    ) -> Result<Box<dyn crate::env::Policy + Send + 's>, crate::env::PolicyError> {
+        experts.policy(*kind)
+    }
 }
 
 /// Plans the experts of every condition, with a progress bar.
