@@ -33,6 +33,9 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
     args_conflicts_with_subcommands = true
 )]
 struct Cli {
+    /// Flags every binary has (`--model`, `--config`, `--out`, `--seed`, `--threads`).
+    #[command(flatten)]
+    common: Common,
     #[command(subcommand)]
     command: Option<Job>,
     #[command(flatten)]
@@ -80,18 +83,6 @@ struct Pipeline {
     /// sooner there than 0.1; 0.1 on pen).
     #[arg(long)]
     step_size: Option<f64>,
-    /// Run directory (default runs/apprentice/<task>-seed<seed>; a rerun resumes).
-    #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
-    /// Seed of everything random.
-    #[arg(long, default_value_t = 0)]
-    seed: u64,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
-    threads: Option<u64>,
-    /// A TOML config merged over the task's defaults (the run's config.toml reproduces it).
-    #[arg(long, value_name = "FILE.toml")]
-    config: Option<PathBuf>,
     /// A video of the final policy's first evaluation episode.
     #[command(flatten)]
     video: apprentice::cli::video::VideoArgs,
@@ -105,13 +96,9 @@ enum Job {
     /// `rollout_steps_per_s` (our parallel rollouts on all cores, physics steps per second),
     /// and `rollout_vs_raw_all_cores` (the second over the first times the thread count: 1.0
     /// means perfect scaling with no overhead).
+    /// The model is `--model` (a task's name, `relocate` by default, or an MJCF file), the
+    /// threads `--threads` (default: all cores), the random actions' seed `--seed`.
     Throughput {
-        /// An ADROIT task (relocate, door, hammer, pen) or an MJCF file.
-        #[arg(long, default_value = "relocate")]
-        model: String,
-        /// Worker threads (default: all cores).
-        #[arg(long)]
-        threads: Option<usize>,
         /// Number of rollouts.
         #[arg(long, default_value_t = 64)]
         rollouts: usize,
@@ -121,29 +108,24 @@ enum Job {
         /// Physics steps per control step (ADROIT's frame skip is 5).
         #[arg(long, default_value_t = 5)]
         substeps: usize,
-        /// Seed of the random actions.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
     },
 }
 
-fn pipeline(p: Pipeline) -> Result<()> {
+fn pipeline(p: Pipeline, shared: Common) -> Result<()> {
     let kind = match p.task {
         TaskArg::Relocate => AdroitKind::Relocate,
         TaskArg::Door => AdroitKind::Door,
         TaskArg::Hammer => AdroitKind::Hammer,
         TaskArg::Pen => AdroitKind::Pen,
     };
-    let out = p.out.unwrap_or_else(|| {
-        PathBuf::from("runs/apprentice").join(format!("{}-seed{}", kind.name(), p.seed))
+    let seed = shared.seed.unwrap_or(0);
+    let out = shared.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs/apprentice").join(format!("{}-seed{seed}", kind.name()))
     });
     let common = Common {
-        model: None,
-        config: p.config,
         out: Some(out),
-        seed: Some(p.seed),
-        threads: p.threads,
-        overwrite: false,
+        seed: Some(seed),
+        ..shared
     };
     let command = Command::Learn(LearnCommand::Pg(Box::new(PgCommand::Dapg(PgCommandArgs {
         task: AdroitArgs::default(),
@@ -179,29 +161,28 @@ fn run() -> Result<()> {
     apprentice::cli::init_logging();
     let cli = Cli::parse();
     let Some(command) = cli.command else {
-        return pipeline(cli.pipeline);
+        return pipeline(cli.pipeline, cli.common);
     };
     match command {
         Job::Throughput {
-            model,
-            threads,
             rollouts,
             steps,
             substeps,
-            seed,
         } => {
-            let (_, path) = apprentice::cli::resolve_model(&model)?;
+            let seed = cli.common.seed.unwrap_or(0);
+            let name = cli
+                .common
+                .model
+                .as_ref()
+                .map_or_else(|| "relocate".to_string(), |p| p.display().to_string());
+            let (_, path) = apprentice::cli::resolve_model(&name)?;
             let model = Model::from_xml_path(&path)?;
-            let threads = threads
-                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
+            let threads = cli.common.thread_pool()?;
             println!("model: {}", path.display());
             println!("threads: {threads}");
             let raw = perf::compare_step(&model, 2000, 2)?;
             let (rate, failed) =
-                pool.install(|| perf::rollout_throughput(&model, rollouts, steps, substeps, seed))?;
+                perf::rollout_throughput(&model, rollouts, steps, substeps, seed)?;
             println!("raw_steps_per_s_1t: {:.0}", raw.raw_steps_per_s);
             println!("rollout_steps_per_s: {rate:.0}");
             println!("rollouts_failed: {failed}");
