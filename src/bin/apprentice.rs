@@ -181,8 +181,7 @@ fn run() -> Result<()> {
             println!("model: {}", path.display());
             println!("threads: {threads}");
             let raw = perf::compare_step(&model, 2000, 2)?;
-            let (rate, failed) =
-                perf::rollout_throughput(&model, rollouts, steps, substeps, seed)?;
+            let (rate, failed) = perf::rollout_throughput(&model, rollouts, steps, substeps, seed)?;
             println!("raw_steps_per_s_1t: {:.0}", raw.raw_steps_per_s);
             println!("rollout_steps_per_s: {rate:.0}");
             println!("rollouts_failed: {failed}");

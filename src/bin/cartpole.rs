@@ -1,5 +1,6 @@
-//! `cartpole`: swing-up on models/cartpole.xml — `plan`, `mpc`, `demos`, `bc`, `dagger`,
-//! `eval`. `--help` lists the flags.
+//! `cartpole`: swing-up and balance on models/cartpole.xml; settings in configs/cartpole.toml.
+//! Commands: `plan`, `mpc`, `gps`, and the learning commands every binary has (`demos`, `bc`,
+//! `dagger`, `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the flags.
 use apprentice::task::cartpole::Cartpole;
 
 fn main() -> std::process::ExitCode {

@@ -1,5 +1,6 @@
-//! `door`: the ADROIT door task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
-//! `eval`. `--help` lists the flags.
+//! `door`: the ADROIT door task; settings in configs/door.toml. Commands: `mpc` (the
+//! sampling-MPC expert), and the learning commands every binary has (`demos`, `bc`, `dagger`,
+//! `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the flags.
 fn main() -> std::process::ExitCode {
     apprentice::cli::exit(apprentice::cli::adroit::main("door"))
 }

@@ -1,5 +1,6 @@
-//! `hammer`: the ADROIT hammer task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
-//! `eval`. `--help` lists the flags.
+//! `hammer`: the ADROIT hammer task; settings in configs/hammer.toml. Commands: `mpc` (the
+//! sampling-MPC expert), and the learning commands every binary has (`demos`, `bc`, `dagger`,
+//! `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the flags.
 fn main() -> std::process::ExitCode {
     apprentice::cli::exit(apprentice::cli::adroit::main("hammer"))
 }

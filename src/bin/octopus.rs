@@ -1,5 +1,6 @@
-//! `octopus`: GPS's octopus task on models/octopus.xml (see `apprentice::task::octopus`) — `plan`, `mpc`,
-//! `gps`, `demos`, `bc`, `dagger`, `eval` and the policy-gradient learners. `--help` lists the
+//! `octopus`: GPS's octopus arm on models/octopus.xml (`apprentice::task::octopus`); settings in
+//! configs/octopus.toml. Commands: `plan`, `mpc`, `gps`, and the learning commands every binary
+//! has (`demos`, `bc`, `dagger`, `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the
 //! flags.
 use apprentice::task::octopus::Octopus;
 

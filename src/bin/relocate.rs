@@ -1,5 +1,6 @@
-//! `relocate`: the ADROIT relocate task — `mpc` (the sampling-MPC expert), `demos`, `bc`, `dagger`,
-//! `eval`. `--help` lists the flags.
+//! `relocate`: the ADROIT relocate task; settings in configs/relocate.toml. Commands: `mpc` (the
+//! sampling-MPC expert), and the learning commands every binary has (`demos`, `bc`, `dagger`,
+//! `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the flags.
 fn main() -> std::process::ExitCode {
     apprentice::cli::exit(apprentice::cli::adroit::main("relocate"))
 }

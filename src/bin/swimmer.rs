@@ -1,5 +1,6 @@
-//! `swimmer`: GPS's swimmer task on models/swimmer.xml (see `apprentice::task::swimmer`) — `plan`, `mpc`,
-//! `gps`, `demos`, `bc`, `dagger`, `eval` and the policy-gradient learners. `--help` lists the
+//! `swimmer`: GPS's swimmer on models/swimmer.xml (`apprentice::task::swimmer`); settings in
+//! configs/swimmer.toml. Commands: `plan`, `mpc`, `gps`, and the learning commands every binary
+//! has (`demos`, `bc`, `dagger`, `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the
 //! flags.
 use apprentice::task::swimmer::Swimmer;
 

@@ -1,5 +1,6 @@
-//! `walker`: GPS's walker task on models/walker.xml (see `apprentice::task::walker`) — `plan`, `mpc`,
-//! `gps`, `demos`, `bc`, `dagger`, `eval` and the policy-gradient learners. `--help` lists the
+//! `walker`: GPS's walker on models/walker.xml (`apprentice::task::walker`); settings in
+//! configs/walker.toml. Commands: `plan`, `mpc`, `gps`, and the learning commands every binary
+//! has (`demos`, `bc`, `dagger`, `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the
 //! flags.
 use apprentice::task::walker::Walker;
 

@@ -74,27 +74,17 @@ pub fn merge_text<C: Serialize + DeserializeOwned + Validate>(
     text: &str,
     path: &Path,
 ) -> Result<C, ConfigError> {
-    let parse = |message: String| ConfigError::Parse {
+    let file: toml::Table = toml::from_str(text).map_err(|e| ConfigError::Parse {
         path: path.to_path_buf(),
-        message,
-    };
-    let mut base = toml::Table::try_from(defaults).map_err(|e| parse(e.to_string()))?;
-    let file: toml::Table = toml::from_str(text).map_err(|e| parse(e.to_string()))?;
+        message: e.to_string(),
+    })?;
     if let Some((setting, value)) = non_finite(&file, "") {
         return Err(ConfigError::Setting {
             path: path.to_path_buf(),
             source: SettingError::new(setting, value, "must be finite"),
         });
     }
-    merge(&mut base, file);
-    let config: C = base
-        .try_into()
-        .map_err(|e: toml::de::Error| parse(e.to_string()))?;
-    config.validate().map_err(|source| ConfigError::Setting {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    Ok(config)
+    merge_layer(defaults, file, path)
 }
 
 /// `defaults`, or the file at `path` merged over them (see [`merge_text`]). The defaults are
@@ -106,19 +96,7 @@ pub fn load<C: Serialize + DeserializeOwned + Validate>(
     path: Option<&Path>,
 ) -> Result<C, ConfigError> {
     let Some(path) = path else {
-        let parse = |message: String| ConfigError::Parse {
-            path: PathBuf::from("<defaults>"),
-            message,
-        };
-        let table = toml::Table::try_from(defaults).map_err(|e| parse(e.to_string()))?;
-        let config: C = table
-            .try_into()
-            .map_err(|e: toml::de::Error| parse(e.to_string()))?;
-        config.validate().map_err(|source| ConfigError::Setting {
-            path: PathBuf::from("<defaults>"),
-            source,
-        })?;
-        return Ok(config);
+        return merge_layer(defaults, toml::Table::new(), Path::new("<defaults>"));
     };
     let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
         path: path.to_path_buf(),
