@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::pg::{PgArgs, PgCommand, PgConfig};
 use super::video::VideoArgs;
-use crate::env::{EpisodeOptions, Evaluation, Policy, PolicyError, VecEnv};
+use crate::env::{Evaluation, Policy, PolicyError, VecEnv};
 use crate::io::checkpoint::{load_policy, save_policy};
 use crate::io::dataset::Dataset;
 use crate::io::plot::{Series, line_plot};
@@ -23,7 +23,7 @@ use crate::io::run_dir::RunDir;
 use crate::learn::bc::{BcSettings, new_policy, train, training_arrays};
 use crate::learn::dagger::{DaggerSettings, IterationReport, dagger};
 use crate::learn::evaluate::{evaluate, evaluate_until};
-use crate::learn::experts::{DemoNoise, ExpertKind, NoisyExpert};
+use crate::learn::experts::{DemoNoise, ExpertKind};
 use crate::learn::pg::Algorithm;
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::BcTrainer;
@@ -31,9 +31,10 @@ use crate::seeds::{self, Stream};
 use crate::sim::State;
 use crate::task::Task;
 
-/// Makes one expert (called once per worker of the episode runner).
-pub type ExpertFactory<'e> =
-    dyn Fn() -> Result<Box<dyn Policy + Send + 'e>, PolicyError> + Sync + 'e;
+use crate::learn::demos::{
+    DEMO_NOISE, RecordSpec, Recorded, SUCCESSFUL_ONLY, Skipped, record, recording_expert,
+};
+pub use crate::learn::demos::{DemoRecording, ExpertFactory};
 
 /// Flags of the learning subcommands.
 #[derive(Args, Debug, Clone)]
@@ -107,38 +108,6 @@ pub struct LearnConfig {
     pub demo_noise: DemoNoise,
     /// Whether the demonstrations keep only the expert's successful episodes. Default false.
     pub demos_successful_only: bool,
-}
-
-/// How the expert's demonstrations are recorded: the noise on its executed actions, and
-/// whether only its successful episodes are kept.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct DemoRecording {
-    /// Noise injected into the executed actions (the labels stay clean).
-    pub noise: DemoNoise,
-    /// Keep only the episodes that met the task's success rule.
-    pub successful_only: bool,
-}
-
-impl DemoRecording {
-    /// How the demonstrations in `data` (loaded from `path`) were recorded, from its metadata
-    /// (`demo_noise`, `successful_only`; a file without them was recorded clean, every
-    /// episode kept). Errors: a `demo_noise` entry that is not a noise setting.
-    pub fn of(data: &Dataset, path: &Path) -> Result<DemoRecording> {
-        let noise = match data.metadata.get(DEMO_NOISE) {
-            Some(v) => serde_json::from_value(v.clone())
-                .with_context(|| format!("{}: metadata {DEMO_NOISE}", path.display()))?,
-            None => DemoNoise::default(),
-        };
-        let successful_only = data
-            .metadata
-            .get(SUCCESSFUL_ONLY)
-            .and_then(serde_json::Value::as_bool)
-            .unwrap_or(false);
-        Ok(DemoRecording {
-            noise,
-            successful_only,
-        })
-    }
 }
 
 impl Default for LearnConfig {
@@ -258,26 +227,13 @@ fn print_eval(prefix: &str, e: &Evaluation) {
     println!("{prefix}success_rate: {:.3}", e.success_rate);
 }
 
-/// The dataset metadata key holding the number of the next episode `demos` records into it.
-const NEXT_EPISODE: &str = "next_episode";
-
-/// The dataset metadata key holding the [`DemoNoise`] the demonstrations were recorded with.
-const DEMO_NOISE: &str = "demo_noise";
-
-/// The dataset metadata key saying whether only the expert's successful episodes were kept.
-const SUCCESSFUL_ONLY: &str = "successful_only";
-
-/// With `successful_only`, how many episodes `demos` tries per demonstration asked for
-/// before it gives up on an expert that rarely succeeds.
-const ATTEMPTS_PER_DEMO: usize = 4;
-
 /// `demos`: `episodes` expert episodes to an .npz dataset (appended to `dataset` if it names
 /// an existing file; default `demos.npz` in the run directory). Prints the file (as
 /// `shown_as` where the caller renames it once complete, as dapg does), its episode count and
 /// the expert's success rate (over every episode run). Episodes that failed with an
 /// error are reported and not recorded; with `successful_only`, neither are those that did
 /// not meet the task's success rule, and episodes are run until `episodes` successful ones
-/// are recorded (at most [`ATTEMPTS_PER_DEMO`] × `episodes` in all, else an error; the file
+/// are recorded (at most [`crate::learn::demos::ATTEMPTS_PER_DEMO`] × `episodes` in all, else an error; the file
 /// keeps those recorded). The file is saved after every batch.
 pub fn demos<T: Task>(
     ctx: &RunContext<'_, T>,
@@ -287,154 +243,63 @@ pub fn demos<T: Task>(
     shown_as: Option<&Path>,
     recording: DemoRecording,
 ) -> Result<()> {
-    let DemoRecording {
-        noise,
-        successful_only,
-    } = recording;
+    let successful_only = recording.successful_only;
     if episodes == 0 {
         bail!("--episodes must be at least 1");
     }
     super::install_interrupt_handler();
     let path = dataset.map_or_else(|| ctx.run.file("demos.npz"), Path::to_path_buf);
-    // With noise, the expert's sampled action is executed and its clean action recorded.
-    let make = || -> Result<Box<dyn Policy + Send + '_>, PolicyError> {
-        let expert = make_expert()?;
-        Ok(if noise.is_active() {
-            Box::new(
-                NoisyExpert::new(expert, noise)
-                    .map_err(|e| PolicyError::Unavailable(format!("learn.demo_noise: {e}")))?,
-            )
-        } else {
-            expert
-        })
-    };
-    let name = make()?.name();
+    let name = recording_expert(make_expert, recording.noise)?.name();
     println!("expert: {name}");
-    // Appending continues the episode numbering from the file's `next_episode` (episodes
-    // that failed or were not kept are not recorded but their numbers are used), so a rerun
-    // adds new episodes, never the same ones twice. (A failed episode is not retried: with
-    // the same seed and expert it fails again.)
-    let mut total = if path.exists() {
-        Some(Dataset::load(&path)?)
-    } else {
-        None
-    };
-    if let Some(d) = &total {
-        let saved = DemoRecording::of(d, &path)?;
-        if saved.noise != noise {
-            bail!(
-                "{} was recorded with demo noise σ {} ρ {}, this run asks for σ {} ρ {}: give \
-                 another --dataset, or the same noise",
-                path.display(),
-                saved.noise.std,
-                saved.noise.correlation,
-                noise.std,
-                noise.correlation
-            );
-        }
-        if saved.successful_only != successful_only {
-            bail!(
-                "{} was recorded {} the expert's unsuccessful episodes, this run asks {}: give \
-                 another --dataset, or {} --successful-only",
-                path.display(),
-                if saved.successful_only {
-                    "without"
-                } else {
-                    "with"
-                },
-                if successful_only {
-                    "for successful ones only"
-                } else {
-                    "for all"
-                },
-                if saved.successful_only {
-                    "pass"
-                } else {
-                    "drop"
-                }
-            );
-        }
-    }
-    let mut next = total.as_ref().map_or(0, |d| {
-        d.metadata
-            .get(NEXT_EPISODE)
-            .and_then(serde_json::Value::as_u64)
-            .map_or(d.episodes().len(), |n| n as usize)
-    });
     let meta = serde_json::json!({
         "task": ctx.task.name(),
         "expert": name,
-        DEMO_NOISE: noise,
+        DEMO_NOISE: recording.noise,
         SUCCESSFUL_ONLY: successful_only,
         "seed": ctx.seed,
         "model": ctx.task.model().source(),
         "initial_state_layout": "State::to_flat (time, qpos, qvel, act, ctrl, qacc_warmstart, \
             mocap, userdata, applied forces, extra) followed by the task's reset parameters",
     });
-    let max_attempts = if successful_only {
-        ATTEMPTS_PER_DEMO * episodes
-    } else {
-        episodes
-    };
     let bar = progress_bar(episodes as u64, &format!("{} demos", ctx.task.name()));
     let mut envs = ctx.envs()?;
-    let mut summaries: Vec<crate::env::EpisodeSummary> = Vec::new();
-    let mut kept = 0;
-    let mut interrupted = false;
-    while kept < episodes && summaries.len() < max_attempts && !interrupted {
-        let batch = (episodes - kept).min(max_attempts - summaries.len());
-        let options = EpisodeOptions::new(batch).starting_at(next).recorded();
-        let done = envs.run_episodes_until(
-            ctx.seed,
-            if noise.is_active() {
-                options.sampled()
-            } else {
-                options
-            },
-            |_| make(),
-            &|done| bar.set_position((kept + done) as u64),
-            &super::interrupted,
-        )?;
-        interrupted = done.len() < batch;
-        let mut data = Dataset::new(
-            ctx.task.obs_dim(),
-            ctx.task.action_dim(),
-            ctx.state_dim(),
-            meta.clone(),
-        );
-        for s in &done {
-            match (&s.error, &s.record) {
-                (Some(e), _) => eprintln!("episode {} failed and is not recorded: {e}", s.episode),
-                (None, Some(_)) if successful_only && !s.success => bar.suspend(|| {
-                    eprintln!(
-                        "episode {} did not succeed ({} goal steps) and is not recorded",
-                        s.episode, s.goal_steps
-                    );
-                }),
-                (None, Some(r)) => {
-                    data.push(r.clone())?;
-                    kept += 1;
-                }
-                (None, None) => unreachable!("recorded"),
-            }
-        }
-        next += done.len();
-        summaries.extend(done);
-        let mut file = match total.take() {
-            Some(mut file) => {
-                file.append(&data, &path)?;
-                file
-            }
-            None => data,
-        };
-        if let Some(m) = file.metadata.as_object_mut() {
-            m.insert(NEXT_EPISODE.into(), next.into());
-        }
-        file.save(&path)?;
-        total = Some(file);
-    }
+    let spec = RecordSpec {
+        episodes,
+        seed: ctx.seed,
+        recording,
+        metadata: meta,
+    };
+    let recorded = record(
+        &mut envs,
+        make_expert,
+        &path,
+        &spec,
+        ctx.state_dim(),
+        &mut |s, why| match why {
+            Skipped::Failed => bar.suspend(|| {
+                eprintln!(
+                    "episode {} failed and is not recorded: {}",
+                    s.episode,
+                    s.error.as_deref().unwrap_or("")
+                )
+            }),
+            Skipped::Unsuccessful => bar.suspend(|| {
+                eprintln!(
+                    "episode {} did not succeed ({} goal steps) and is not recorded",
+                    s.episode, s.goal_steps
+                )
+            }),
+        },
+        &|kept| bar.set_position(kept as u64),
+        &super::interrupted,
+    )?;
     bar.finish_and_clear();
-    let total = total.expect("at least one batch ran");
+    let Recorded {
+        dataset: total,
+        summaries,
+        kept,
+        interrupted,
+    } = recorded;
     let eval = Evaluation::of(&summaries);
     ctx.run.write_json("summary.json", &eval)?;
     let remaining = if successful_only {

@@ -13,6 +13,7 @@
 
 pub mod bc;
 pub mod dagger;
+pub mod demos;
 pub mod dmp_policy;
 pub mod evaluate;
 pub mod experts;
@@ -58,6 +59,15 @@ pub enum LearnError {
     /// A dataset operation failed.
     #[error(transparent)]
     Dataset(#[from] crate::io::dataset::DatasetError),
+    /// A demonstration file cannot take this recording (other noise, another rule), or the
+    /// recording asks for nothing.
+    #[error("{}: {message}", path.display())]
+    Demos {
+        /// The dataset file.
+        path: std::path::PathBuf,
+        /// Why.
+        message: String,
+    },
     /// A run-directory file could not be written.
     #[error(transparent)]
     RunDir(#[from] crate::io::run_dir::RunDirError),
