@@ -16,6 +16,17 @@ use apprentice::task::registry::{self, AnyTask, Family};
 use apprentice::task::{PlanningTask, TaskError};
 use clap::Parser;
 
+/// The config `peg2d` loads for the command line `args` (the binary's name first).
+fn peg2d_config(args: &[&str]) -> PlanningConfig {
+    let cli = apprentice::cli::planning::Cli::try_parse_from(args).unwrap();
+    let peg = apprentice::task::peg::Peg::new(
+        apprentice::task::peg::PegKind::Planar,
+        common::project_model("peg2d"),
+    )
+    .unwrap();
+    apprentice::cli::planning::load_config(&peg, &cli.common, &cli.command).unwrap()
+}
+
 fn scratch(name: &str) -> PathBuf {
     let dir =
         std::env::temp_dir().join(format!("apprentice-registry-{name}-{}", std::process::id()));
@@ -152,19 +163,7 @@ fn a_task_file_is_the_base_layer_and_a_user_config_keeps_the_rest_of_it() {
     // Planning: the user's one nested key keeps the task file's other GPS settings.
     let file = dir.join("gps.toml");
     std::fs::write(&file, "[gps]\niterations = 7\n").unwrap();
-    let cli = apprentice::cli::planning::Cli::try_parse_from([
-        "peg2d",
-        "gps",
-        "--config",
-        file.to_str().unwrap(),
-    ])
-    .unwrap();
-    let peg = apprentice::task::peg::Peg::new(
-        apprentice::task::peg::PegKind::Planar,
-        common::project_model("peg2d"),
-    )
-    .unwrap();
-    let c = apprentice::cli::planning::load_config(&peg, &cli.common, &cli.command).unwrap();
+    let c = peg2d_config(&["peg2d", "gps", "--config", file.to_str().unwrap()]);
     assert_eq!(c.gps.iterations, 7);
     assert_eq!(c.gps.init, apprentice::learn::gps::InitKind::Lqr);
     assert_eq!(c.gps.init_final_weight, 50.0);
@@ -252,20 +251,6 @@ fn every_family_declares_the_shared_commands_once_and_its_flags_do_not_collide()
         assert!(adroit.iter().any(|n| n == shared), "adroit lacks {shared}");
     }
     // A learner's iteration budget and the planner's are two flags.
-    let cli = apprentice::cli::planning::Cli::try_parse_from([
-        "peg2d",
-        "npg",
-        "--pg-iterations",
-        "3",
-        "--iterations",
-        "7",
-    ])
-    .unwrap();
-    let peg = apprentice::task::peg::Peg::new(
-        apprentice::task::peg::PegKind::Planar,
-        common::project_model("peg2d"),
-    )
-    .unwrap();
-    let c = apprentice::cli::planning::load_config(&peg, &cli.common, &cli.command).unwrap();
+    let c = peg2d_config(&["peg2d", "npg", "--pg-iterations", "3", "--iterations", "7"]);
     assert_eq!((c.pg.learner.iterations, c.ilqg.max_iterations), (3, 7));
 }
