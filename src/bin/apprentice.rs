@@ -18,7 +18,6 @@ use apprentice::cli::pg::{PgArgs, PgCommand, PgCommandArgs};
 use apprentice::learn::experts::ExpertKind;
 use apprentice::perf;
 use apprentice::sim::Model;
-use apprentice::task::adroit::AdroitKind;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
 #[derive(Parser)]
@@ -112,12 +111,13 @@ enum Job {
 }
 
 fn pipeline(p: Pipeline, shared: Common) -> Result<()> {
-    let kind = match p.task {
-        TaskArg::Relocate => AdroitKind::Relocate,
-        TaskArg::Door => AdroitKind::Door,
-        TaskArg::Hammer => AdroitKind::Hammer,
-        TaskArg::Pen => AdroitKind::Pen,
-    };
+    // The task by its registered name.
+    let name = p
+        .task
+        .to_possible_value()
+        .map(|v| v.get_name().to_string())
+        .unwrap_or_default();
+    let kind = apprentice::cli::adroit::kind_of(&name)?;
     let seed = shared.seed.unwrap_or(0);
     let out = shared.out.clone().unwrap_or_else(|| {
         PathBuf::from("runs/apprentice").join(format!("{}-seed{seed}", kind.name()))
