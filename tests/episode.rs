@@ -123,7 +123,7 @@ impl EpisodeHook for Bias {
 struct Push(f64);
 
 impl EpisodeHook for Push {
-    fn before_step(&mut self, _step: usize, data: &mut Data, _action: &[f64]) {
+    fn before_step(&mut self, _step: usize, _model: &Model, data: &mut Data, _action: &[f64]) {
         data.qfrc_applied_mut()[0] = self.0;
     }
 }

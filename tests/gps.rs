@@ -249,3 +249,177 @@ fn the_gps_command_writes_its_run_directory() {
     assert!(format!("{err:#}").contains("kl_stepp"), "{err:#}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// GPS samples on the one runner: the same rollouts on one thread and on two; the cost hook
+/// changes nothing of the trajectory (the runner without it ends in the same state, bit for
+/// bit); on the pendulum (no contacts, so no solver warm start to differ in) the cost is the
+/// one GPS's former loop on the planning problem computed, bit for bit.
+#[test]
+fn gps_samples_are_the_same_on_any_thread_count_and_the_hook_changes_nothing() {
+    use apprentice::control::tvlg::{LinearGaussianController, Shape};
+    use apprentice::env::{EpisodeOptions, VecEnv};
+    use apprentice::learn::experts::{ExplorationNoise, LinearGaussianPolicy};
+    use apprentice::learn::gps::Sampler;
+    use apprentice::sim::Data;
+    use apprentice::sim::linearize::Residual;
+    use apprentice::task::pendulum::Pendulum;
+    use apprentice::task::{PlanningTask, ResetNoise, Task};
+
+    fn rollouts<T: PlanningTask>(
+        task: &T,
+        controller: &LinearGaussianController,
+        threads: usize,
+    ) -> Vec<(f64, Vec<f64>, Vec<f64>)> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let problem = task.problem().unwrap();
+            let mut sampler = Sampler::new(task, 0).unwrap();
+            let noise = ExplorationNoise::Smoothed {
+                seed: 3,
+                sigma: 2.0,
+            };
+            sampler
+                .run(
+                    &problem,
+                    3,
+                    EpisodeOptions::new(5).starting_at(10).sampled(),
+                    |_| LinearGaussianPolicy::new(controller, task.model(), noise),
+                )
+                .unwrap()
+                .into_iter()
+                .map(|(r, s)| {
+                    assert_eq!(s.steps, task.horizon());
+                    (r.cost, r.ctrls, r.final_state.qpos)
+                })
+                .collect()
+        })
+    }
+
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let peg = Peg::new(PegKind::Planar, model).unwrap();
+    let problem = peg.problem().unwrap();
+    let shape = Shape::of(peg.model(), problem.substeps);
+    let mut controller = LinearGaussianController::zero(&shape, problem.horizon, 0.5);
+    controller.ctrl.copy_from_slice(&problem.initial_ctrls);
+    let one = rollouts(&peg, &controller, 1);
+    let two = rollouts(&peg, &controller, 2);
+    assert_eq!(one, two);
+    assert_ne!(one[0].1, one[1].1, "each sample draws its own noise");
+
+    // The runner without the cost hook (only one that keeps each episode's final
+    // configuration): the same final states.
+    struct Last<'a>(&'a std::sync::Mutex<Vec<Vec<f64>>>, usize);
+    impl apprentice::env::EpisodeHook for Last<'_> {
+        fn begin(&mut self, spec: &apprentice::env::EpisodeSpec, _: &Model, _: &Data) {
+            self.1 = spec.episode;
+        }
+        fn end(&mut self, _: usize, _: &Model, data: &Data) {
+            self.0.lock().unwrap()[self.1 - 10] = data.qpos().to_vec();
+        }
+    }
+    let mut quiet = peg.clone();
+    quiet
+        .set_reset_noise(ResetNoise {
+            qpos_std: 0.0,
+            qvel_std: 0.0,
+        })
+        .unwrap();
+    let mut envs = VecEnv::new(&quiet, 2).unwrap();
+    let noise = ExplorationNoise::Smoothed {
+        seed: 3,
+        sigma: 2.0,
+    };
+    let last = std::sync::Mutex::new(vec![Vec::new(); 5]);
+    envs.run_episodes_hooked(
+        3,
+        EpisodeOptions::new(5)
+            .starting_at(10)
+            .sampled()
+            .in_condition(peg.condition()),
+        |_| LinearGaussianPolicy::new(&controller, peg.model(), noise),
+        |_| Last(&last, 0),
+        &|_| (),
+        &|| false,
+    )
+    .unwrap();
+    let last = last.into_inner().unwrap();
+    for (plain, (_, _, sampled)) in last.iter().zip(&one) {
+        assert_eq!(plain, sampled);
+    }
+
+    // The pendulum: the former loop's cost (restore, set the control, forward, read the
+    // running cost, step; the terminal cost at the last state before the last control).
+    let pendulum =
+        Pendulum::new(Model::from_xml_path(apprentice::models::path("pendulum")).unwrap()).unwrap();
+    let p = pendulum.problem().unwrap();
+    let shape = Shape::of(pendulum.model(), p.substeps);
+    let mut c = LinearGaussianController::zero(&shape, p.horizon, 0.3);
+    for (k, u) in c.ctrl.iter_mut().enumerate() {
+        *u = 0.5 * ((k as f64) * 0.1).sin();
+    }
+    let sampled = rollouts(&pendulum, &c, 2);
+    let (mut r, mut rt) = (
+        vec![0.0; p.running_residual.dim()],
+        vec![0.0; p.terminal_residual.dim()],
+    );
+    let mut data = Data::new(p.model).unwrap();
+    for (cost, ctrls, qpos) in &sampled {
+        data.restore_state(p.model, &p.initial_state).unwrap();
+        let mut total = 0.0;
+        for t in 0..p.horizon {
+            let u = &ctrls[t..t + 1];
+            data.set_ctrl(u).unwrap();
+            data.forward(p.model).unwrap();
+            p.running_residual.eval(p.model, &data, &mut r);
+            total += p.running.value(&r);
+            if t + 1 == p.horizon {
+                p.terminal_residual.eval(p.model, &data, &mut rt);
+                total += p.terminal.value(&rt);
+            }
+            data.control_step(p.model, u, p.substeps).unwrap();
+        }
+        assert_eq!(*cost, total);
+        assert_eq!(data.qpos(), &qpos[..]);
+    }
+}
+
+/// `bench gps` in the library: one and two threads agree (or it fails), the headline ratio is
+/// printed last; a task without a planner and empty options are refused by name.
+#[test]
+fn bench_gps_runs_both_thread_counts_and_prints_its_ratio_last() {
+    use apprentice::perf::gps::{Args, run};
+    let args = Args {
+        task: "peg2d".into(),
+        iterations: 2,
+        samples: vec![3],
+        rounds: 1,
+    };
+    let figures = run(&args).unwrap();
+    assert_eq!(figures.get("identical"), Some("1"));
+    let last = figures.lines().last().unwrap();
+    assert_eq!(last.0, "gps_2t_vs_1t");
+    assert!(last.1.parse::<f64>().unwrap() > 0.0);
+    assert!(figures.get("gps_3_final_distance").is_some());
+    let text = figures.to_string();
+    assert!(text.ends_with(&format!("gps_2t_vs_1t: {}\n", last.1)), "{text}");
+    let e = run(&Args {
+        task: "reach".into(),
+        ..args.clone()
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("no planner"), "{e}");
+    assert!(run(&Args {
+        samples: vec![],
+        ..args.clone()
+    })
+    .is_err());
+    let e = run(&Args {
+        task: "nope".into(),
+        ..args
+    })
+    .unwrap_err();
+    assert!(e.to_string().contains("peg3d"), "lists the tasks: {e}");
+}

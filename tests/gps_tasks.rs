@@ -3,8 +3,10 @@
 //! derivatives), and iLQG plans its task to success from the task's start state.
 mod common;
 
-use apprentice::control::lqg_kl::GaussianController;
-use apprentice::learn::gps::{rollout, track};
+use apprentice::control::tvlg::LinearGaussianController;
+use apprentice::env::EpisodeOptions;
+use apprentice::learn::experts::{DemoNoise, ExplorationNoise, LinearGaussianPolicy, NoisyExpert};
+use apprentice::learn::gps::{Sampler, track};
 use apprentice::sim::linearize::{FdSettings, Linearization, Linearizer, NoResidual};
 use apprentice::sim::{Data, Model};
 use apprentice::task::octopus::Octopus;
@@ -93,9 +95,12 @@ fn the_walker_walks_without_falling() {
     };
     let tracker = track::tracker_of_plan(&walker, &plan, weights, 1e-3).unwrap();
     let du = 6;
+    let model = apprentice::task::Task::model(&walker);
     for (t, state) in plan.states.iter().take(plan.ctrls.len() / du).enumerate() {
-        let x: Vec<f64> = state.qpos.iter().chain(&state.qvel).copied().collect();
-        let u = tracker.act(t, &x, &[0.0; 6]).unwrap();
+        let mut u = [0.0; 6];
+        tracker
+            .act(model, t, &state.qpos, &state.qvel, &state.act, &mut u)
+            .unwrap();
         for (a, b) in u.iter().zip(&plan.ctrls[t * du..(t + 1) * du]) {
             assert!(
                 (a - b).abs() < 1e-4,
@@ -104,26 +109,25 @@ fn the_walker_walks_without_falling() {
             );
         }
     }
-    let own = GaussianController::from_tvlg(&plan.controller).unwrap();
-    let mut problem = walker.problem().unwrap();
-    let mut data = Data::new(apprentice::task::Task::model(&walker)).unwrap();
-    let mut standing = |law: &GaussianController| {
-        (0..10u64)
-            .filter(|&i| {
-                use rand::SeedableRng;
-                use rand_distr::{Distribution, Normal};
-                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(i);
-                let normal = Normal::new(0.0, 0.03).unwrap();
-                let r = rollout(&mut problem, &mut data, |t, x, _| {
-                    let mut u = law.act(t, x, &[0.0; 6])?;
-                    u.iter_mut().for_each(|v| *v += normal.sample(&mut rng));
-                    Ok::<_, apprentice::learn::LearnError>(u)
-                })
-                .unwrap();
-                walker.success(&r.final_state)
+    // Ten episodes of each law on the one runner, white noise σ 0.03 on every executed control.
+    let problem = walker.problem().unwrap();
+    let mut sampler = Sampler::new(&walker, 0).unwrap();
+    let noise = DemoNoise {
+        std: 0.03,
+        correlation: 0.0,
+    };
+    let mut standing = |law: &LinearGaussianController| {
+        sampler
+            .run(&problem, 0, EpisodeOptions::new(10).sampled(), |_| {
+                let policy = LinearGaussianPolicy::new(law, model, ExplorationNoise::White)?;
+                Ok(NoisyExpert::new(policy, noise).unwrap())
             })
+            .unwrap()
+            .iter()
+            .filter(|(r, _)| walker.success(&r.final_state))
             .count()
     };
+    let own = plan.controller.clone();
     let (tracked, planned) = (standing(&tracker), standing(&own));
     eprintln!("under σ 0.03: the tracker stands {tracked} of 10, the plan's law {planned}");
     // MuJoCo 2.2.2: 10 and 1; 4.0.1 (whose plan walks farther, 1.37 m): 5 and 0.

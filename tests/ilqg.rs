@@ -243,26 +243,58 @@ fn the_linear_gaussian_controller_reproduces_the_plan_and_round_trips() {
     }
     assert_eq!(data.qpos(), &r.final_qpos[..]);
 
-    // Its absolute form for GPS (u = K x + k): the same actions along the plan.
-    let g = apprentice::control::lqg_kl::GaussianController::from_tvlg(c).unwrap();
+    // Its affine form for GPS (x̄ = 0, u = K x + k, Σ in full): the same actions along the
+    // plan, the same covariance, and a file of that form round-trips too.
+    let g = c.to_affine().unwrap();
+    assert!(matches!(
+        g.covariance,
+        apprentice::control::tvlg::Covariance::Full { .. }
+    ));
     let mut data = Data::new(&model).unwrap();
     for t in 0..c.horizon {
-        let x: Vec<f64> = data.qpos().iter().chain(data.qvel()).copied().collect();
-        let u = g.act(t, &x, &[0.0]).unwrap();
+        let mut u = [0.0];
+        g.act(&model, t, data.qpos(), data.qvel(), data.act(), &mut u)
+            .unwrap();
         assert!(
             (u[0] - r.ctrls[t]).abs() < 1e-9,
             "knot {t}: {} against {}",
             u[0],
             r.ctrls[t]
         );
-        assert!((g.cov[t][(0, 0)] - c.covariance(t)[0]).abs() < 1e-15);
+        assert!((g.covariance(t)[0] - c.covariance(t)[0]).abs() < 1e-15);
         data.control_step(&model, &[r.ctrls[t]], c.substeps)
             .unwrap();
     }
     assert!(
-        g.act(0, &[0.0], &[0.0]).is_err(),
+        g.act(&model, 0, &[0.0, 1.0], &[0.0], &[], &mut [0.0])
+            .is_err(),
         "a state of the wrong length"
     );
+    // In the affine form the action is exactly K x + k + L ε (L the Cholesky factor of Σ),
+    // as nalgebra computes it: guided policy search's samples did not move a bit.
+    let factors = g.noise_factors().unwrap();
+    for (t, (q, e)) in [(3, (0.7, 0.4)), (50, (-2.1, -1.3)), (99, (3.3, 2.2))] {
+        let (q, v, eps) = ([q], [0.5 * q], [e]);
+        let mut u = [0.0];
+        g.sample_with(&factors, &model, t, &q, &v, &[], &eps, &mut u)
+            .unwrap();
+        let t = t.min(g.horizon - 1);
+        let x = nalgebra::DVector::from_row_slice(&[q[0], v[0]]);
+        let l = g.covariance_matrix(t).cholesky().unwrap().l();
+        let expected = g.gain_matrix(t) * x
+            + g.affine_bias(t).unwrap()
+            + l * nalgebra::DVector::from_row_slice(&eps);
+        let (lo, hi) = (c.lower[0].unwrap(), c.upper[0].unwrap());
+        assert_eq!(u[0], expected[0].clamp(lo, hi), "knot {t}");
+    }
+    let dir = std::env::temp_dir().join(format!("apprentice-affine-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    g.save(dir.join("affine.json")).unwrap();
+    assert_eq!(
+        LinearGaussianController::load(dir.join("affine.json")).unwrap(),
+        g
+    );
+    std::fs::remove_dir_all(&dir).ok();
 
     // Save / load round trip, and corrupt files are errors.
     let dir = std::env::temp_dir().join(format!("apprentice-tvlg-{}", std::process::id()));

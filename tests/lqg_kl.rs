@@ -3,9 +3,10 @@
 
 use apprentice::control::dynamics::LinearGaussianDynamics;
 use apprentice::control::lqg_kl::{
-    GaussianController, LqgKlError, LqgKlSettings, QuadraticCost, add_limit_penalty, backward,
-    expected_cost, forward, kl_divergence, step,
+    LqgKlError, LqgKlSettings, QuadraticCost, add_limit_penalty, backward, expected_cost, forward,
+    kl_divergence, step,
 };
+use apprentice::control::tvlg::{LinearGaussianController, Shape};
 use nalgebra::{DMatrix, DVector};
 
 const STEPS: usize = 20;
@@ -35,8 +36,19 @@ fn cost() -> QuadraticCost {
     }
 }
 
-fn reference() -> GaussianController {
-    GaussianController::initial(2, 1, STEPS, 1.0)
+fn reference() -> LinearGaussianController {
+    LinearGaussianController::zero(&Shape::unbounded(2, 1), STEPS, 1.0)
+}
+
+/// The affine controller `u ~ N(K x + k, Σ)` of the double integrator, the same at every step.
+fn affine(steps: usize, gain: &[f64], bias: f64, cov: f64) -> LinearGaussianController {
+    LinearGaussianController::affine(
+        &Shape::unbounded(gain.len(), 1),
+        &vec![DMatrix::from_row_slice(1, gain.len(), gain); steps],
+        &vec![DVector::from_row_slice(&[bias]); steps],
+        &vec![DMatrix::from_row_slice(1, 1, &[cov]); steps],
+    )
+    .unwrap()
 }
 
 #[test]
@@ -62,11 +74,11 @@ fn the_step_meets_its_kl_target_within_10_percent_and_lowers_the_cost() {
             out.eta
         );
         // The reported KL is the controller's.
-        let kl = kl_divergence(&out.controller, &p, &d);
+        let kl = kl_divergence(&out.controller, &p, &d).unwrap();
         assert!((kl - out.kl).abs() < 1e-9);
         let (before, after) = (
-            expected_cost(&p, &d, &c),
-            expected_cost(&out.controller, &d, &c),
+            expected_cost(&p, &d, &c).unwrap(),
+            expected_cost(&out.controller, &d, &c).unwrap(),
         );
         eprintln!(
             "target {target}: KL {:.3}, η {:.3e}, cost {before:.3} → {after:.3}",
@@ -80,25 +92,23 @@ fn the_step_meets_its_kl_target_within_10_percent_and_lowers_the_cost() {
 fn as_eta_grows_the_step_returns_the_reference_controller() {
     let (d, c) = (dynamics(), cost());
     // A reference with some feedback, bias and its own covariance.
-    let mut p = reference();
-    for t in 0..STEPS {
-        p.gain[t] = DMatrix::from_row_slice(1, 2, &[-0.5, -0.2]);
-        p.bias[t] = DVector::from_row_slice(&[0.1]);
-        p.cov[t] = DMatrix::from_row_slice(1, 1, &[0.3]);
-    }
+    let p = affine(STEPS, &[-0.5, -0.2], 0.1, 0.3);
     let mut previous = f64::INFINITY;
     for eta in [1.0, 1e2, 1e4, 1e6, 1e8] {
         let (new, used) = backward(&d, &c, &p, eta).unwrap();
         assert_eq!(used, eta);
-        let kl = kl_divergence(&new, &p, &d);
+        let kl = kl_divergence(&new, &p, &d).unwrap();
         assert!(kl <= previous + 1e-12, "η {eta}: KL {kl} after {previous}");
         previous = kl;
     }
     let (new, _) = backward(&d, &c, &p, 1e8).unwrap();
     for t in 0..STEPS {
-        assert!((&new.gain[t] - &p.gain[t]).norm() < 1e-5, "gain {t}");
-        assert!((&new.bias[t] - &p.bias[t]).norm() < 1e-5, "bias {t}");
-        assert!((&new.cov[t] - &p.cov[t]).norm() < 1e-5, "cov {t}");
+        let gain = new.gain_matrix(t) - p.gain_matrix(t);
+        assert!(gain.norm() < 1e-5, "gain {t}");
+        let bias = new.affine_bias(t).unwrap() - p.affine_bias(t).unwrap();
+        assert!(bias.norm() < 1e-5, "bias {t}");
+        let cov = new.covariance_matrix(t) - p.covariance_matrix(t);
+        assert!(cov.norm() < 1e-5, "cov {t}");
     }
     assert!(previous < 1e-8, "KL at η 1e8: {previous}");
 }
@@ -106,7 +116,7 @@ fn as_eta_grows_the_step_returns_the_reference_controller() {
 #[test]
 fn bad_input_is_an_error() {
     let (d, c, p) = (dynamics(), cost(), reference());
-    let short = GaussianController::initial(2, 1, STEPS - 1, 1.0);
+    let short = LinearGaussianController::zero(&Shape::unbounded(2, 1), STEPS - 1, 1.0);
     assert!(matches!(
         step(&d, &c, &short, &LqgKlSettings::default()),
         Err(LqgKlError::Dimension(_))
@@ -133,26 +143,34 @@ fn bad_input_is_an_error() {
 
 #[test]
 fn init_lqr_holds_the_start_with_about_its_variance_and_init_pd_servoes_to_it() {
-    use apprentice::control::lqg_kl::{InitLqrSettings, init_lqr, init_pd};
+    use apprentice::learn::gps::init::{InitLqrSettings, init_lqr, init_pd};
     let x0 = [0.3, -0.2, 0.0, 0.0, 5.0]; // two joints, their velocities, one other entry
-    let c = init_lqr(&x0, 2, 30, &InitLqrSettings::new(0.05)).unwrap();
+    let shape = Shape::unbounded(5, 2);
+    let c = init_lqr(&shape, &x0, 30, &InitLqrSettings::new(0.05)).unwrap();
+    let u = |c: &LinearGaussianController, t: usize, x: &[f64]| {
+        c.gain_matrix(t) * DVector::from_row_slice(x) + c.affine_bias(t).unwrap()
+    };
     // At x0 the action is about zero, and the covariance ≈ init_var·I, slightly smaller.
     for t in 0..30 {
-        let u = &c.gain[t] * DVector::from_row_slice(&x0) + &c.bias[t];
+        let u = u(&c, t, &x0);
         assert!(u.norm() < 1e-9, "step {t}: u(x0) = {u}");
         for j in 0..2 {
-            let v = c.cov[t][(j, j)];
+            let v = c.covariance_matrix(t)[(j, j)];
             assert!(v > 0.9 && v <= 1.0, "step {t}: Σ[{j},{j}] = {v}");
         }
     }
     // Displaced from x0 it pushes back.
-    let away = DVector::from_row_slice(&[0.8, -0.2, 0.0, 0.0, 5.0]);
-    assert!((&c.gain[0] * away + &c.bias[0])[0] < 0.0);
-    let pd = init_pd(&x0, 2, 10, 10.0, 0.01, 10.0).unwrap();
-    let u = &pd.gain[0] * DVector::from_row_slice(&x0) + &pd.bias[0];
-    assert!(u.norm() < 1e-12);
-    assert_eq!(pd.cov[0][(1, 1)], 10.0);
-    assert!(init_pd(&x0, 3, 10, 10.0, 0.01, 10.0).is_err(), "dx < 2 du");
+    assert!(u(&c, 0, &[0.8, -0.2, 0.0, 0.0, 5.0])[0] < 0.0);
+    let pd = init_pd(&shape, &x0, 10, 10.0, 0.01, 10.0).unwrap();
+    assert!(u(&pd, 0, &x0).norm() < 1e-12);
+    assert_eq!(pd.covariance_matrix(0)[(1, 1)], 10.0);
+    let three = Shape::unbounded(5, 3);
+    assert!(
+        init_pd(&three, &x0, 10, 10.0, 0.01, 10.0).is_err(),
+        "dx < 2 du"
+    );
+    // A start state that is not the shape's is refused.
+    assert!(init_pd(&Shape::unbounded(4, 2), &x0, 10, 10.0, 0.01, 10.0).is_err());
 }
 
 #[test]
@@ -281,11 +299,7 @@ fn a_reference_whose_closed_loop_is_unstable_still_steps() {
         radius > 1.2,
         "the reference's closed loop has radius {radius}"
     );
-    let reference = GaussianController {
-        gain: vec![gain.clone(); T],
-        bias: vec![DVector::from_row_slice(&[0.01]); T],
-        cov: vec![DMatrix::identity(1, 1) * 1e-6; T],
-    };
+    let reference = affine(T, &[-2.0, -1.0], 0.01, 1e-6);
     let c = QuadraticCost {
         hessian: vec![DMatrix::from_diagonal(&DVector::from_row_slice(&[1.0, 0.1, 0.01])); T],
         gradient: vec![DVector::zeros(3); T],
@@ -295,12 +309,10 @@ fn a_reference_whose_closed_loop_is_unstable_still_steps() {
     let (back, eta) = backward(&d, &c, &reference, 1e15).unwrap();
     assert_eq!(eta, 1e15, "η was raised: a Q_uu failed");
     for t in 0..T {
-        assert!(
-            (&back.gain[t] - &reference.gain[t]).amax() < 0.02,
-            "step {t}: {}",
-            back.gain[t]
-        );
-        assert!((back.cov[t][(0, 0)] / 1e-6 - 1.0).abs() < 0.02, "step {t}");
+        let k = back.gain_matrix(t);
+        assert!((&k - &gain).amax() < 0.02, "step {t}: {k}");
+        let v = back.covariance_matrix(t)[(0, 0)];
+        assert!((v / 1e-6 - 1.0).abs() < 0.02, "step {t}");
     }
     // And the dual search meets a KL target, lowering the expected cost.
     let out = step(
@@ -316,15 +328,21 @@ fn a_reference_whose_closed_loop_is_unstable_still_steps() {
     assert!(out.status.is_converged(), "{:?}", out.status);
     assert!((out.kl - 50.0).abs() <= 5.0, "KL {}", out.kl);
     let (before, after) = (
-        expected_cost(&reference, &d, &c),
-        expected_cost(&out.controller, &d, &c),
+        expected_cost(&reference, &d, &c).unwrap(),
+        expected_cost(&out.controller, &d, &c).unwrap(),
     );
     assert!(after < before, "{before} → {after}");
 }
 
 /// The largest amount by which a controller's forward-pass mean actions leave [lo, hi].
-fn max_violation(p: &GaussianController, d: &LinearGaussianDynamics, lo: f64, hi: f64) -> f64 {
+fn max_violation(
+    p: &LinearGaussianController,
+    d: &LinearGaussianDynamics,
+    lo: f64,
+    hi: f64,
+) -> f64 {
     forward(p, d)
+        .unwrap()
         .iter()
         .map(|(mu, _)| (mu[2] - hi).max(lo - mu[2]).max(0.0))
         .fold(0.0, f64::max)
@@ -350,6 +368,7 @@ fn the_limit_penalty_pulls_mean_actions_back_into_their_range() {
     let mut penalized = c.clone();
     let n = add_limit_penalty(&mut penalized, &free, &d, &ranges, 10.0).unwrap();
     let violated = forward(&free, &d)
+        .unwrap()
         .iter()
         .filter(|(mu, _)| mu[2].abs() > 0.2)
         .count();
@@ -358,7 +377,7 @@ fn the_limit_penalty_pulls_mean_actions_back_into_their_range() {
     let value = |q: &QuadraticCost, t: usize, z: &DVector<f64>| {
         q.constant[t] + q.gradient[t].dot(z) + 0.5 * z.dot(&(&q.hessian[t] * z))
     };
-    let marginals = forward(&free, &d);
+    let marginals = forward(&free, &d).unwrap();
     for (t, (mu, _)) in marginals.iter().enumerate() {
         let bound = mu[2].clamp(-0.2, 0.2);
         let at_bound = DVector::from_row_slice(&[0.3, -0.1, bound]);

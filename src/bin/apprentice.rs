@@ -5,9 +5,9 @@
 //! 0.2 on relocate and door (hammer mjrl's 0.05, pen the paper's 0.1), explores with σ × 0.3
 //! after cloning (pen: mjrl's σ), and keeps relocate's demonstrations longer (λ1 0.99), recorded
 //! under noise on the expert's executed actions (DART, σ 0.1, ρ 0.7; the labels stay its
-//! clean actions). `throughput` keeps the physics-throughput check.
+//! clean actions). The physics-throughput check is `bench throughput`.
 //!
-//! `cargo run --release --bin apprentice` · `… -- --task door` · `… -- throughput`
+//! `cargo run --release --bin apprentice` · `… -- --task door`
 use std::path::PathBuf;
 
 use anyhow::Result;
@@ -16,9 +16,7 @@ use apprentice::cli::adroit::{AdroitArgs, Command};
 use apprentice::cli::learning::{LearnArgs, LearnCommand};
 use apprentice::cli::pg::{PgArgs, PgCommand, PgCommandArgs};
 use apprentice::learn::experts::ExpertKind;
-use apprentice::perf;
-use apprentice::sim::Model;
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, Parser, ValueEnum};
 
 #[derive(Parser)]
 #[command(
@@ -28,15 +26,12 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
         sampling-MPC expert, behaviour cloning, DAPG until 90 % success or the iteration \
         budget, and the final policy over 100 episodes (success_rate printed last). The run \
         directory (default runs/apprentice/<task>-seed<seed>) keeps the demonstrations and \
-        the learner after every iteration: rerunning the same command resumes.",
-    args_conflicts_with_subcommands = true
+        the learner after every iteration: rerunning the same command resumes."
 )]
 struct Cli {
     /// Flags every binary has (`--model`, `--config`, `--out`, `--seed`, `--threads`).
     #[command(flatten)]
     common: Common,
-    #[command(subcommand)]
-    command: Option<Job>,
     #[command(flatten)]
     pipeline: Pipeline,
 }
@@ -85,29 +80,6 @@ struct Pipeline {
     /// A video of the final policy's first evaluation episode.
     #[command(flatten)]
     video: apprentice::cli::video::VideoArgs,
-}
-
-#[derive(Subcommand)]
-enum Job {
-    /// Roll out random actions on all cores and print the throughput against raw MuJoCo.
-    ///
-    /// Prints `raw_steps_per_s_1t` (a raw FFI mj_step loop on one core),
-    /// `rollout_steps_per_s` (our parallel rollouts on all cores, physics steps per second),
-    /// and `rollout_vs_raw_all_cores` (the second over the first times the thread count: 1.0
-    /// means perfect scaling with no overhead).
-    /// The model is `--model` (a task's name, `relocate` by default, or an MJCF file), the
-    /// threads `--threads` (default: all cores), the random actions' seed `--seed`.
-    Throughput {
-        /// Number of rollouts.
-        #[arg(long, default_value_t = 64)]
-        rollouts: usize,
-        /// Control steps per rollout (each `substeps` physics steps).
-        #[arg(long, default_value_t = 200)]
-        steps: usize,
-        /// Physics steps per control step (ADROIT's frame skip is 5).
-        #[arg(long, default_value_t = 5)]
-        substeps: usize,
-    },
 }
 
 fn pipeline(p: Pipeline, shared: Common) -> Result<()> {
@@ -160,36 +132,5 @@ fn main() -> std::process::ExitCode {
 fn run() -> Result<()> {
     apprentice::cli::init_logging();
     let cli = Cli::parse();
-    let Some(command) = cli.command else {
-        return pipeline(cli.pipeline, cli.common);
-    };
-    match command {
-        Job::Throughput {
-            rollouts,
-            steps,
-            substeps,
-        } => {
-            let seed = cli.common.seed.unwrap_or(0);
-            let name = cli
-                .common
-                .model
-                .as_ref()
-                .map_or_else(|| "relocate".to_string(), |p| p.display().to_string());
-            let (_, path) = apprentice::cli::resolve_model(&name)?;
-            let model = Model::from_xml_path(&path)?;
-            let threads = cli.common.thread_pool()?;
-            println!("model: {}", path.display());
-            println!("threads: {threads}");
-            let raw = perf::compare_step(&model, 2000, 2)?;
-            let (rate, failed) = perf::rollout_throughput(&model, rollouts, steps, substeps, seed)?;
-            println!("raw_steps_per_s_1t: {:.0}", raw.raw_steps_per_s);
-            println!("rollout_steps_per_s: {rate:.0}");
-            println!("rollouts_failed: {failed}");
-            println!(
-                "rollout_vs_raw_all_cores: {:.3}",
-                rate / (raw.raw_steps_per_s * threads as f64)
-            );
-            Ok(())
-        }
-    }
+    pipeline(cli.pipeline, cli.common)
 }

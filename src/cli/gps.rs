@@ -16,7 +16,7 @@ use serde::Serialize;
 use super::learning::progress_bar;
 use crate::control::dynamics::LinearGaussianDynamics;
 use crate::control::ilqg::IlqgSettings;
-use crate::control::lqg_kl::GaussianController;
+use crate::control::tvlg::LinearGaussianController;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
@@ -83,15 +83,19 @@ fn rows(m: &nalgebra::DMatrix<f64>) -> Vec<Vec<f64>> {
         .collect()
 }
 
-fn controller_file(c: &GaussianController) -> ControllerFile {
-    ControllerFile {
-        steps: c.steps(),
-        dx: c.gain.first().map_or(0, |k| k.ncols()),
-        du: c.bias.first().map_or(0, |k| k.len()),
-        gain: c.gain.iter().map(rows).collect(),
-        bias: c.bias.iter().map(|b| b.iter().copied().collect()).collect(),
-        cov: c.cov.iter().map(rows).collect(),
-    }
+/// The file of a controller in the affine form GPS keeps (`K_t x + k_t`).
+fn controller_file(c: &LinearGaussianController) -> anyhow::Result<ControllerFile> {
+    let t = c.horizon;
+    Ok(ControllerFile {
+        steps: t,
+        dx: c.nx(),
+        du: c.nu,
+        gain: (0..t).map(|t| rows(&c.gain_matrix(t))).collect(),
+        bias: (0..t)
+            .map(|t| Ok(c.affine_bias(t)?.iter().copied().collect()))
+            .collect::<Result<_, crate::control::tvlg::ControllerError>>()?,
+        cov: (0..t).map(|t| rows(&c.covariance_matrix(t))).collect(),
+    })
 }
 
 /// Fitted dynamics as nested arrays: x_{t+1} ~ N(F_t [x_t; u_t] + f_t, W_t).
@@ -162,7 +166,7 @@ pub fn run_gps<T: PlanningTask>(
     })?;
     bar.finish_and_clear();
     run.write_jsonl("metrics.jsonl", &result.history)?;
-    run.write_json("controller.json", &controller_file(&result.controller))?;
+    run.write_json("controller.json", &controller_file(&result.controller)?)?;
     if let Some(d) = &result.dynamics {
         run.write_json("dynamics.json", &dynamics_file(d))?;
     }

@@ -93,14 +93,7 @@ pub fn init_logging() {
 /// how to fetch it); anything else is taken as an MJCF path. Returns (short name for output,
 /// path).
 pub fn resolve_model(arg: &str) -> Result<(String, PathBuf), ModelPathError> {
-    if let Ok(info) = crate::task::registry::find(arg) {
-        return Ok((arg.to_string(), info.model_path()?));
-    }
-    let path = PathBuf::from(arg);
-    let name = path
-        .file_stem()
-        .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
-    Ok((name, path))
+    crate::task::registry::resolve_model(arg)
 }
 
 /// The saved `config.toml` of the run directory `--out` names, for a resumable command

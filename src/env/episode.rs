@@ -11,7 +11,7 @@
 //! hook.before_act(step, model, data, seen)      may edit seen (noise); Break ends the episode
 //! action ← policy.act(seen) | policy.sample(seen, rng)
 //! record (true observation, label or action)
-//! hook.before_step(step, data, action)          may edit data's applied forces (pushes)
+//! hook.before_step(step, model, data, action)   may edit data's applied forces (pushes)
 //! transition ← env.step(action)                 TaskEnv::step, the step Lockstep runs too
 //! hook.after_step(step, model, data, transition)
 //! ```
@@ -88,7 +88,7 @@ pub trait EpisodeHook {
     /// After the policy acted, before the physics step: may change the forces applied to the
     /// system (`qfrc_applied`, `xfrc_applied`: pushes). Editing the state itself makes the
     /// episode something other than the task's.
-    fn before_step(&mut self, _step: usize, _data: &mut Data, _action: &[f64]) {}
+    fn before_step(&mut self, _step: usize, _model: &Model, _data: &mut Data, _action: &[f64]) {}
     /// After the physics step `step` (the transition's `info.step` is `step + 1`).
     fn after_step(
         &mut self,
@@ -118,8 +118,8 @@ impl<H: EpisodeHook + ?Sized> EpisodeHook for &mut H {
     ) -> ControlFlow<()> {
         (**self).before_act(step, model, data, seen)
     }
-    fn before_step(&mut self, step: usize, data: &mut Data, action: &[f64]) {
-        (**self).before_step(step, data, action)
+    fn before_step(&mut self, step: usize, model: &Model, data: &mut Data, action: &[f64]) {
+        (**self).before_step(step, model, data, action)
     }
     fn after_step(&mut self, step: usize, model: &Model, data: &Data, t: &Transition<'_>) {
         (**self).after_step(step, model, data, t)
@@ -276,7 +276,8 @@ pub fn run_episode<T: Task, P: Policy + ?Sized, H: EpisodeHook>(
             r.actions
                 .extend_from_slice(policy.label().unwrap_or(action.as_slice()));
         }
-        hook.before_step(step, env.data_mut(), action);
+        let (model, data) = env.model_and_data_mut();
+        hook.before_step(step, model, data, action);
         match env.step(action) {
             Ok(t) => {
                 let (reward, terminated, truncated, info) =

@@ -253,6 +253,11 @@ impl<T: Task> TaskEnv<T> {
         &mut self.data
     }
 
+    /// The model and the simulation data, the data mutably (what a hook sees before a step).
+    pub fn model_and_data_mut(&mut self) -> (&crate::sim::Model, &mut Data) {
+        (self.task.model(), &mut self.data)
+    }
+
     /// Control steps taken in this episode.
     pub fn steps_taken(&self) -> usize {
         self.step

@@ -38,6 +38,9 @@ pub struct EpisodeOptions {
     pub record: bool,
     /// Act with [`Policy::sample`] instead of the deterministic [`Policy::act`].
     pub sample: bool,
+    /// Reset every episode in this condition instead of `i mod conditions` (guided policy
+    /// search's samples of one condition).
+    pub condition: Option<usize>,
 }
 
 impl EpisodeOptions {
@@ -48,6 +51,7 @@ impl EpisodeOptions {
             count,
             record: false,
             sample: false,
+            condition: None,
         }
     }
     /// The same, recorded.
@@ -60,6 +64,13 @@ impl EpisodeOptions {
     /// The same, starting at episode `first`.
     pub fn starting_at(self, first: usize) -> EpisodeOptions {
         EpisodeOptions { first, ..self }
+    }
+    /// The same, every episode reset in `condition`.
+    pub fn in_condition(self, condition: usize) -> EpisodeOptions {
+        EpisodeOptions {
+            condition: Some(condition),
+            ..self
+        }
     }
     /// The same, with sampled actions.
     pub fn sampled(self) -> EpisodeOptions {
@@ -281,7 +292,9 @@ impl<T: Task> VecEnv<T> {
                     let spec = EpisodeSpec {
                         episode,
                         seed: episode_seed(seed, episode),
-                        condition: episode % env.task().conditions().max(1),
+                        condition: options
+                            .condition
+                            .unwrap_or(episode % env.task().conditions().max(1)),
                         record: options.record,
                         sample: options.sample,
                     };

@@ -83,6 +83,10 @@ pub enum LearnError {
     /// The KL-constrained LQG step failed (guided policy search).
     #[error(transparent)]
     LqgKl(#[from] crate::control::lqg_kl::LqgKlError),
+    /// A linear-Gaussian controller refused its inputs (sizes, a Σ that is not positive
+    /// definite).
+    #[error(transparent)]
+    Controller(#[from] crate::control::tvlg::ControllerError),
     /// A file of a saved run could not be written or read.
     #[error("{}: {source}", path.display())]
     Io {

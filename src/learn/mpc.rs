@@ -129,7 +129,13 @@ where
         self.disturbances.noise.apply(seen.state);
         std::ops::ControlFlow::Continue(())
     }
-    fn before_step(&mut self, step: usize, data: &mut crate::sim::Data, _action: &[f64]) {
+    fn before_step(
+        &mut self,
+        step: usize,
+        _model: &crate::sim::Model,
+        data: &mut crate::sim::Data,
+        _action: &[f64],
+    ) {
         data.qfrc_applied_mut().fill(0.0);
         data.xfrc_applied_mut().fill(0.0);
         self.disturbances.pushes.apply(step, data);

@@ -200,3 +200,103 @@ pub fn batched_rate(
     }
     Ok((calls * n) as f64 / started.elapsed().as_secs_f64())
 }
+
+/// An ADROIT task with Gymnasium's horizons (200 steps everywhere, no termination), like the
+/// peers.
+///
+/// Errors: the model's (not fetched) and the task's.
+pub fn gymnasium_task(
+    kind: crate::task::adroit::AdroitKind,
+) -> Result<Adroit, crate::task::TaskError> {
+    use crate::task::adroit::{AdroitSettings, HorizonMode};
+    let settings = AdroitSettings {
+        horizon: HorizonMode::Gymnasium,
+        ..Default::default()
+    };
+    Adroit::load(kind, settings)
+}
+
+/// Options of `bench env`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Episodes per thread per round.
+    #[arg(long, default_value_t = 3)]
+    pub episodes: usize,
+    /// Interleaved rounds: ours (the raw loop, the environments) then the peer's, per task.
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    /// Environment steps the gymnasium peer times per round.
+    #[arg(long, default_value_t = 3000)]
+    pub gym_steps: usize,
+    /// Python interpreter of the peers' environment (default as for `sim`).
+    #[arg(long)]
+    pub python: Option<std::path::PathBuf>,
+    /// Directory of the peer scripts.
+    #[arg(long, default_value = "../shared/peers")]
+    pub peers: std::path::PathBuf,
+}
+
+/// Runs `bench env`: per ADROIT task, rounds of the raw loop, our environments and
+/// gymnasium-robotics (gym_adroit.py, one process) in turn; the best round of each side.
+/// Prints `env_vs_raw_<task>`, `env_vs_gymnasium_<task>` and the lowest of each.
+///
+/// Errors: the models' (not fetched), the simulator's; a peer that fails is a note.
+pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> {
+    use crate::perf::peers::{self, PeerRounds};
+    use crate::task::adroit::AdroitKind;
+    let mut out = crate::perf::Figures::new();
+    let (threads, pool) = peers::pool(args.threads)?;
+    out.line(format!("engine: MuJoCo {}", peers::engine()));
+    out.line(format!("threads: {threads}"));
+    let python = peers::python(args.python.as_ref());
+    let (mut worst_raw, mut worst_gym): (f64, Option<f64>) = (f64::INFINITY, None);
+    let mut gym_note = None;
+    for kind in AdroitKind::ALL {
+        let task = gymnasium_task(kind)?;
+        let name = kind.name();
+        let env_id = format!("AdroitHand{}{}-v1", name[..1].to_uppercase(), &name[1..]);
+        let steps = args.gym_steps.to_string();
+        let (mut raw, mut env) = (0.0f64, 0.0f64);
+        let mut gym = PeerRounds::default();
+        for round in 0..args.rounds.max(1) {
+            let seed = round as u64;
+            pool.install(|| -> Result<(), crate::perf::PerfError> {
+                raw = raw.max(raw_rate(&task, args.episodes, seed)?);
+                env = env.max(env_rate(&task, args.episodes, seed)?);
+                Ok(())
+            })?;
+            if gym.ok() {
+                let script = args.peers.join("gym_adroit.py");
+                gym.record(
+                    peers::run(&python, &script, &[&env_id, &steps]),
+                    "bash ../shared/peers/setup.sh",
+                );
+            }
+        }
+        let env_steps = env / 5.0;
+        out.line(format!("env_steps_per_s_{name}: {env_steps:.0}"));
+        out.line(format!("raw_steps_per_s_{name}: {:.0}", raw / 5.0));
+        let ratio = env / raw;
+        out.line(format!("env_vs_raw_{name}: {ratio:.3}"));
+        worst_raw = worst_raw.min(ratio);
+        match (gym.max(), gym.note) {
+            (Some(g), None) => {
+                let ratio = env_steps / g;
+                out.line(format!("gym_steps_per_s_{name}: {g:.0}"));
+                out.line(format!("env_vs_gymnasium_{name}: {ratio:.3}"));
+                worst_gym = Some(worst_gym.map_or(ratio, |w: f64| w.min(ratio)));
+            }
+            (_, note) => gym_note = note.or(Some("skipped".into())),
+        }
+    }
+    out.line(format!("env_vs_raw: {worst_raw:.3}"));
+    match (worst_gym, gym_note) {
+        (Some(w), None) => out.line(format!("env_vs_gymnasium: {w:.3}")),
+        (_, Some(note)) => out.line(format!("env_vs_gymnasium: {note}")),
+        (None, None) => out.line("env_vs_gymnasium: skipped"),
+    }
+    Ok(out)
+}

@@ -6,6 +6,7 @@
 
 use std::time::Instant;
 
+use super::{Figures, PerfError};
 use crate::env::{
     EpisodeBuffers, EpisodeHook, EpisodeSpec, EpisodeStart, Policy, PolicyError, PolicyInput, Seen,
     TaskEnv, run_episode,
@@ -103,7 +104,7 @@ pub fn expert_timing(
     settings: ExpertSettings,
     steps: usize,
     seed: u64,
-) -> anyhow::Result<ExpertTiming> {
+) -> Result<ExpertTiming, PerfError> {
     let mut env = TaskEnv::new(task.clone())?;
     let mut timed = Timed {
         expert: SamplingExpert::new(task, settings)?,
@@ -123,7 +124,8 @@ pub fn expert_timing(
         &mut visits,
         &mut buffers,
     )
-    .into_result()?;
+    .into_result()
+    .map_err(crate::learn::LearnError::from)?;
     let Timed {
         expert,
         acting,
@@ -162,4 +164,65 @@ pub fn expert_timing(
         raw_steps_per_s: raw_steps as f64 / raw_seconds,
         planned_steps: settings.sampling.samples * horizon,
     })
+}
+
+/// Options of `bench expert`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Control steps of one episode to time per task.
+    #[arg(long, default_value_t = 60)]
+    pub steps: usize,
+    /// Tasks (default: all four).
+    #[arg(long, value_delimiter = ',')]
+    pub tasks: Vec<String>,
+}
+
+/// Runs `bench expert` (see [`Args`]).
+///
+/// Errors: an unknown task name; the models' (not fetched), the simulator's and the
+/// expert's.
+pub fn run(args: &Args) -> Result<Figures, PerfError> {
+    let (threads, steps, tasks) = (args.threads, args.steps, &args.tasks);
+    let mut out = Figures::new();
+    use crate::learn::experts::ExpertSettings;
+    use crate::task::adroit::{Adroit, AdroitKind, AdroitSettings};
+    let (threads, pool) = super::peers::pool(threads)?;
+    let kinds: Vec<AdroitKind> = if tasks.is_empty() {
+        AdroitKind::ALL.to_vec()
+    } else {
+        tasks
+            .iter()
+            .map(|t| {
+                AdroitKind::from_name(t).ok_or_else(|| {
+                    PerfError::Setting(format!("unknown task {t:?} (relocate, door, hammer, pen)"))
+                })
+            })
+            .collect::<Result<_, _>>()?
+    };
+    let mut lowest = f64::INFINITY;
+    for kind in kinds {
+        let task = Adroit::load(kind, AdroitSettings::default())?;
+        let t = pool.install(|| expert_timing(&task, ExpertSettings::for_task(kind), steps, 0))?;
+        let name = kind.name();
+        let ms = |s: f64| s * 1e3;
+        out.line(format!("{name}_steps: {}", t.steps));
+        out.line(format!("{name}_ms_per_step: {:.3}", ms(t.seconds_per_step)));
+        out.line(format!("{name}_ms_candidates: {:.3}", ms(t.candidates)));
+        out.line(format!("{name}_ms_rollouts: {:.3}", ms(t.rollouts)));
+        out.line(format!("{name}_ms_select: {:.3}", ms(t.select)));
+        out.line(format!(
+            "{name}_ms_other: {:.3}",
+            ms(t.seconds_per_step - t.candidates - t.rollouts - t.select)
+        ));
+        out.line(format!("{name}_raw_steps_per_s: {:.0}", t.raw_steps_per_s));
+        out.line(format!("{name}_ms_ideal: {:.3}", ms(t.ideal())));
+        out.line(format!("expert_vs_ideal_{name}: {:.3}", t.ratio()));
+        lowest = lowest.min(t.ratio());
+    }
+    out.line(format!("threads: {threads}"));
+    out.line(format!("expert_vs_ideal: {lowest:.3}"));
+    Ok(out)
 }

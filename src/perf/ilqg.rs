@@ -4,11 +4,12 @@
 //! zero velocity; object unweighted) with weights 100 on the 3 arm translations and 1 on the
 //! other 27 hand dofs, 0.01 on their velocities, 1e-3 on `u − u_goal`; terminal 10×.
 
+use super::{Figures, PerfError, peers};
 use crate::control::cost::Term;
 use crate::control::norm::Norm;
 use crate::control::problem::{Problem, ProblemError};
 use crate::sim::linearize::FnResidual;
-use crate::sim::{Data, Model};
+use crate::sim::{Data, Model, mujoco_version};
 
 /// The closure type of the benchmark's residuals.
 pub type BenchResidual = FnResidual<Box<dyn Fn(&Model, &Data, &mut [f64]) + Sync>>;
@@ -132,4 +133,142 @@ pub fn time_iterations(
         line_search: median(&mut ls),
         total: median(&mut total),
     })
+}
+
+/// Options of `bench ilqg`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Stages.
+    #[arg(long, default_value_t = 50)]
+    pub knots: usize,
+    /// Iterations timed per round (the median of a round is its time).
+    #[arg(long, default_value_t = 5)]
+    pub iterations: usize,
+    /// Interleaved rounds of ours and the peer's at one substep (the best of each is
+    /// compared).
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Python interpreter of the peers' environment (default as for `sim`).
+    #[arg(long)]
+    pub python: Option<std::path::PathBuf>,
+    /// Directory of the peer scripts.
+    #[arg(long, default_value = "../shared/peers")]
+    pub peers: std::path::PathBuf,
+}
+
+/// Runs `bench ilqg` (see [`Args`]).
+///
+/// Errors: the relocate model's (not fetched), the simulator's and the solver's; a peer that
+/// fails is a note.
+pub fn run(args: &Args) -> Result<Figures, PerfError> {
+    use crate::control::ilqg::{IlqgSettings, LineSearch};
+    let Args {
+        knots,
+        iterations,
+        rounds,
+        threads,
+        ..
+    } = *args;
+    let (python, peers) = (args.python.as_ref(), args.peers.as_path());
+    let mut out = Figures::new();
+    let model = Model::from_xml_path(crate::models::adroit_path("relocate")?)?;
+    let (threads, pool) = super::peers::pool(threads)?;
+    let s = model.sizes();
+    out.line(format!("mujoco_version: {}", mujoco_version()));
+    out.line(format!("threads: {threads}"));
+    let step = super::compare_step(&model, 3000, 2)?;
+    let step_time = 1.0 / step.raw_steps_per_s;
+    out.line(format!("raw_steps_per_s: {:.0}", step.raw_steps_per_s));
+    let settings = IlqgSettings {
+        max_iterations: iterations + 1,
+        // One rollout per thread, in parallel.
+        line_search: LineSearch::Parallel { steps: threads },
+        tolerance_cost: 0.0,
+        tolerance_gradient: 0.0,
+        ..IlqgSettings::default()
+    };
+    let time = |substeps: usize| -> Result<IterationTimes, PerfError> {
+        pool.install(|| {
+            let problem = relocate_problem(&model, knots, substeps)?;
+            Ok(time_iterations(problem, settings, iterations)?)
+        })
+    };
+    let python = peers::python(python);
+    let script = peers.join("ilqr_numpy.py");
+    let knots_arg = knots.to_string();
+    // Rounds at one substep: ours, then the peer's (one process, its own median over 5
+    // repetitions); the best round of each is kept.
+    let mut best: Option<IterationTimes> = None;
+    let mut peer_best: Option<f64> = None;
+    let mut peer_error = None;
+    let mut ratios = Vec::new();
+    for _ in 0..rounds.max(1) {
+        let ours = time(1)?;
+        if best.is_none_or(|b| ours.total < b.total) {
+            best = Some(ours);
+        }
+        let peer = peers::run(
+            &python,
+            &script,
+            &["--what", "iteration", "--T", &knots_arg],
+        );
+        match peer {
+            Ok(Some(ms)) => {
+                ratios.push(ms / (1e3 * ours.total));
+                peer_best = Some(peer_best.map_or(ms, |b| b.min(ms)));
+            }
+            Ok(None) => {}
+            Err(e) => peer_error = Some(e),
+        }
+    }
+    let k5 = time(5)?;
+    for (substeps, times) in [(1usize, best.expect("at least one round")), (5, k5)] {
+        let suffix = format!("T{knots}_k{substeps}");
+        let fd_steps = knots * (1 + s.nu + s.na + 2 * s.nv) * substeps;
+        let ls_steps = threads * knots * substeps;
+        let ideal = (fd_steps + ls_steps) as f64 * step_time / threads as f64;
+        out.line(format!("ilqg_fd_ms_{suffix}: {:.2}", 1e3 * times.fd));
+        out.line(format!(
+            "ilqg_backward_ms_{suffix}: {:.2}",
+            1e3 * times.backward
+        ));
+        out.line(format!(
+            "ilqg_backward_overlapped_ms_{suffix}: {:.2}",
+            1e3 * times.backward_overlapped
+        ));
+        out.line(format!(
+            "ilqg_line_search_ms_{suffix}: {:.2}",
+            1e3 * times.line_search
+        ));
+        out.line(format!(
+            "ilqg_iteration_ms_{suffix}: {:.2}",
+            1e3 * times.total
+        ));
+        out.line(format!("ilqg_ideal_ms_{suffix}: {:.2}", 1e3 * ideal));
+        if substeps == 1 {
+            out.line(format!("ilqg_vs_ideal: {:.3}", ideal / times.total));
+        } else {
+            out.line(format!(
+                "ilqg_vs_ideal_{suffix}: {:.3}",
+                ideal / times.total
+            ));
+        }
+    }
+    match (peer_best, peer_error) {
+        (Some(ms), _) => {
+            let ours = best.expect("at least one round").total;
+            out.line(format!("numpy_iteration_ms_T{knots}: {ms:.2}"));
+            let rounds: Vec<String> = ratios.iter().map(|r| format!("{r:.3}")).collect();
+            out.line(format!("ilqg_vs_numpy_rounds: {}", rounds.join(" ")));
+            out.line(format!("ilqg_vs_numpy: {:.3}", ms / (1e3 * ours)));
+        }
+        (None, None) => out.line(
+            "ilqg_vs_numpy: skipped (run `bash ../shared/peers/setup.sh` to set up the peers)",
+        ),
+        (None, Some(e)) => out.line(format!("ilqg_vs_numpy: skipped ({e})")),
+    }
+    Ok(out)
 }

@@ -4,10 +4,21 @@
 //! Figures are ratios measured in one run, A/B interleaved in rounds, because these shared
 //! machines drift by 10-30 % between minutes.
 
+pub mod batched;
 pub mod env;
 pub mod expert;
+mod figures;
+pub mod gps;
 pub mod ilqg;
 pub mod nn;
+pub mod peers;
+pub mod pg;
+pub mod py;
+pub mod qp;
+pub mod sim;
+pub mod throughput;
+
+pub use figures::{Figures, PerfError};
 
 use std::time::Instant;
 

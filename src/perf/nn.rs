@@ -87,3 +87,137 @@ pub fn inference_us(calls: usize) -> Result<f64, NnError> {
     }
     Ok(start.elapsed().as_secs_f64() * 1e6 / calls as f64)
 }
+
+/// Options of `bench nn`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Samples in the synthetic training set.
+    #[arg(long, default_value_t = 100_000)]
+    pub samples: usize,
+    /// Timed epochs per configuration (after one warm-up epoch).
+    #[arg(long, default_value_t = 3)]
+    pub epochs: usize,
+    /// Timed epochs of the PyTorch peer.
+    #[arg(long, default_value_t = 4)]
+    pub torch_epochs: usize,
+    /// Interleaved rounds: ours then the peer's at every configuration, the best of each
+    /// compared.
+    #[arg(long, default_value_t = 3)]
+    pub rounds: usize,
+    /// Single-observation inferences timed per round.
+    #[arg(long, default_value_t = 200_000)]
+    pub inferences: usize,
+    /// Python interpreter of the peers' environment (default as for `sim`).
+    #[arg(long)]
+    pub python: Option<std::path::PathBuf>,
+    /// Directory of the peer scripts.
+    #[arg(long, default_value = "../shared/peers")]
+    pub peers: std::path::PathBuf,
+}
+
+/// Runs `bench nn`: in every round, for batch 64 and 1024 on one and two threads, our
+/// behaviour-cloning throughput then PyTorch's (torch_bc_train.py), and our single-observation
+/// inference then PyTorch's (torch_infer.py); the best round of each side is compared
+/// (`bc_b64_vs_torch`, `bc_b1024_vs_torch`: ours over PyTorch's faster thread setting;
+/// `infer_vs_torch`: PyTorch's latency over ours).
+///
+/// Errors: the network's; a peer that fails mid-run (after it ran once) is an error, a peer
+/// that is not set up a note.
+pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> {
+    use crate::perf::peers::{self, PeerRounds};
+    use std::collections::BTreeMap;
+    let mut out = crate::perf::Figures::new();
+    let (obs, act) = synthetic_data(args.samples, 1);
+    let python = peers::python(args.python.as_ref());
+    let torch = peers::imports(&python, "torch") && args.peers.join("torch_bc_train.py").is_file();
+    let pools = [
+        rayon::ThreadPoolBuilder::new().num_threads(1).build()?,
+        rayon::ThreadPoolBuilder::new().num_threads(2).build()?,
+    ];
+    let mut ours: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    let mut theirs: BTreeMap<(usize, usize), PeerRounds> = BTreeMap::new();
+    let (mut infer, mut torch_infer) = (f64::INFINITY, BTreeMap::<usize, PeerRounds>::new());
+    let (n, e) = (args.samples.to_string(), args.torch_epochs.to_string());
+    let setup = "bash ../shared/peers/setup.sh torch";
+    for _ in 0..args.rounds.max(1) {
+        for batch in [64usize, 1024] {
+            for (k, threads) in [1usize, 2].into_iter().enumerate() {
+                let rate =
+                    pools[k].install(|| bc_samples_per_second(&obs, &act, batch, args.epochs))?;
+                let best = ours.entry((batch, threads)).or_insert(0.0);
+                *best = best.max(rate);
+                if torch {
+                    let (b, t) = (batch.to_string(), threads.to_string());
+                    let peer = peers::run(
+                        &python,
+                        &args.peers.join("torch_bc_train.py"),
+                        &[
+                            "--batch",
+                            &b,
+                            "--threads",
+                            &t,
+                            "--epochs",
+                            &e,
+                            "--nsamples",
+                            &n,
+                        ],
+                    );
+                    theirs
+                        .entry((batch, threads))
+                        .or_default()
+                        .record(peer, setup);
+                }
+            }
+        }
+        infer = infer.min(inference_us(args.inferences)?);
+        if torch {
+            for threads in [1usize, 2] {
+                let peer = peers::run(
+                    &python,
+                    &args.peers.join("torch_infer.py"),
+                    &["--threads", &threads.to_string(), "--mode", "numpy"],
+                );
+                torch_infer.entry(threads).or_default().record(peer, setup);
+            }
+        }
+    }
+    for ((batch, threads), rate) in &ours {
+        out.line(format!("bc_b{batch}_t{threads}_samples_per_s: {rate:.0}"));
+    }
+    out.line(format!("infer_us: {infer:.3}"));
+    if !torch {
+        out.line(format!("# PyTorch peer not set up ({setup}): no ratios"));
+        return Ok(out);
+    }
+    if let Some(note) = theirs
+        .values()
+        .chain(torch_infer.values())
+        .find_map(|r| r.note.clone())
+    {
+        out.line(format!("bc_vs_torch: {note}"));
+        return Ok(out);
+    }
+    for batch in [64usize, 1024] {
+        let mut best_torch: f64 = 0.0;
+        for threads in [1usize, 2] {
+            let rate = theirs[&(batch, threads)].max().unwrap_or(0.0);
+            out.line(format!(
+                "torch_bc_b{batch}_t{threads}_samples_per_s: {rate:.0}"
+            ));
+            best_torch = best_torch.max(rate);
+        }
+        let best_ours = ours[&(batch, 1)].max(ours[&(batch, 2)]);
+        out.line(format!(
+            "bc_b{batch}_vs_torch: {:.2}",
+            best_ours / best_torch
+        ));
+    }
+    let mut best_infer = f64::INFINITY;
+    for threads in [1usize, 2] {
+        let us = torch_infer[&threads].min().unwrap_or(f64::INFINITY);
+        out.line(format!("torch_infer_t{threads}_us: {us:.1}"));
+        best_infer = best_infer.min(us);
+    }
+    out.line(format!("infer_vs_torch: {:.1}", best_infer / infer));
+    Ok(out)
+}

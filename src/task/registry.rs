@@ -238,6 +238,21 @@ impl TaskInfo {
     }
 }
 
+/// A model argument: a registered task's name (its model path), or an MJCF path (named by
+/// its file stem).
+///
+/// Errors: [`ModelPathError`] for a task whose model is not installed (ADROIT's).
+pub fn resolve_model(arg: &str) -> Result<(String, PathBuf), ModelPathError> {
+    if let Ok(info) = find(arg) {
+        return Ok((arg.to_string(), info.model_path()?));
+    }
+    let path = PathBuf::from(arg);
+    let name = path
+        .file_stem()
+        .map_or_else(|| arg.to_string(), |s| s.to_string_lossy().into_owned());
+    Ok((name, path))
+}
+
 /// The registered task `name`'s settings table at `path` over `T`'s defaults, or the defaults
 /// for a task that is not registered (a user's own).
 pub fn table_or_default<T: Serialize + DeserializeOwned + Default>(name: &str, path: &str) -> T {

@@ -3,8 +3,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{GaussianController, LqgKlError, QuadraticCost};
+use super::affine::Affine;
+use super::{LqgKlError, QuadraticCost};
 use crate::control::dynamics::LinearGaussianDynamics;
+use crate::control::tvlg::LinearGaussianController;
 
 /// The step's problem in coordinates relative to the reference controller, prepared once for
 /// every η: with u = K̄x + k̄ + v and w = [x; v] (z = T w + s, T = [[I, 0], [K̄, I]],
@@ -25,7 +27,7 @@ impl Relative {
     pub(super) fn new(
         dynamics: &LinearGaussianDynamics,
         cost: &QuadraticCost,
-        reference: Option<&GaussianController>,
+        reference: Option<&Affine>,
     ) -> Relative {
         let (dx, du) = (dynamics.dx, dynamics.du);
         let steps = cost.hessian.len();
@@ -68,25 +70,25 @@ impl Relative {
 /// One backward pass at a fixed η (raised while Q_uu is not positive definite); returns the
 /// controller and the η used.
 ///
-/// Errors: [`LqgKlError::Diverged`].
+/// Errors: [`LqgKlError::Diverged`]; [`LqgKlError::Dimension`] for sizes that do not fit or
+/// a reference without an absolute linear form (nq ≠ nv).
 pub fn backward(
     dynamics: &LinearGaussianDynamics,
     cost: &QuadraticCost,
-    reference: &GaussianController,
+    reference: &LinearGaussianController,
     eta: f64,
-) -> Result<(GaussianController, f64), LqgKlError> {
-    backward_relative(
-        &Relative::new(dynamics, cost, Some(reference)),
-        reference,
-        eta,
-    )
+) -> Result<(LinearGaussianController, f64), LqgKlError> {
+    let affine = Affine::of(reference)?;
+    check(dynamics, cost, &affine)?;
+    let (c, eta) = backward_relative(&Relative::new(dynamics, cost, Some(&affine)), &affine, eta)?;
+    Ok((c.to_controller(&reference.shape())?, eta))
 }
 
 pub(super) fn backward_relative(
     problem: &Relative,
-    reference: &GaussianController,
+    reference: &Affine,
     eta: f64,
-) -> Result<(GaussianController, f64), LqgKlError> {
+) -> Result<(Affine, f64), LqgKlError> {
     let (eta0, mut delta, mut eta) = (eta, 1e-4, eta);
     loop {
         match backward_once(problem, eta) {
@@ -110,11 +112,11 @@ pub(super) fn backward_relative(
 
 /// The backward pass in the coordinates of [`Relative`]: the gains and biases returned are
 /// those of v (add the reference's for the absolute controller).
-pub(super) fn backward_once(problem: &Relative, eta: f64) -> Result<GaussianController, usize> {
+pub(super) fn backward_once(problem: &Relative, eta: f64) -> Result<Affine, usize> {
     let steps = problem.cost.len();
     let du = problem.cost[0].2.nrows();
     let dx = problem.cost[0].0.nrows() - du;
-    let mut out = GaussianController::initial(dx, du, steps, 1.0);
+    let mut out = Affine::initial(dx, du, steps, 1.0);
     let mut v_xx = DMatrix::zeros(dx, dx);
     let mut v_x = DVector::zeros(dx);
     for t in (0..steps).rev() {
@@ -156,7 +158,7 @@ pub(super) fn backward_once(problem: &Relative, eta: f64) -> Result<GaussianCont
 pub(super) fn check(
     dynamics: &LinearGaussianDynamics,
     cost: &QuadraticCost,
-    reference: &GaussianController,
+    reference: &Affine,
 ) -> Result<(), LqgKlError> {
     let steps = reference.steps();
     let (dx, du) = (dynamics.dx, dynamics.du);

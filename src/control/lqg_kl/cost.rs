@@ -6,9 +6,10 @@ use nalgebra::{DMatrix, DVector};
 
 use rayon::prelude::*;
 
+use super::LqgKlError;
 use super::forward;
-use super::{GaussianController, LqgKlError};
 use crate::control::dynamics::LinearGaussianDynamics;
+use crate::control::tvlg::LinearGaussianController;
 
 /// A quadratic cost per step in absolute form: ℓ_t(z) = c0_t + c_tᵀ z + ½ zᵀ C_t z, z = [x; u].
 #[derive(Debug, Clone, PartialEq)]
@@ -38,7 +39,7 @@ pub struct QuadraticCost {
 /// negative one.
 pub fn add_limit_penalty(
     cost: &mut QuadraticCost,
-    controller: &GaussianController,
+    controller: &LinearGaussianController,
     dynamics: &LinearGaussianDynamics,
     ranges: &[Option<(f64, f64)>],
     weight: f64,
@@ -54,19 +55,19 @@ pub fn add_limit_penalty(
             "actuator-limit penalty weight {weight} (expected ≥ 0)"
         )));
     }
-    if ranges.len() != du || cost.hessian.len() != controller.steps() {
+    if ranges.len() != du || cost.hessian.len() != controller.horizon {
         return Err(LqgKlError::Dimension(format!(
             "{} actuator ranges and {} cost steps for du {du} and {} controller steps",
             ranges.len(),
             cost.hessian.len(),
-            controller.steps()
+            controller.horizon
         )));
     }
     if weight == 0.0 {
         return Ok(0);
     }
     let mut penalized = 0;
-    for (t, (mu, _)) in forward(controller, dynamics).iter().enumerate() {
+    for (t, (mu, _)) in forward(controller, dynamics)?.iter().enumerate() {
         for (j, range) in ranges.iter().enumerate() {
             let Some((lo, hi)) = *range else { continue };
             let u = mu[dx + j];

@@ -4,14 +4,27 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{GaussianController, QuadraticCost};
+use super::affine::Affine;
+use super::{LqgKlError, QuadraticCost};
 use crate::control::dynamics::LinearGaussianDynamics;
+use crate::control::tvlg::LinearGaussianController;
 
-/// State–action marginals of a controller under the dynamics: per step, μ_z and Σ_z.
+/// Per step, the mean μ_z and the covariance Σ_z of z = [x; u].
+pub type Marginals = Vec<(DVector<f64>, DMatrix<f64>)>;
+
+/// State–action marginals of a controller under the dynamics: per step, μ_z and Σ_z (on
+/// z = [x; u], x = [qpos; qvel; act]).
+///
+/// Errors: [`LqgKlError::Dimension`] for a controller without an absolute linear form (nq ≠
+/// nv).
 pub fn forward(
-    controller: &GaussianController,
+    controller: &LinearGaussianController,
     dynamics: &LinearGaussianDynamics,
-) -> Vec<(DVector<f64>, DMatrix<f64>)> {
+) -> Result<Marginals, LqgKlError> {
+    Ok(forward_affine(&Affine::of(controller)?, dynamics))
+}
+
+pub(super) fn forward_affine(controller: &Affine, dynamics: &LinearGaussianDynamics) -> Marginals {
     let (dx, du) = (dynamics.dx, dynamics.du);
     let mut mu_x = dynamics.x0_mean.clone();
     let mut sigma_x = dynamics.x0_cov.clone();
@@ -45,12 +58,26 @@ pub fn forward(
 
 /// The Laplace estimate of a controller's expected cost: Σ_t c0 + ½ tr(C Σ_z) + ½ μ_zᵀ C μ_z
 /// + cᵀ μ_z under the forward pass.
+///
+/// Errors: as [`forward`].
 pub fn expected_cost(
-    controller: &GaussianController,
+    controller: &LinearGaussianController,
+    dynamics: &LinearGaussianDynamics,
+    cost: &QuadraticCost,
+) -> Result<f64, LqgKlError> {
+    Ok(expected_cost_affine(
+        &Affine::of(controller)?,
+        dynamics,
+        cost,
+    ))
+}
+
+pub(super) fn expected_cost_affine(
+    controller: &Affine,
     dynamics: &LinearGaussianDynamics,
     cost: &QuadraticCost,
 ) -> f64 {
-    forward(controller, dynamics)
+    forward_affine(controller, dynamics)
         .iter()
         .enumerate()
         .map(|(t, (mu, sigma))| {
@@ -63,15 +90,22 @@ pub fn expected_cost(
         .sum()
 }
 
-/// KL(p ‖ p̄) summed over steps under p's state marginals (each step clamped at 0).
+/// KL(p ‖ p̄) summed over steps under p's state marginals (each step clamped at 0; infinite
+/// where a Σ is not positive definite).
+///
+/// Errors: as [`forward`].
 pub fn kl_divergence(
-    new: &GaussianController,
-    old: &GaussianController,
+    new: &LinearGaussianController,
+    old: &LinearGaussianController,
     dynamics: &LinearGaussianDynamics,
-) -> f64 {
+) -> Result<f64, LqgKlError> {
+    Ok(kl_affine(&Affine::of(new)?, &Affine::of(old)?, dynamics))
+}
+
+pub(super) fn kl_affine(new: &Affine, old: &Affine, dynamics: &LinearGaussianDynamics) -> f64 {
     let dx = dynamics.dx;
     let du = dynamics.du;
-    forward(new, dynamics)
+    forward_affine(new, dynamics)
         .iter()
         .enumerate()
         .map(|(t, (mu, sigma))| {

@@ -1,170 +1,27 @@
-//! The starting controllers of guided policy search: [`init_lqr`] (LQR of a guessed double
-//! integrator) and [`init_pd`] (a PD servo), over [`lqr`].
+//! [`lqr`]: the finite-horizon maximum-entropy LQR of linear-Gaussian dynamics and a quadratic
+//! cost (the LQG-KL backward pass without a reference), over which guided policy search builds
+//! its starting controllers (`learn::gps::init`).
 
-use nalgebra::{DMatrix, DVector};
-
+use super::affine::Affine;
 use super::backward::{Relative, backward_once, check};
-use super::{GaussianController, LqgKlError, QuadraticCost};
+use super::{LqgKlError, QuadraticCost};
 use crate::control::dynamics::LinearGaussianDynamics;
+use crate::control::tvlg::{LinearGaussianController, Shape};
 
 /// The finite-horizon maximum-entropy LQR of `dynamics` and `cost`: the backward pass without
-/// a reference (Σ_t = Q_uu⁻¹).
+/// a reference (Σ_t = Q_uu⁻¹), in the affine form of `shape`.
 ///
-/// Errors: [`LqgKlError::Dimension`]; [`LqgKlError::Diverged`] if a Q_uu is not positive
-/// definite.
+/// Errors: [`LqgKlError::Dimension`] (also for a `shape` of other sizes than the dynamics');
+/// [`LqgKlError::Diverged`] if a Q_uu is not positive definite.
 pub fn lqr(
     dynamics: &LinearGaussianDynamics,
     cost: &QuadraticCost,
-) -> Result<GaussianController, LqgKlError> {
+    shape: &Shape,
+) -> Result<LinearGaussianController, LqgKlError> {
     let (dx, du) = (dynamics.dx, dynamics.du);
     let steps = cost.hessian.len();
-    check(
-        dynamics,
-        cost,
-        &GaussianController::initial(dx, du, steps, 1.0),
-    )?;
+    check(dynamics, cost, &Affine::initial(dx, du, steps, 1.0))?;
     backward_once(&Relative::new(dynamics, cost, None), 1.0)
-        .map_err(|step| LqgKlError::Diverged { step })
-}
-
-/// Settings of [`init_lqr`] (cbfinn/gps's `INIT_LG_LQR` defaults).
-#[derive(Debug, Clone, PartialEq)]
-pub struct InitLqrSettings {
-    /// The controller's variance scale: the cost is divided by it (default 1).
-    pub init_var: f64,
-    /// Weight on the joint positions (default 1).
-    pub stiffness: f64,
-    /// Weight on the velocities relative to the positions (default 0.5).
-    pub stiffness_vel: f64,
-    /// Weight of the last step's cost (default 1; the peg examples 50).
-    pub final_weight: f64,
-    /// Per-joint gain of the guessed double integrator (default: ones).
-    pub gains: Option<Vec<f64>>,
-    /// Control period of the guessed dynamics (seconds).
-    pub dt: f64,
-}
-
-impl InitLqrSettings {
-    /// The defaults at control period `dt`.
-    pub fn new(dt: f64) -> InitLqrSettings {
-        InitLqrSettings {
-            init_var: 1.0,
-            stiffness: 1.0,
-            stiffness_vel: 0.5,
-            final_weight: 1.0,
-            gains: None,
-            dt,
-        }
-    }
-}
-
-/// `init_lqr`: a controller that holds `x0` with about `init_var` of action variance, from
-/// the LQR of a guessed double integrator (the first du state entries are joint positions, the
-/// next du their velocities; other entries map to zero) and a cost centred at x0.
-///
-/// Errors: [`LqgKlError::Settings`] for dx < 2 du, a non-positive dt or variance, gains of the
-/// wrong length; as [`lqr`].
-pub fn init_lqr(
-    x0: &[f64],
-    du: usize,
-    steps: usize,
-    settings: &InitLqrSettings,
-) -> Result<GaussianController, LqgKlError> {
-    let dx = x0.len();
-    let s = settings;
-    if dx < 2 * du || du == 0 || steps == 0 {
-        return Err(LqgKlError::Settings(format!(
-            "init_lqr needs a state of positions then velocities for each of the {du} actions \
-             (dx {dx} ≥ 2·du) and at least one step ({steps})"
-        )));
-    }
-    if !(s.dt.is_finite() && s.dt > 0.0 && s.init_var.is_finite() && s.init_var > 0.0) {
-        return Err(LqgKlError::Settings(format!(
-            "dt {} and init_var {} must be finite and > 0",
-            s.dt, s.init_var
-        )));
-    }
-    let gains = s.gains.clone().unwrap_or_else(|| vec![1.0; du]);
-    if gains.len() != du {
-        return Err(LqgKlError::Settings(format!(
-            "{} gains for {du} actions",
-            gains.len()
-        )));
-    }
-    let dt = s.dt;
-    let mut f = DMatrix::zeros(dx, dx + du);
-    for j in 0..du {
-        f[(j, j)] = 1.0;
-        f[(j, du + j)] = dt;
-        f[(j, dx + j)] = dt * dt * gains[j];
-        f[(du + j, du + j)] = 1.0;
-        f[(du + j, dx + j)] = dt * gains[j];
-    }
-    let dynamics = LinearGaussianDynamics::time_invariant(
-        &f,
-        &DMatrix::zeros(dx, dx),
-        DVector::from_column_slice(x0),
-        DMatrix::zeros(dx, dx),
-        steps,
-    );
-    let mut diag = DVector::zeros(dx + du);
-    for j in 0..du {
-        diag[j] = s.stiffness;
-        diag[du + j] = s.stiffness * s.stiffness_vel;
-        diag[dx + j] = 1.0;
-    }
-    let h = DMatrix::from_diagonal(&diag) / s.init_var;
-    let mut centre = DVector::zeros(dx + du);
-    centre.rows_mut(0, dx).copy_from_slice(x0);
-    let cost = QuadraticCost {
-        hessian: (0..steps)
-            .map(|t| {
-                if t + 1 == steps {
-                    &h * s.final_weight
-                } else {
-                    h.clone()
-                }
-            })
-            .collect(),
-        gradient: (0..steps)
-            .map(|t| {
-                let w = if t + 1 == steps { s.final_weight } else { 1.0 };
-                -(&h * &centre) * w
-            })
-            .collect(),
-        constant: vec![0.0; steps],
-    };
-    lqr(&dynamics, &cost)
-}
-
-/// `init_pd`: K_t = −pos_gain [I, vel_mult I, 0] on the first du positions and velocities,
-/// k_t = −K_t x0 (it servoes to x0), Σ_t = init_var I (cbfinn/gps defaults: pos_gain 10,
-/// vel_mult 0.01, init_var 10).
-///
-/// Errors: [`LqgKlError::Settings`] for dx < 2 du or a non-positive variance.
-pub fn init_pd(
-    x0: &[f64],
-    du: usize,
-    steps: usize,
-    pos_gain: f64,
-    vel_mult: f64,
-    init_var: f64,
-) -> Result<GaussianController, LqgKlError> {
-    let dx = x0.len();
-    if dx < 2 * du || du == 0 || !(init_var.is_finite() && init_var > 0.0) {
-        return Err(LqgKlError::Settings(format!(
-            "init_pd needs dx {dx} ≥ 2·du {du} > 0 and init_var {init_var} > 0"
-        )));
-    }
-    let mut k = DMatrix::zeros(du, dx);
-    for j in 0..du {
-        k[(j, j)] = -pos_gain;
-        k[(j, du + j)] = -pos_gain * vel_mult;
-    }
-    let bias = -(&k * DVector::from_column_slice(x0));
-    Ok(GaussianController {
-        gain: vec![k; steps],
-        bias: vec![bias; steps],
-        cov: vec![DMatrix::identity(du, du) * init_var; steps],
-    })
+        .map_err(|step| LqgKlError::Diverged { step })?
+        .to_controller(shape)
 }

@@ -29,15 +29,19 @@
 //!   KL > ε·1.1: η_min = η, η = min(√(η_min η_max), 10 η_min); at most 50 passes
 //! ```
 //!
-//! One concept per file: `error.rs` ([`LqgKlError`]), `controller.rs` ([`GaussianController`]),
+//! Controllers come in and go out as the one type
+//! [`crate::control::tvlg::LinearGaussianController`] (in its affine form: the maths above is
+//! on x = [qpos; qvel; act], so nq = nv).
+//!
+//! One concept per file: `error.rs` ([`LqgKlError`]), `affine.rs` (the step's working matrices,
+//! converted exactly at its boundary),
 //! `cost.rs` ([`QuadraticCost`], [`quadratize_samples`], [`add_limit_penalty`]), `settings.rs`
 //! ([`LqgKlSettings`], [`LqgKlStatus`], [`LqgKlOutcome`]), `forward.rs` ([`forward`],
 //! [`expected_cost`], [`kl_divergence`]), `backward.rs` ([`backward`]), `step.rs` ([`step`],
-//! [`step_multiplier`]) and `init.rs` (GPS's starting controllers: [`lqr`], [`init_lqr`],
-//! [`init_pd`]).
+//! [`step_multiplier`]) and `init.rs` ([`lqr`], under GPS's starting controllers).
 
+mod affine;
 mod backward;
-mod controller;
 mod cost;
 mod error;
 mod forward;
@@ -46,10 +50,9 @@ mod settings;
 mod step;
 
 pub use backward::backward;
-pub use controller::GaussianController;
 pub use cost::{QuadraticCost, add_limit_penalty, quadratize_samples};
 pub use error::LqgKlError;
-pub use forward::{expected_cost, forward, kl_divergence};
-pub use init::{InitLqrSettings, init_lqr, init_pd, lqr};
+pub use forward::{Marginals, expected_cost, forward, kl_divergence};
+pub use init::lqr;
 pub use settings::{LqgKlOutcome, LqgKlSettings, LqgKlStatus};
 pub use step::{step, step_multiplier};

@@ -1,7 +1,8 @@
 //! [`LqgKlSettings`] with their defaults and validation, and the step's outcome
 //! ([`LqgKlStatus`], [`LqgKlOutcome`]).
 
-use super::{GaussianController, LqgKlError};
+use super::LqgKlError;
+use crate::control::tvlg::LinearGaussianController;
 
 /// Settings of [`step`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,7 +75,7 @@ impl LqgKlStatus {
 #[derive(Debug, Clone, PartialEq)]
 pub struct LqgKlOutcome {
     /// The new controller.
-    pub controller: GaussianController,
+    pub controller: LinearGaussianController,
     /// The final η (start the next iteration's search from it).
     pub eta: f64,
     /// Its KL from the reference, summed over steps (nats).

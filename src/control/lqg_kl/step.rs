@@ -1,12 +1,12 @@
 //! [`step`]: the dual search over η for the KL bound, and the step-size rule
 //! ([`step_multiplier`]).
 
+use super::affine::Affine;
 use super::backward::{Relative, backward_relative, check};
-use super::kl_divergence;
-use super::{
-    GaussianController, LqgKlError, LqgKlOutcome, LqgKlSettings, LqgKlStatus, QuadraticCost,
-};
+use super::forward::kl_affine;
+use super::{LqgKlError, LqgKlOutcome, LqgKlSettings, LqgKlStatus, QuadraticCost};
 use crate::control::dynamics::LinearGaussianDynamics;
+use crate::control::tvlg::LinearGaussianController;
 
 /// The KL-constrained step: the dual search on η for a controller within `kl_target` of
 /// `reference` that minimizes the expected cost.
@@ -15,10 +15,12 @@ use crate::control::dynamics::LinearGaussianDynamics;
 pub fn step(
     dynamics: &LinearGaussianDynamics,
     cost: &QuadraticCost,
-    reference: &GaussianController,
+    reference: &LinearGaussianController,
     settings: &LqgKlSettings,
 ) -> Result<LqgKlOutcome, LqgKlError> {
     settings.validate()?;
+    let shape = reference.shape();
+    let reference = &Affine::of(reference)?;
     check(dynamics, cost, reference)?;
     let target = settings.kl_target;
     let problem = Relative::new(dynamics, cost, Some(reference));
@@ -28,11 +30,11 @@ pub fn step(
     for iteration in 1..=settings.max_iterations {
         let (controller, used) = backward_relative(&problem, reference, eta)?;
         eta = used;
-        let kl = kl_divergence(&controller, reference, dynamics);
+        let kl = kl_affine(&controller, reference, dynamics);
         let con = kl - target;
         if con.abs() < settings.tolerance * target {
             return Ok(LqgKlOutcome {
-                controller,
+                controller: controller.to_controller(&shape)?,
                 eta,
                 kl,
                 iterations: iteration,
@@ -50,7 +52,7 @@ pub fn step(
     }
     let (controller, eta, kl, iterations) = last.expect("at least one iteration");
     Ok(LqgKlOutcome {
-        controller,
+        controller: controller.to_controller(&shape)?,
         eta,
         kl,
         iterations,

@@ -20,7 +20,7 @@ pub mod planned;
 
 pub use adroit::{ExpertSettings, SamplingExpert};
 pub use noisy::{DemoNoise, NoisyExpert};
-pub use planned::{MpcExpert, TvlgExpert};
+pub use planned::{ExplorationNoise, LinearGaussianPolicy, MpcExpert, TvlgExpert};
 
 use crate::control::ilqg::IlqgSettings;
 use crate::control::mpc::MpcSettings;

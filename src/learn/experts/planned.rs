@@ -7,11 +7,127 @@ use rand_distr::{Distribution, StandardNormal};
 
 use crate::control::mpc::{MpcSettings, planner_for};
 use crate::control::planner::Planner;
-use crate::control::tvlg::LinearGaussianController;
+use crate::control::tvlg::{LinearGaussianController, NoiseFactors, smooth_noise};
 use crate::env::{EpisodeStart, Policy, PolicyError, PolicyInput};
 use crate::learn::mpc::MpcPolicy;
 use crate::sim::Model;
 use crate::task::PlanningTask;
+
+/// Where [`LinearGaussianPolicy`]'s sampled actions draw their standard-normal noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExplorationNoise {
+    /// White, a fresh draw per step from the runner's generator (seeded by the episode's seed).
+    White,
+    /// Guided policy search's: the whole episode's noise drawn at its start from
+    /// [`crate::seeds::rng`]`(seed, Exploration, episode index)` and smoothed in time with a
+    /// Gaussian of `sigma` steps ([`smooth_noise`]; 0 leaves it white), so that sample i of a
+    /// run is the same whichever worker draws it.
+    Smoothed {
+        /// The run's seed.
+        seed: u64,
+        /// The smoothing's standard deviation, in control steps.
+        sigma: f64,
+    },
+}
+
+/// One linear-Gaussian controller as a [`Policy`], in whatever condition the episode is:
+/// `act` is `clamp(ū_t + K_t (x ⊖ x̄_t))` at the episode's step t, `sample` adds the
+/// controller's noise (`F_t ε`, F F ᵀ = Σ_t) before the clamp. Guided policy search samples
+/// through it; it borrows the controller and the model, so a worker makes one cheaply.
+#[derive(Debug, Clone)]
+pub struct LinearGaussianPolicy<'c> {
+    controller: &'c LinearGaussianController,
+    model: &'c Model,
+    factors: NoiseFactors,
+    noise: ExplorationNoise,
+    /// The episode's noise (T × nu) under [`ExplorationNoise::Smoothed`]; one step's otherwise.
+    drawn: Vec<f64>,
+}
+
+impl<'c> LinearGaussianPolicy<'c> {
+    /// `controller` acting on `model`'s states, sampling with `noise`.
+    ///
+    /// Errors: [`PolicyError::Controller`] if the controller does not fit the model or a Σ_t
+    /// has no Cholesky factor.
+    pub fn new(
+        controller: &'c LinearGaussianController,
+        model: &'c Model,
+        noise: ExplorationNoise,
+    ) -> Result<Self, PolicyError> {
+        controller.check_model(model)?;
+        Ok(LinearGaussianPolicy {
+            factors: controller.noise_factors()?,
+            controller,
+            model,
+            noise,
+            drawn: Vec::new(),
+        })
+    }
+}
+
+impl Policy for LinearGaussianPolicy<'_> {
+    fn name(&self) -> String {
+        "linear-Gaussian controller".into()
+    }
+    fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+        let (steps, nu) = (self.controller.horizon, self.controller.nu);
+        self.drawn.clear();
+        match self.noise {
+            ExplorationNoise::White => self.drawn.resize(nu, 0.0),
+            ExplorationNoise::Smoothed { seed, sigma } => {
+                let mut rng = crate::seeds::rng(
+                    seed,
+                    crate::seeds::Stream::Exploration,
+                    start.episode as u64,
+                );
+                self.drawn
+                    .extend((0..steps * nu).map(|_| -> f64 { StandardNormal.sample(&mut rng) }));
+                smooth_noise(&mut self.drawn, steps, nu, sigma);
+            }
+        }
+        Ok(())
+    }
+    fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
+        let s = input.state;
+        Ok(self
+            .controller
+            .act(self.model, input.step, &s.qpos, &s.qvel, &s.act, action)?)
+    }
+    fn sample(
+        &mut self,
+        input: &PolicyInput<'_>,
+        rng: &mut dyn RngCore,
+        action: &mut [f64],
+    ) -> Result<(), PolicyError> {
+        let nu = self.controller.nu;
+        let t = input.step.min(self.controller.horizon.saturating_sub(1));
+        let noise = match self.noise {
+            ExplorationNoise::White => {
+                self.drawn.resize(nu, 0.0);
+                for n in &mut self.drawn {
+                    *n = StandardNormal.sample(rng);
+                }
+                &self.drawn[..]
+            }
+            ExplorationNoise::Smoothed { .. } => {
+                self.drawn.get(t * nu..(t + 1) * nu).ok_or_else(|| {
+                    PolicyError::Unavailable("the controller's noise: begin was not called".into())
+                })?
+            }
+        };
+        let s = input.state;
+        Ok(self.controller.sample_with(
+            &self.factors,
+            self.model,
+            input.step,
+            &s.qpos,
+            &s.qvel,
+            &s.act,
+            noise,
+            action,
+        )?)
+    }
+}
 
 /// The offline iLQG expert: one linear-Gaussian controller per task condition, indexed by the
 /// step, acting on the state (`ū_t + K_t (x ⊖ x̄_t)`, clamped).

@@ -34,10 +34,12 @@ use crate::env::{Env, PolicyInput, TaskEnv, VecEnv};
 use crate::learn::LearnError;
 use crate::learn::pg::{self, Algorithm, PgSettings};
 use crate::learn::policy::NeuralPolicy;
-use crate::sim::Data;
 use crate::task::{OneCondition, PlanningTask, ResetNoise};
 
-use super::{GpsSettings, rollout, task_problem};
+use super::{GpsSettings, OpenLoop, Rollout, Sampler, task_problem};
+use crate::control::problem::Problem;
+use crate::env::EpisodeOptions;
+use crate::sim::linearize::Residual;
 
 /// Settings of [`compare`] (`[gps.compare]` in a config file; missing fields take their
 /// defaults, unknown ones are refused).
@@ -239,7 +241,7 @@ pub fn compare<T: PlanningTask>(
     let (steps, nu) = (task.horizon(), sizes.nu);
 
     // The start: the initial controls, open loop.
-    let mut data = Data::new(model)?;
+    let mut sampler = Sampler::new(&task, 0)?;
     let initial_ctrls = {
         let p = task_problem(&task)?;
         if p.initial_ctrls.is_empty() {
@@ -249,11 +251,14 @@ pub fn compare<T: PlanningTask>(
         }
     };
     let start = {
-        let mut problem = task_problem(&task)?;
-        let r = rollout(&mut problem, &mut data, |t, _, _| {
-            Ok::<_, LearnError>(initial_ctrls[t * nu..(t + 1) * nu].to_vec())
-        })?;
-        figure_of(&task, &r.final_state, r.cost)
+        let problem = task_problem(&task)?;
+        let r = open_loop(
+            &mut sampler,
+            &problem,
+            seed,
+            std::slice::from_ref(&initial_ctrls),
+        )?;
+        figure_of(&task, &r[0].final_state, r[0].cost)
     };
     let mut stop = false;
     let mut report = |method: &str, samples: usize, figure: f64, stop: &mut bool| {
@@ -331,24 +336,26 @@ pub fn compare<T: PlanningTask>(
         let started = Instant::now();
         let mut curve = vec![(0, start)];
         let mut cem = Cem::new(initial_ctrls.clone(), steps, nu, settings.cem);
-        let mut problem = task_problem(&task)?;
+        let problem = task_problem(&task)?;
         let mut drawn = 0;
         let mut iteration = 0u64;
         while drawn + settings.cem.population <= settings.budget && !stop {
             let mut rng = crate::seeds::rng(seed, crate::seeds::Stream::Perturbation, iteration);
             let candidates = cem.candidates(&mut rng);
-            let mut costs = Vec::with_capacity(candidates.len());
-            for c in &candidates {
-                let r = rollout(&mut problem, &mut data, |t, _, _| {
-                    Ok::<_, LearnError>(c[t * nu..(t + 1) * nu].to_vec())
-                })?;
-                costs.push(r.cost);
-            }
+            let costs: Vec<f64> = open_loop(&mut sampler, &problem, seed, &candidates)?
+                .into_iter()
+                .map(|r| r.cost)
+                .collect();
             drawn += candidates.len();
             cem.update(&candidates, &costs);
-            let mean = rollout(&mut problem, &mut data, |t, _, _| {
-                Ok::<_, LearnError>(cem.mean[t * nu..(t + 1) * nu].to_vec())
-            })?;
+            let mean = open_loop(
+                &mut sampler,
+                &problem,
+                seed,
+                std::slice::from_ref(&cem.mean),
+            )?
+            .pop()
+            .expect("one rollout");
             let f = figure_of(&task, &mean.final_state, mean.cost);
             curve.push((drawn, f));
             report("cem", drawn, f, &mut stop);
@@ -448,4 +455,21 @@ fn deterministic_figure<T: PlanningTask>(
     }
     let final_state = env.data().state();
     Ok(figure_of(&env.task().task, &final_state, -episode_return))
+}
+
+/// The rollouts of open-loop `plans` (T × nu controls each) on `sampler`, in parallel, in
+/// order.
+fn open_loop<T: PlanningTask, R: Residual, RT: Residual>(
+    sampler: &mut Sampler<T>,
+    problem: &Problem<'_, R, RT>,
+    seed: u64,
+    plans: &[Vec<f64>],
+) -> Result<Vec<Rollout>, LearnError> {
+    Ok(sampler
+        .run(problem, seed, EpisodeOptions::new(plans.len()), |_| {
+            Ok(OpenLoop::new(plans, 0))
+        })?
+        .into_iter()
+        .map(|(r, _)| r)
+        .collect())
 }

@@ -2,8 +2,9 @@
 //! controller is the result): Levine & Abbeel, NIPS 2014. Per iteration, on one condition of
 //! a planning task:
 //!
-//! 1. sample N trajectories with the controller, exploration noise smoothed in time
-//!    (`tvlg::smooth_noise`, σ in steps), controls clamped to the actuator ranges;
+//! 1. sample N trajectories with the controller (a [`LinearGaussianPolicy`] on [`Sampler`]:
+//!    the one runner, in parallel), exploration noise smoothed in time (`tvlg::smooth_noise`,
+//!    σ in steps), controls clamped to the actuator ranges;
 //! 2. fit the dynamics (`control::dynamics::fit`), under the GMM prior over the last
 //!    trajectories when one is used;
 //! 3. quadratize the task's cost around the samples (`lqg_kl::quadratize_samples`);
@@ -16,23 +17,24 @@
 //! the terminal cost at the last state), the quantity the LQG step minimizes.
 
 pub mod compare;
-pub mod demo;
+pub mod init;
 mod rollout;
 mod settings;
-pub mod track;
 
-pub use rollout::{Rollout, rollout, state_vector};
+pub use init::{demo, track};
+pub use rollout::{OpenLoop, Rollout, Sampler};
 pub use settings::{GpsSettings, InitKind};
 
 use crate::control::dynamics::{self, DynamicsPrior, Samples};
-use crate::control::lqg_kl::{
-    self, GaussianController, LqgKlSettings, LqgKlStatus, expected_cost, quadratize_samples,
-};
+use crate::control::lqg_kl::{self, LqgKlSettings, LqgKlStatus, expected_cost, quadratize_samples};
+use crate::control::tvlg::LinearGaussianController;
+use crate::env::EpisodeOptions;
+use crate::learn::experts::{ExplorationNoise, LinearGaussianPolicy};
 use std::ops::ControlFlow;
 
 use crate::control::problem::Problem;
+use crate::sim::State;
 use crate::sim::linearize::FdSettings;
-use crate::sim::{Data, State};
 use crate::task::PlanningTask;
 
 use super::LearnError;
@@ -88,8 +90,8 @@ pub struct GpsIteration {
 /// The result of [`train`].
 #[derive(Debug, Clone)]
 pub struct GpsRun {
-    /// The last controller.
-    pub controller: GaussianController,
+    /// The last controller (affine form).
+    pub controller: LinearGaussianController,
     /// The dynamics fitted in the last iteration (around the samples of the controller that
     /// iteration stepped from).
     pub dynamics: Option<dynamics::LinearGaussianDynamics>,
@@ -110,7 +112,7 @@ pub struct GpsRun {
 fn step_or_keep(
     fitted: &dynamics::LinearGaussianDynamics,
     cost: &lqg_kl::QuadraticCost,
-    reference: &GaussianController,
+    reference: &LinearGaussianController,
     settings: &LqgKlSettings,
 ) -> Result<(lqg_kl::LqgKlOutcome, Option<lqg_kl::LqgKlError>), lqg_kl::LqgKlError> {
     match lqg_kl::step(fitted, cost, reference, settings) {
@@ -160,7 +162,6 @@ pub fn train<T: PlanningTask>(
     seed: u64,
     mut progress: impl FnMut(&GpsIteration) -> ControlFlow<()>,
 ) -> Result<GpsRun, LearnError> {
-    use rand_distr::{Distribution, StandardNormal};
     settings.validate()?;
     // The planning stages (peg: hover above the opening, enter, reach the floor): each of
     // the earlier ones for `stage_iterations` iterations, the task's own cost after them.
@@ -203,91 +204,8 @@ pub fn train<T: PlanningTask>(
         ))
         .into());
     }
-    let x0: Vec<f64> = problem.initial_state.stacked().collect();
-    let mut controller = match settings.init {
-        InitKind::Zero => GaussianController::initial(dx, du, steps, settings.init_var),
-        InitKind::Lqr => lqg_kl::init_lqr(
-            &x0,
-            du,
-            steps,
-            &lqg_kl::InitLqrSettings {
-                init_var: settings.init_var,
-                stiffness: settings.init_stiffness,
-                stiffness_vel: settings.init_stiffness_vel,
-                final_weight: settings.init_final_weight,
-                gains: (!settings.init_gains.is_empty()).then(|| settings.init_gains.clone()),
-                dt: model.timestep() * problem.substeps as f64,
-            },
-        )?,
-        InitKind::Pd => lqg_kl::init_pd(
-            &x0,
-            du,
-            steps,
-            settings.init_pd_gain,
-            settings.init_pd_vel_mult,
-            settings.init_var,
-        )?,
-        InitKind::Plan => {
-            let plan = plan_task(task)?;
-            if plan.controller.horizon != steps || plan.controller.nq != sizes.nq {
-                return Err(LearnError::Setting(crate::settings::SettingError::new(
-                    "gps.init",
-                    "plan",
-                    format!(
-                        "a plan of {steps} steps over nq {} (the plan has {} over nq {})",
-                        sizes.nq, plan.controller.horizon, plan.controller.nq
-                    ),
-                )));
-            }
-            let mut c = GaussianController::from_tvlg(&plan.controller)?;
-            for cov in &mut c.cov {
-                *cov = nalgebra::DMatrix::identity(du, du) * settings.init_var;
-            }
-            c
-        }
-        InitKind::Track => track::tracking_controller(
-            task,
-            track::TrackWeights {
-                position: settings.init_stiffness,
-                velocity: settings.init_stiffness_vel,
-                final_weight: settings.init_final_weight,
-            },
-            settings.init_var,
-        )?,
-        InitKind::Mpc => {
-            let demos = demo::mpc_demonstrations(
-                task,
-                settings.init_demos,
-                settings.init_demo_noise,
-                seed,
-            )?;
-            if demos.steps != steps || demos.dx != dx {
-                return Err(lqg_kl::LqgKlError::Dimension(format!(
-                    "demonstrations of {} steps over dx {}; {steps} over {dx} expected",
-                    demos.steps, demos.dx
-                ))
-                .into());
-            }
-            demo::fit_controller(
-                &demos,
-                settings.init_window,
-                settings.init_ridge,
-                settings.init_var,
-            )?
-        }
-    };
-    // The plan's and the demonstrations' controllers already hold their controls.
-    if !settings.init.from_demonstration() {
-        for (t, bias) in controller.bias.iter_mut().enumerate() {
-            for j in 0..du {
-                bias[j] += problem
-                    .initial_ctrls
-                    .get(t * du + j)
-                    .copied()
-                    .unwrap_or(0.0);
-            }
-        }
-    }
+    let mut sampler = Sampler::new(task, 0)?;
+    let mut controller = init::initial_controller(task, settings, seed, &mut sampler)?;
     let mut prior = if settings.prior {
         Some(DynamicsPrior::new(
             dx,
@@ -303,14 +221,13 @@ pub fn train<T: PlanningTask>(
         eps: settings.fd_eps,
         ..FdSettings::default()
     };
-    let mut data = Data::new(model)?;
     let ranges = model.ctrl_ranges();
     let mut step_mult = 1.0;
     let mut eta = 1.0;
     // The last iteration's fit, and its cost and controller when it stepped (the step-size
     // rule checks that step's prediction).
     let mut last_fit: Option<dynamics::LinearGaussianDynamics> = None;
-    let mut previous: Option<(lqg_kl::QuadraticCost, GaussianController)> = None;
+    let mut previous: Option<(lqg_kl::QuadraticCost, LinearGaussianController)> = None;
     let mut history = Vec::new();
     let mut stopped = false;
     let mut previous_stage = 0;
@@ -319,27 +236,23 @@ pub fn train<T: PlanningTask>(
         let started = std::time::Instant::now();
         let stage = stage_of(iteration);
         let problem = &mut problems[stage];
-        // 1. Samples.
+        // 1. Samples: episodes iteration·n … of the run, each drawing its smoothed noise
+        // from its index (the same numbers on any thread count).
         let n = settings.samples;
+        let noise = ExplorationNoise::Smoothed {
+            seed,
+            sigma: settings.smoothing,
+        };
+        let drawn = sampler.run(
+            problem,
+            seed,
+            EpisodeOptions::new(n).starting_at(iteration * n).sampled(),
+            |_| LinearGaussianPolicy::new(&controller, model, noise),
+        )?;
         let (mut xs, mut us) = (Vec::new(), Vec::new());
         let (mut states, mut ctrls): (Vec<Vec<State>>, Vec<Vec<f64>>) = (Vec::new(), Vec::new());
         let mut total_cost = 0.0;
-        let factors = controller.noise_factors()?;
-        for i in 0..n {
-            let mut rng = crate::seeds::rng(
-                seed,
-                crate::seeds::Stream::Exploration,
-                (iteration * n + i) as u64,
-            );
-            let mut noise: Vec<f64> = (0..steps * du)
-                .map(|_| StandardNormal.sample(&mut rng))
-                .collect();
-            crate::control::tvlg::smooth_noise(&mut noise, steps, du, settings.smoothing);
-            let sample = rollout(problem, &mut data, |t, x, _| {
-                controller
-                    .act_with(t, x, &noise[t * du..(t + 1) * du], &factors)
-                    .map_err(LearnError::from)
-            })?;
+        for (sample, _) in drawn {
             total_cost += sample.cost;
             for state in &sample.states {
                 xs.extend(state.stacked());
@@ -376,9 +289,9 @@ pub fn train<T: PlanningTask>(
         if let (Some(old_fit), Some((old_cost, old_controller)), true) =
             (&last_fit, &previous, stage == previous_stage)
         {
-            let before = expected_cost(old_controller, old_fit, old_cost);
-            let predicted = before - expected_cost(&controller, old_fit, old_cost);
-            let actual = before - expected_cost(&controller, &fitted, &cost);
+            let before = expected_cost(old_controller, old_fit, old_cost)?;
+            let predicted = before - expected_cost(&controller, old_fit, old_cost)?;
+            let actual = before - expected_cost(&controller, &fitted, &cost)?;
             improvement = Some((predicted, actual));
             step_mult = lqg_kl::step_multiplier(
                 step_mult,
@@ -412,14 +325,12 @@ pub fn train<T: PlanningTask>(
         }
         eta = outcome.eta;
         // The updated controller without noise.
-        let zeros = vec![0.0; du];
-        let factors = outcome.controller.noise_factors()?;
-        let noise_free = rollout(problem, &mut data, |t, x, _| {
-            outcome
-                .controller
-                .act_with(t, x, &zeros, &factors)
-                .map_err(LearnError::from)
-        })?;
+        let (noise_free, _) = sampler
+            .run(problem, seed, EpisodeOptions::new(1), |_| {
+                LinearGaussianPolicy::new(&outcome.controller, model, noise)
+            })?
+            .pop()
+            .expect("one episode");
         let final_state = &noise_free.final_state;
         let report = GpsIteration {
             iteration,
@@ -427,8 +338,8 @@ pub fn train<T: PlanningTask>(
             samples: (iteration + 1) * n,
             predicted_improvement: improvement.map(|(p, _)| p),
             actual_improvement: improvement.map(|(_, a)| a),
-            expected_cost_after: expected_cost(&outcome.controller, &fitted, &cost),
-            expected_cost_before: expected_cost(&controller, &fitted, &cost),
+            expected_cost_after: expected_cost(&outcome.controller, &fitted, &cost)?,
+            expected_cost_before: expected_cost(&controller, &fitted, &cost)?,
             mean_cost: total_cost / n as f64,
             kl: outcome.kl,
             eta,
@@ -500,7 +411,8 @@ mod tests {
 
     #[test]
     fn a_step_that_fails_at_every_eta_keeps_the_controller_and_names_the_error() {
-        let reference = GaussianController::initial(1, 1, 5, 0.5);
+        let reference =
+            LinearGaussianController::zero(&crate::control::tvlg::Shape::unbounded(1, 1), 5, 0.5);
         let settings = LqgKlSettings {
             kl_target: 1.0,
             ..LqgKlSettings::default()

@@ -23,7 +23,8 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{LearnError, plan_task, task_problem};
 use crate::control::dynamics::LinearGaussianDynamics;
-use crate::control::lqg_kl::{self, GaussianController, LqgKlError, QuadraticCost};
+use crate::control::lqg_kl::{self, LqgKlError, QuadraticCost};
+use crate::control::tvlg::{LinearGaussianController, Shape};
 use crate::sim::linearize::{FdSettings, Linearization, Linearizer, NoResidual};
 use crate::task::PlanningTask;
 
@@ -67,7 +68,7 @@ pub fn tracking_controller<T: PlanningTask>(
     task: &T,
     weights: TrackWeights,
     variance: f64,
-) -> Result<GaussianController, LearnError> {
+) -> Result<LinearGaussianController, LearnError> {
     weights.check(variance)?;
     tracker_of_plan(task, &plan_task(task)?, weights, variance)
 }
@@ -82,7 +83,7 @@ pub fn tracker_of_plan<T: PlanningTask>(
     plan: &crate::task::Plan,
     weights: TrackWeights,
     variance: f64,
-) -> Result<GaussianController, LearnError> {
+) -> Result<LinearGaussianController, LearnError> {
     weights.check(variance)?;
     let w = weights;
     let problem = task_problem(task)?;
@@ -180,10 +181,13 @@ pub fn tracker_of_plan<T: PlanningTask>(
         gradient,
         constant: vec![0.0; steps],
     };
-    let mut controller = lqg_kl::lqr(&dynamics, &cost)?;
-    for cov in &mut controller.cov {
-        *cov = DMatrix::identity(du, du) * variance;
-    }
+    let mut controller = lqg_kl::lqr(&dynamics, &cost, &Shape::of(model, problem.substeps))?;
+    let identity = DMatrix::<f64>::identity(du, du) * variance;
+    controller.covariance = crate::control::tvlg::Covariance::Full {
+        covariance: (0..steps)
+            .flat_map(|_| identity.transpose().iter().copied().collect::<Vec<_>>())
+            .collect(),
+    };
     Ok(controller)
 }
 

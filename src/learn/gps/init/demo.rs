@@ -1,8 +1,9 @@
 //! GPS's initial controller from demonstrations of a stabilizing controller (NIPS 2014 started
 //! the walker "from a demonstration with a known stabilizing controller"): receding-horizon
-//! iLQG on the true model ([`crate::learn::mpc::MpcPolicy`]'s loop, warm-started by the
-//! task's offline plan) run `demos` times from the start state with Gaussian noise on the
-//! executed controls, then a time-varying linear controller fitted to what MPC asked for.
+//! iLQG on the true model ([`crate::learn::mpc::MpcPolicy`], warm-started by the task's offline
+//! plan, with the noisy-expert wrapper, recorded on the one runner) run `demos` times from the
+//! start state with Gaussian noise on the executed controls, then a time-varying linear
+//! controller fitted to what MPC asked for.
 //!
 //! The fit, per time step t (x = [qpos; qvel; act], u the MPC's own control before the noise):
 //!
@@ -22,10 +23,15 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{LearnError, plan_task, rollout, task_problem};
-use crate::control::lqg_kl::{GaussianController, LqgKlError};
+use super::{LearnError, Sampler, plan_task, task_problem};
+use crate::control::lqg_kl::LqgKlError;
 use crate::control::mpc::{MpcSettings, planner_for};
-use crate::control::planner::{Budget, PlannerKind};
+use crate::control::planner::PlannerKind;
+use crate::control::tvlg::{LinearGaussianController, Shape};
+use crate::env::{EpisodeOptions, PolicyError};
+use crate::learn::experts::{DemoNoise, NoisyExpert};
+use crate::learn::gps::rollout::Clamped;
+use crate::learn::mpc::MpcPolicy;
 use crate::task::PlanningTask;
 
 /// Demonstrations (per demonstration: the states, steps × dx, and MPC's controls before the
@@ -48,20 +54,21 @@ pub struct Demonstrations {
     pub cost: Vec<f64>,
 }
 
-/// Runs `demos` MPC demonstrations of `task` from its start state, Gaussian noise of standard
-/// deviation `noise` (control units, white) added to every executed control; MPC is iLQG with
-/// the task's iLQG settings, one iteration per control step, warm-started by the task's offline
-/// plan (as `<task> mpc` runs it). Seeds: the noise of demonstration i from
-/// (seed, Init stream, 100 + i), its planner from (seed, Planner stream, i).
+/// Runs `demos` MPC demonstrations of `task` from its start state on `sampler` (in parallel),
+/// Gaussian noise of standard deviation `noise` (control units, white) added to every
+/// executed control ([`NoisyExpert`] over MPC's clamped action, which is the label); MPC
+/// ([`MpcPolicy`]) is iLQG with the task's iLQG settings, one iteration per control step,
+/// warm-started by the task's offline plan (as `<task> mpc` runs it). Seeds: the episodes of a
+/// run seeded (seed, Init stream, 100): the noise from each episode's exploration generator.
 ///
 /// Errors: the plan's, the planner's, the simulator's (a demonstration that goes unstable).
 pub fn mpc_demonstrations<T: PlanningTask>(
     task: &T,
+    sampler: &mut Sampler<T>,
     demos: usize,
     noise: f64,
     seed: u64,
 ) -> Result<Demonstrations, LearnError> {
-    use rand_distr::{Distribution, Normal};
     let plan = plan_task(task)?;
     let settings = MpcSettings {
         planner: PlannerKind::Ilqg,
@@ -70,20 +77,40 @@ pub fn mpc_demonstrations<T: PlanningTask>(
         ilqg: task.ilqg_settings(),
         sampling: task.sampling_settings(),
     };
-    let mut problem = task_problem(task)?;
+    let problem = task_problem(task)?;
     let sizes = task.model().sizes();
     let (dx, du, steps) = (sizes.nx(), sizes.nu, problem.horizon);
     let ranges = task.model().ctrl_ranges();
-    let mut planner =
-        planner_for(task_problem(task)?, &settings).map_err(|e| LearnError::Policy(e.into()))?;
-    let normal = Normal::new(0.0, noise).map_err(|_| {
-        crate::settings::SettingError::new(
-            "gps.init_demo_noise",
-            noise.to_string(),
-            "a finite standard deviation ≥ 0",
+    let noise = DemoNoise {
+        std: noise,
+        correlation: 0.0,
+    };
+    crate::settings::Validate::validate(&noise).map_err(|e| e.within("gps.init_demo_noise"))?;
+    let make = |_| -> Result<_, PolicyError> {
+        let planner = planner_for(task_problem(task).map_err(unavailable)?, &settings)?;
+        let mpc = MpcPolicy::new(
+            planner,
+            Some(plan.ctrls.clone()),
+            settings.warmup(),
+            settings.per_step(),
+        );
+        NoisyExpert::new(
+            Clamped {
+                inner: mpc,
+                ranges: ranges.clone(),
+            },
+            noise,
         )
-    })?;
-    let mut data = crate::sim::Data::new(task.model())?;
+        .map_err(unavailable)
+    };
+    let run_seed = crate::seeds::derive(seed, crate::seeds::Stream::Init, 100);
+    let options = EpisodeOptions::new(demos).recorded();
+    let options = if noise.is_active() {
+        options.sampled()
+    } else {
+        options
+    };
+    let episodes = sampler.run(&problem, run_seed, options, make)?;
     let mut out = Demonstrations {
         dx,
         du,
@@ -93,45 +120,19 @@ pub fn mpc_demonstrations<T: PlanningTask>(
         success: Vec::with_capacity(demos),
         cost: Vec::with_capacity(demos),
     };
-    for i in 0..demos {
-        let mut rng = crate::seeds::rng(seed, crate::seeds::Stream::Init, 100 + i as u64);
-        let mut clean = Vec::with_capacity(steps * du);
-        let mut xs = Vec::with_capacity(steps * dx);
-        let sample = rollout(&mut problem, &mut data, |t, x, d| {
-            let state = d.state();
-            if t == 0 {
-                planner.reset(
-                    &state,
-                    Some(&plan.ctrls),
-                    crate::seeds::derive(seed, crate::seeds::Stream::Planner, i as u64),
-                )?;
-                planner.improve(settings.warmup())?;
-            } else {
-                planner.shift(1);
-                planner.set_state(&state)?;
-                planner.improve(Budget::iterations(settings.iterations_per_step))?;
-            }
-            let mut u = vec![0.0; du];
-            planner.action(0, &mut u);
-            for (j, v) in u.iter_mut().enumerate() {
-                if let Some((lo, hi)) = ranges[j] {
-                    *v = v.clamp(lo, hi);
-                }
-            }
-            clean.extend_from_slice(&u);
-            xs.extend_from_slice(x);
-            for v in &mut u {
-                *v += normal.sample(&mut rng);
-            }
-            Ok::<_, crate::control::planner::PlannerError>(u)
-        })
-        .map_err(|e| LearnError::Policy(e.into()))?;
-        out.success.push(task.success(&sample.final_state));
-        out.cost.push(sample.cost);
-        out.x.push(xs);
-        out.u.push(clean);
+    for (rollout, summary) in episodes {
+        let labels = summary.record.map(|r| r.actions).unwrap_or_default();
+        out.success.push(task.success(&rollout.final_state));
+        out.cost.push(rollout.cost);
+        out.x
+            .push(rollout.states.iter().flat_map(|s| s.stacked()).collect());
+        out.u.push(labels);
     }
     Ok(out)
+}
+
+fn unavailable(e: impl std::fmt::Display) -> PolicyError {
+    PolicyError::Unavailable(format!("MPC demonstrations: {e}"))
 }
 
 /// The controller `u = ū_t + K_t (x − x̄_t)` with covariance `variance`·I fitted to `demos` (the
@@ -140,11 +141,12 @@ pub fn mpc_demonstrations<T: PlanningTask>(
 ///
 /// Errors: fewer than 2 demonstrations; vectors of the wrong length; a non-finite value.
 pub fn fit_controller(
+    shape: &Shape,
     demos: &Demonstrations,
     window: usize,
     ridge: f64,
     variance: f64,
-) -> Result<GaussianController, LqgKlError> {
+) -> Result<LinearGaussianController, LqgKlError> {
     let (dx, du, steps) = (demos.dx, demos.du, demos.steps);
     let n = demos.x.len();
     if n < 2 || demos.u.len() != n {
@@ -184,7 +186,14 @@ pub fn fit_controller(
             })
         })
         .collect();
-    let mut controller = GaussianController::initial(dx, du, steps, variance);
+    if shape.nx() != dx || shape.nu != du {
+        return Err(LqgKlError::Dimension(format!(
+            "demonstrations over dx {dx} and du {du} for controllers of {} and {}",
+            shape.nx(),
+            shape.nu
+        )));
+    }
+    let (mut gains, mut biases) = (Vec::with_capacity(steps), Vec::with_capacity(steps));
     for t in 0..steps {
         let lo = t.saturating_sub(window);
         let hi = (t + window).min(steps - 1);
@@ -215,10 +224,16 @@ pub fn fit_controller(
             })?;
         // K = Σ_ux Σ_xx⁻¹: solve Σ_xx Kᵀ = Σ_xuᵀ (Σ_xx symmetric).
         let gain = chol.solve(&sux.transpose()).transpose();
-        controller.bias[t] = &mean_u[t] - &gain * &mean_x[t];
-        controller.gain[t] = gain;
+        biases.push(&mean_u[t] - &gain * &mean_x[t]);
+        gains.push(gain);
     }
-    Ok(controller)
+    LinearGaussianController::affine(
+        shape,
+        &gains,
+        &biases,
+        &vec![DMatrix::identity(du, du) * variance; steps],
+    )
+    .map_err(|e| LqgKlError::Dimension(e.to_string()))
 }
 
 #[cfg(test)]
@@ -260,23 +275,18 @@ mod tests {
             demos.x.push(xs);
             demos.u.push(us);
         }
-        let c = fit_controller(&demos, 0, 1e-9, 0.1).unwrap();
+        let shape = Shape::unbounded(dx, du);
+        let c = fit_controller(&shape, &demos, 0, 1e-9, 0.1).unwrap();
         for t in 0..steps {
-            assert!(
-                (&c.gain[t] - gain(t)).abs().max() < 1e-5,
-                "K_{t}: {}",
-                c.gain[t]
-            );
-            assert!(
-                (&c.bias[t] - bias(t)).abs().max() < 1e-4,
-                "k_{t}: {}",
-                c.bias[t]
-            );
-            assert!((c.cov[t][(0, 0)] - 0.1).abs() < 1e-12);
+            let k = c.gain_matrix(t);
+            assert!((&k - gain(t)).abs().max() < 1e-5, "K_{t}: {k}");
+            let b = c.affine_bias(t).unwrap();
+            assert!((&b - bias(t)).abs().max() < 1e-4, "k_{t}: {b}");
+            assert!((c.covariance(t)[0] - 0.1).abs() < 1e-12);
         }
         // Pooling over a window of a slowly varying law stays close.
-        let pooled = fit_controller(&demos, 1, 1e-9, 0.1).unwrap();
-        assert!((&pooled.gain[3] - gain(3)).abs().max() < 0.02);
+        let pooled = fit_controller(&shape, &demos, 1, 1e-9, 0.1).unwrap();
+        assert!((&pooled.gain_matrix(3) - gain(3)).abs().max() < 0.02);
     }
 
     #[test]
@@ -291,20 +301,20 @@ mod tests {
             cost: vec![0.0],
         };
         assert!(matches!(
-            fit_controller(&demos, 0, 1e-3, 1.0),
+            fit_controller(&Shape::unbounded(1, 1), &demos, 0, 1e-3, 1.0),
             Err(LqgKlError::Dimension(_))
         ));
         let mut two = demos.clone();
         two.x.push(vec![0.0]);
         two.u.push(vec![0.0, 1.0]);
         assert!(matches!(
-            fit_controller(&two, 0, 1e-3, 1.0),
+            fit_controller(&Shape::unbounded(1, 1), &two, 0, 1e-3, 1.0),
             Err(LqgKlError::Dimension(_))
         ));
         let mut nan = demos.clone();
         nan.x.push(vec![f64::NAN, 1.0]);
         nan.u.push(vec![0.0, 1.0]);
-        let e = fit_controller(&nan, 0, 1e-3, 1.0).unwrap_err();
+        let e = fit_controller(&Shape::unbounded(1, 1), &nan, 0, 1e-3, 1.0).unwrap_err();
         assert!(matches!(e, LqgKlError::NonFinite(_)), "{e:?}");
         assert!(e.to_string().contains("demonstration"), "{e}");
     }
