@@ -404,18 +404,23 @@ fn bench_gps_runs_both_thread_counts_and_prints_its_ratio_last() {
     assert!(last.1.parse::<f64>().unwrap() > 0.0);
     assert!(figures.get("gps_3_final_distance").is_some());
     let text = figures.to_string();
-    assert!(text.ends_with(&format!("gps_2t_vs_1t: {}\n", last.1)), "{text}");
+    assert!(
+        text.ends_with(&format!("gps_2t_vs_1t: {}\n", last.1)),
+        "{text}"
+    );
     let e = run(&Args {
         task: "reach".into(),
         ..args.clone()
     })
     .unwrap_err();
     assert!(e.to_string().contains("no planner"), "{e}");
-    assert!(run(&Args {
-        samples: vec![],
-        ..args.clone()
-    })
-    .is_err());
+    assert!(
+        run(&Args {
+            samples: vec![],
+            ..args.clone()
+        })
+        .is_err()
+    );
     let e = run(&Args {
         task: "nope".into(),
         ..args

@@ -26,7 +26,7 @@ pub struct Args {
     #[arg(long, value_delimiter = ',', default_values_t = [5, 10])]
     pub samples: Vec<usize>,
     /// Interleaved rounds of the one- and the two-thread run (the best of each is compared).
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 5)]
     pub rounds: usize,
 }
 
@@ -83,6 +83,7 @@ fn run_on<T: PlanningTask>(task: &T, args: &Args) -> Result<Figures, PerfError> 
                 let mut history = run.history;
                 for it in &mut history {
                     it.seconds = 0.0;
+                    it.timing = Default::default();
                 }
                 match &histories[k] {
                     None => histories[k] = Some(history),

@@ -28,7 +28,7 @@ impl Cartpole {
         super::require_shape(&model, "cartpole", 2, 2, 1)?;
         Ok(Cartpole {
             model,
-            reset_noise: ResetNoise::default(),
+            reset_noise: ResetNoise::for_task("cartpole"),
             horizon: 300,
             start_upright: false,
         })

@@ -45,10 +45,7 @@ impl Octopus {
             model,
             tip,
             target: [t[0], t[1]],
-            reset_noise: ResetNoise {
-                qpos_std: 0.02,
-                qvel_std: 0.0,
-            },
+            reset_noise: ResetNoise::for_task("octopus"),
             horizon: 60,
         })
     }

@@ -103,7 +103,10 @@ impl Peg {
             peg_length,
             offset: [0.0; 3],
             condition: 0,
-            reset_noise: ResetNoise::default(),
+            reset_noise: ResetNoise::for_task(match kind {
+                PegKind::Planar => "peg2d",
+                PegKind::Arm3d => "peg3d",
+            }),
             targets: [0.0; 6],
             floor_targets: [0.0; 6],
             stage: Self::STAGE_HEIGHTS.len() - 1,

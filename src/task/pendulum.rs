@@ -29,7 +29,7 @@ impl Pendulum {
         Ok(Pendulum {
             model,
             horizon: 400,
-            reset_noise: ResetNoise::default(),
+            reset_noise: ResetNoise::for_task("pendulum"),
         })
     }
 }

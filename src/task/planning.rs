@@ -31,6 +31,12 @@ impl Default for ResetNoise {
 }
 
 impl ResetNoise {
+    /// The registered task `name`'s reset noise: its task file's `[reset]` over the defaults
+    /// (the defaults for a task that is not registered).
+    pub fn for_task(name: &str) -> ResetNoise {
+        crate::task::registry::table_or_default(name, "reset")
+    }
+
     /// Checks both deviations. Errors: [`TaskError::Setting`] naming the one that is negative,
     /// NaN or infinite.
     pub fn check(&self, task: &'static str) -> Result<(), TaskError> {

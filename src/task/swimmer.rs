@@ -45,7 +45,7 @@ impl Swimmer {
             model,
             nose,
             target: [t[0], t[1]],
-            reset_noise: ResetNoise::default(),
+            reset_noise: ResetNoise::for_task("swimmer"),
             horizon: 100,
         })
     }

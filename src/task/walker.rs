@@ -41,10 +41,7 @@ impl Walker {
         super::require_shape(&model, "walker", 9, 9, 6)?;
         Ok(Walker {
             model,
-            reset_noise: ResetNoise {
-                qpos_std: 0.01,
-                qvel_std: 0.0,
-            },
+            reset_noise: ResetNoise::for_task("walker"),
             speed: 0.8,
             horizon: 100,
         })

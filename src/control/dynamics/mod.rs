@@ -291,13 +291,18 @@ pub fn fit(
         x0_mean: DVector::zeros(dx),
         x0_cov: DMatrix::zeros(dx, dx),
     };
-    for t in 0..steps - 1 {
-        let points = samples.transitions_at(t);
-        let niw = match prior {
-            Some(p) => p.evaluate(&points),
-            None => None,
-        };
-        let (fm, fv, w) = fit_step(&points, dx, du, niw.as_ref(), settings.ridge, t)?;
+    // One time step per task on the rayon pool (each fitted as alone: the same numbers on any
+    // thread count), in order.
+    use rayon::prelude::*;
+    let fitted = (0..steps - 1)
+        .into_par_iter()
+        .map(|t| {
+            let points = samples.transitions_at(t);
+            let niw = prior.and_then(|p| p.evaluate(&points));
+            fit_step(&points, dx, du, niw.as_ref(), settings.ridge, t)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    for (fm, fv, w) in fitted {
         out.fm.push(fm);
         out.fv.push(fv);
         out.cov.push(w);

@@ -152,8 +152,8 @@ impl Gmm {
             lowers: Vec::new(),
             log_dets: Vec::new(),
         };
-        for cov in covs {
-            let (cov, l, log_det) = factor(cov);
+        let factored: Vec<_> = covs.into_par_iter().map(factor).collect();
+        for (cov, l, log_det) in factored {
             gmm.covs.push(cov);
             gmm.lowers.push(l);
             gmm.log_dets.push(log_det);
@@ -165,13 +165,14 @@ impl Gmm {
         self.means.len()
     }
 
-    /// Responsibilities (rows: the points, the columns of `points`) and the total
-    /// log-likelihood: r_ik ∝ w_k N(y_i | μ_k, Σ_k).
+    /// Responsibilities (one vector per cluster over the points, the columns of `points`) and
+    /// the total log-likelihood: r_ik ∝ w_k N(y_i | μ_k, Σ_k).
     fn responsibilities(&self, points: &DMatrix<f64>) -> (Vec<Vec<f64>>, f64) {
         let (d, n) = points.shape();
         let constant = d as f64 * (2.0 * std::f64::consts::PI).ln();
         // joint[k][i] = log w_k + log N(y_i | μ_k, Σ_k).
-        // (The clusters on the rayon pool: each one's numbers are computed as alone.)
+        // (The clusters, then chunks of points, on the rayon pool: each number is computed as
+        // alone, and the log-likelihood summed in point order: the same on any thread count.)
         let joint: Vec<Vec<f64>> = (0..self.clusters())
             .into_par_iter()
             .map(|k| {
@@ -189,16 +190,39 @@ impl Gmm {
                 }
             })
             .collect();
-        let mut ll = 0.0;
-        let r = (0..n)
-            .map(|i| {
-                let j: Vec<f64> = joint.iter().map(|row| row[i]).collect();
-                let norm = log_sum_exp(&j);
-                ll += norm;
-                j.iter().map(|v| (v - norm).exp()).collect()
+        let k = joint.len();
+        const CHUNK: usize = 256;
+        // Per chunk of points: the normalized responsibilities (point-major) and each point's
+        // log normalizer.
+        let chunks: Vec<(Vec<f64>, Vec<f64>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let points = c * CHUNK..((c + 1) * CHUNK).min(n);
+                let mut r = Vec::with_capacity(points.len() * k);
+                let mut norms = Vec::with_capacity(points.len());
+                let mut j = vec![0.0; k];
+                for i in points {
+                    for (v, row) in j.iter_mut().zip(&joint) {
+                        *v = row[i];
+                    }
+                    let norm = log_sum_exp(&j);
+                    norms.push(norm);
+                    r.extend(j.iter().map(|v| (v - norm).exp()));
+                }
+                (r, norms)
             })
             .collect();
-        (r, ll)
+        let mut ll = 0.0;
+        let mut by_cluster = vec![Vec::with_capacity(n); k];
+        for (r, norms) in &chunks {
+            for (i, norm) in norms.iter().enumerate() {
+                ll += norm;
+                for (c, column) in by_cluster.iter_mut().enumerate() {
+                    column.push(r[i * k + c]);
+                }
+            }
+        }
+        (by_cluster, ll)
     }
 
     /// EM from `init` (or a random hard assignment into `k` clusters).
@@ -236,23 +260,32 @@ impl Gmm {
                 break;
             }
             previous = ll;
+            // The M-step, one cluster per task on the rayon pool (each computed as alone: the
+            // same numbers on any thread count).
+            let parts: Vec<(f64, DVector<f64>, DMatrix<f64>)> = (0..k)
+                .into_par_iter()
+                .map(|c| {
+                    let w = &r[c];
+                    let mass = w.iter().sum::<f64>() / n as f64;
+                    if mass < 1e-4 / k as f64 {
+                        // A starved cluster restarts from the whole data.
+                        return (
+                            1.0 / k as f64,
+                            data_mean.clone(),
+                            &data_cov + DMatrix::identity(d, d) * 1e-6,
+                        );
+                    }
+                    let (mean, cov) = moments(points, w);
+                    (mass, mean, cov + DMatrix::identity(d, d) * 1e-6)
+                })
+                .collect();
             let mut weights = Vec::with_capacity(k);
             let mut means = Vec::with_capacity(k);
             let mut covs = Vec::with_capacity(k);
-            for c in 0..k {
-                let w: Vec<f64> = r.iter().map(|row| row[c]).collect();
-                let mass = w.iter().sum::<f64>() / n as f64;
-                if mass < 1e-4 / k as f64 {
-                    // A starved cluster restarts from the whole data.
-                    weights.push(1.0 / k as f64);
-                    means.push(data_mean.clone());
-                    covs.push(&data_cov + DMatrix::identity(d, d) * 1e-6);
-                    continue;
-                }
-                let (mean, cov) = moments(points, &w);
-                weights.push(mass);
-                means.push(mean);
-                covs.push(cov + DMatrix::identity(d, d) * 1e-6);
+            for (w, m, c) in parts {
+                weights.push(w);
+                means.push(m);
+                covs.push(c);
             }
             let total: f64 = weights.iter().sum();
             let weights = weights.iter().map(|w| w / total).collect();
@@ -392,7 +425,7 @@ impl DynamicsPrior {
         let (r, _) = gmm.responsibilities(&DMatrix::from_columns(points));
         let k = gmm.clusters();
         let mut w: Vec<f64> = (0..k)
-            .map(|c| r.iter().map(|row| row[c]).sum::<f64>() / points.len() as f64)
+            .map(|c| r[c].iter().sum::<f64>() / points.len() as f64)
             .collect();
         let total: f64 = w.iter().sum::<f64>().max(1e-300);
         w.iter_mut().for_each(|v| *v /= total);

@@ -85,6 +85,23 @@ pub struct GpsIteration {
     pub measures: Vec<(String, f64)>,
     /// Seconds this iteration took.
     pub seconds: f64,
+    /// Where they went.
+    pub timing: GpsTiming,
+}
+
+/// Where an iteration's seconds went (wall time of each phase).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct GpsTiming {
+    /// Drawing the samples (in parallel on the runner).
+    pub sampling: f64,
+    /// Updating the prior and fitting the dynamics.
+    pub fit: f64,
+    /// Quadratizing the cost at the samples (in parallel) and the limit penalty.
+    pub cost: f64,
+    /// The step-size rule and the LQG-KL step's dual search.
+    pub step: f64,
+    /// The updated controller's noise-free rollout.
+    pub rollout: f64,
 }
 
 /// The result of [`train`].
@@ -243,6 +260,12 @@ pub fn train<T: PlanningTask>(
             seed,
             sigma: settings.smoothing,
         };
+        let mut timing = GpsTiming::default();
+        let mut phase = std::time::Instant::now();
+        let mut lap = |t: &mut f64| {
+            *t = phase.elapsed().as_secs_f64();
+            phase = std::time::Instant::now();
+        };
         let drawn = sampler.run(
             problem,
             seed,
@@ -261,6 +284,7 @@ pub fn train<T: PlanningTask>(
             states.push(sample.states);
             ctrls.push(sample.ctrls);
         }
+        lap(&mut timing.sampling);
         let samples = Samples {
             dx,
             du,
@@ -273,6 +297,7 @@ pub fn train<T: PlanningTask>(
             p.update(&samples)?;
         }
         let fitted = dynamics::fit(&samples, prior.as_ref(), &settings.fit)?;
+        lap(&mut timing.fit);
         // 3. Cost.
         let mut cost = quadratize_samples(problem, fd, &states, &ctrls)?;
         let penalized = lqg_kl::add_limit_penalty(
@@ -282,6 +307,7 @@ pub fn train<T: PlanningTask>(
             &ranges,
             settings.limit_penalty,
         )?;
+        lap(&mut timing.cost);
         // 4. Step size.
         let mut step_error = None;
         let mut improvement = None;
@@ -324,6 +350,7 @@ pub fn train<T: PlanningTask>(
             }
         }
         eta = outcome.eta;
+        lap(&mut timing.step);
         // The updated controller without noise.
         let (noise_free, _) = sampler
             .run(problem, seed, EpisodeOptions::new(1), |_| {
@@ -331,6 +358,7 @@ pub fn train<T: PlanningTask>(
             })?
             .pop()
             .expect("one episode");
+        lap(&mut timing.rollout);
         let final_state = &noise_free.final_state;
         let report = GpsIteration {
             iteration,
@@ -356,6 +384,7 @@ pub fn train<T: PlanningTask>(
                 .map(|(k, v)| (k.to_string(), v))
                 .collect(),
             seconds: started.elapsed().as_secs_f64(),
+            timing,
         };
         previous_stage = stage;
         let flow = progress(&report);
