@@ -231,17 +231,15 @@ pub struct Args {
     /// Environment steps the gymnasium peer times per round.
     #[arg(long, default_value_t = 3000)]
     pub gym_steps: usize,
-    /// Python interpreter of the peers' environment (default as for `sim`).
-    #[arg(long)]
-    pub python: Option<std::path::PathBuf>,
-    /// Directory of the peer scripts.
-    #[arg(long, default_value = "../shared/peers")]
-    pub peers: std::path::PathBuf,
+    /// The peers (their Python, their scripts).
+    #[command(flatten)]
+    pub peers: super::peers::PeerArgs,
 }
 
 /// Runs `bench env`: per ADROIT task, rounds of the raw loop, our environments and
-/// gymnasium-robotics (gym_adroit.py, one process) in turn; the best round of each side.
-/// Prints `env_vs_raw_<task>`, `env_vs_gymnasium_<task>` and the lowest of each.
+/// gymnasium-robotics (gym_adroit.py, one process) in turn. Prints `env_vs_raw_<task>` (the
+/// best round of each), `env_vs_gymnasium_<task>` (the median of the rounds' ratios, ours over
+/// the peer's run right after) and the lowest of each.
 ///
 /// Errors: the models' (not fetched), the simulator's; a peer that fails is a note.
 pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> {
@@ -251,7 +249,7 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
     let (threads, pool) = peers::pool(args.threads)?;
     out.line(format!("engine: MuJoCo {}", peers::engine()));
     out.line(format!("threads: {threads}"));
-    let python = peers::python(args.python.as_ref());
+    let python = peers::python(args.peers.python.as_ref());
     let (mut worst_raw, mut worst_gym): (f64, Option<f64>) = (f64::INFINITY, None);
     let mut gym_note = None;
     for kind in AdroitKind::ALL {
@@ -261,15 +259,18 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
         let steps = args.gym_steps.to_string();
         let (mut raw, mut env) = (0.0f64, 0.0f64);
         let mut gym = PeerRounds::default();
+        let mut ours = Vec::new();
         for round in 0..args.rounds.max(1) {
             let seed = round as u64;
             pool.install(|| -> Result<(), crate::perf::PerfError> {
                 raw = raw.max(raw_rate(&task, args.episodes, seed)?);
-                env = env.max(env_rate(&task, args.episodes, seed)?);
+                let e = env_rate(&task, args.episodes, seed)?;
+                ours.push(e / 5.0);
+                env = env.max(e);
                 Ok(())
             })?;
             if gym.ok() {
-                let script = args.peers.join("gym_adroit.py");
+                let script = args.peers.dir.join("gym_adroit.py");
                 gym.record(
                     peers::run(&python, &script, &[&env_id, &steps]),
                     "bash ../shared/peers/setup.sh",
@@ -284,8 +285,14 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
         worst_raw = worst_raw.min(ratio);
         match (gym.max(), gym.note) {
             (Some(g), None) => {
-                let ratio = env_steps / g;
+                // The median of each round's ours over the peer's right after it.
+                let ratios: Vec<f64> = ours.iter().zip(&gym.values).map(|(o, p)| o / p).collect();
+                let ratio = peers::median(&ratios);
                 out.line(format!("gym_steps_per_s_{name}: {g:.0}"));
+                out.line(format!(
+                    "env_vs_gymnasium_{name}_rounds: {}",
+                    peers::joined(&ratios)
+                ));
                 out.line(format!("env_vs_gymnasium_{name}: {ratio:.3}"));
                 worst_gym = Some(worst_gym.map_or(ratio, |w: f64| w.min(ratio)));
             }

@@ -151,12 +151,9 @@ pub struct Args {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
-    /// Python interpreter of the peers' environment (default as for `sim`).
-    #[arg(long)]
-    pub python: Option<std::path::PathBuf>,
-    /// Directory of the peer scripts.
-    #[arg(long, default_value = "../shared/peers")]
-    pub peers: std::path::PathBuf,
+    /// The peers (their Python, their scripts).
+    #[command(flatten)]
+    pub peers: super::peers::PeerArgs,
 }
 
 /// Runs `bench ilqg` (see [`Args`]).
@@ -172,7 +169,7 @@ pub fn run(args: &Args) -> Result<Figures, PerfError> {
         threads,
         ..
     } = *args;
-    let (python, peers) = (args.python.as_ref(), args.peers.as_path());
+    let (python, peers) = (args.peers.python.as_ref(), args.peers.dir.as_path());
     let mut out = Figures::new();
     let model = Model::from_xml_path(crate::models::adroit_path("relocate")?)?;
     let (threads, pool) = super::peers::pool(threads)?;

@@ -107,19 +107,17 @@ pub struct Args {
     /// Single-observation inferences timed per round.
     #[arg(long, default_value_t = 200_000)]
     pub inferences: usize,
-    /// Python interpreter of the peers' environment (default as for `sim`).
-    #[arg(long)]
-    pub python: Option<std::path::PathBuf>,
-    /// Directory of the peer scripts.
-    #[arg(long, default_value = "../shared/peers")]
-    pub peers: std::path::PathBuf,
+    /// The peers (their Python, their scripts).
+    #[command(flatten)]
+    pub peers: super::peers::PeerArgs,
 }
 
 /// Runs `bench nn`: in every round, for batch 64 and 1024 on one and two threads, our
 /// behaviour-cloning throughput then PyTorch's (torch_bc_train.py), and our single-observation
-/// inference then PyTorch's (torch_infer.py); the best round of each side is compared
-/// (`bc_b64_vs_torch`, `bc_b1024_vs_torch`: ours over PyTorch's faster thread setting;
-/// `infer_vs_torch`: PyTorch's latency over ours).
+/// inference then PyTorch's (torch_infer.py); each figure is the median over the rounds of that
+/// round's ratio (`bc_b64_vs_torch`, `bc_b1024_vs_torch`: ours over PyTorch, each at its faster
+/// thread setting; `infer_vs_torch`: PyTorch's latency over ours), the per-round ratios printed
+/// beside it.
 ///
 /// Errors: the network's; a peer that fails mid-run (after it ran once) is an error, a peer
 /// that is not set up a note.
@@ -128,13 +126,16 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
     use std::collections::BTreeMap;
     let mut out = crate::perf::Figures::new();
     let (obs, act) = synthetic_data(args.samples, 1);
-    let python = peers::python(args.python.as_ref());
-    let torch = peers::imports(&python, "torch") && args.peers.join("torch_bc_train.py").is_file();
+    let python = peers::python(args.peers.python.as_ref());
+    let torch =
+        peers::imports(&python, "torch") && args.peers.dir.join("torch_bc_train.py").is_file();
     let pools = [
         rayon::ThreadPoolBuilder::new().num_threads(1).build()?,
         rayon::ThreadPoolBuilder::new().num_threads(2).build()?,
     ];
     let mut ours: BTreeMap<(usize, usize), f64> = BTreeMap::new();
+    let mut ours_rounds: BTreeMap<(usize, usize), Vec<f64>> = BTreeMap::new();
+    let mut infer_rounds = Vec::new();
     let mut theirs: BTreeMap<(usize, usize), PeerRounds> = BTreeMap::new();
     let (mut infer, mut torch_infer) = (f64::INFINITY, BTreeMap::<usize, PeerRounds>::new());
     let (n, e) = (args.samples.to_string(), args.torch_epochs.to_string());
@@ -146,11 +147,12 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
                     pools[k].install(|| bc_samples_per_second(&obs, &act, batch, args.epochs))?;
                 let best = ours.entry((batch, threads)).or_insert(0.0);
                 *best = best.max(rate);
+                ours_rounds.entry((batch, threads)).or_default().push(rate);
                 if torch {
                     let (b, t) = (batch.to_string(), threads.to_string());
                     let peer = peers::run(
                         &python,
-                        &args.peers.join("torch_bc_train.py"),
+                        &args.peers.dir.join("torch_bc_train.py"),
                         &[
                             "--batch",
                             &b,
@@ -169,12 +171,14 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
                 }
             }
         }
-        infer = infer.min(inference_us(args.inferences)?);
+        let us = inference_us(args.inferences)?;
+        infer_rounds.push(us);
+        infer = infer.min(us);
         if torch {
             for threads in [1usize, 2] {
                 let peer = peers::run(
                     &python,
-                    &args.peers.join("torch_infer.py"),
+                    &args.peers.dir.join("torch_infer.py"),
                     &["--threads", &threads.to_string(), "--mode", "numpy"],
                 );
                 torch_infer.entry(threads).or_default().record(peer, setup);
@@ -197,27 +201,39 @@ pub fn run(args: &Args) -> Result<crate::perf::Figures, crate::perf::PerfError> 
         out.line(format!("bc_vs_torch: {note}"));
         return Ok(out);
     }
+    // Each figure is the median over rounds of that round's ratio (ours and the peer's run
+    // side by side), each side at its faster thread count.
+    let rounds = infer_rounds.len();
     for batch in [64usize, 1024] {
-        let mut best_torch: f64 = 0.0;
         for threads in [1usize, 2] {
             let rate = theirs[&(batch, threads)].max().unwrap_or(0.0);
             out.line(format!(
                 "torch_bc_b{batch}_t{threads}_samples_per_s: {rate:.0}"
             ));
-            best_torch = best_torch.max(rate);
         }
-        let best_ours = ours[&(batch, 1)].max(ours[&(batch, 2)]);
+        let ratios: Vec<f64> = (0..rounds)
+            .map(|r| {
+                let best = |m: &dyn Fn(usize) -> f64| m(1).max(m(2));
+                best(&|t| ours_rounds[&(batch, t)][r]) / best(&|t| theirs[&(batch, t)].values[r])
+            })
+            .collect();
+        out.line(format!(
+            "bc_b{batch}_vs_torch_rounds: {}",
+            peers::joined(&ratios)
+        ));
         out.line(format!(
             "bc_b{batch}_vs_torch: {:.2}",
-            best_ours / best_torch
+            peers::median(&ratios)
         ));
     }
-    let mut best_infer = f64::INFINITY;
     for threads in [1usize, 2] {
         let us = torch_infer[&threads].min().unwrap_or(f64::INFINITY);
         out.line(format!("torch_infer_t{threads}_us: {us:.1}"));
-        best_infer = best_infer.min(us);
     }
-    out.line(format!("infer_vs_torch: {:.1}", best_infer / infer));
+    let ratios: Vec<f64> = (0..rounds)
+        .map(|r| torch_infer[&1].values[r].min(torch_infer[&2].values[r]) / infer_rounds[r])
+        .collect();
+    out.line(format!("infer_vs_torch_rounds: {}", peers::joined(&ratios)));
+    out.line(format!("infer_vs_torch: {:.1}", peers::median(&ratios)));
     Ok(out)
 }

@@ -20,12 +20,9 @@ pub struct Args {
     /// Interleaved rounds (ours, the raw loop, the peer); the best of each is kept.
     #[arg(long, default_value_t = 2)]
     pub rounds: usize,
-    /// Python interpreter of the peers' environment (default as for `sim`).
-    #[arg(long)]
-    pub python: Option<std::path::PathBuf>,
-    /// Directory of the peer scripts.
-    #[arg(long, default_value = "../shared/peers")]
-    pub peers: std::path::PathBuf,
+    /// The peers (their Python, their scripts).
+    #[command(flatten)]
+    pub peers: super::peers::PeerArgs,
 }
 
 /// Runs `bench pg` (see [`Args`]).
@@ -34,7 +31,7 @@ pub struct Args {
 /// fails is a note.
 pub fn run(args: &Args) -> Result<Figures, PerfError> {
     let (threads, trajectories, rounds) = (args.threads, args.trajectories, args.rounds);
-    let (python, peers) = (args.python.as_ref(), args.peers.as_path());
+    let (python, peers) = (args.peers.python.as_ref(), args.peers.dir.as_path());
     let mut out = Figures::new();
     use crate::env::VecEnv;
     use crate::learn::pg::{self, Algorithm, PgSettings, PolicySettings};

@@ -39,13 +39,9 @@ pub struct Args {
     /// Steps per thread of each testspeed run.
     #[arg(long, default_value_t = 20000)]
     pub testspeed_steps: usize,
-    /// Python interpreter of the peers' environment (default: $PEERS_VENV/bin/python or
-    /// ~/.cache/apprentice/peers-venv/bin/python); the figure is skipped if it is missing.
-    #[arg(long)]
-    pub python: Option<PathBuf>,
-    /// Directory of the peer scripts.
-    #[arg(long, default_value = "../shared/peers")]
-    pub peers: PathBuf,
+    /// The peers (their Python, their scripts).
+    #[command(flatten)]
+    pub peers: super::peers::PeerArgs,
     /// The other engine's build of this benchmark, for `engine4_vs_engine2`.
     #[arg(long)]
     pub other_engine: Option<PathBuf>,
@@ -66,7 +62,7 @@ fn pool(threads: usize) -> Result<rayon::ThreadPool, PerfError> {
 /// MuJoCo's testspeed on the model at `threads` threads (steps/s over all threads), `None`
 /// when it is not installed.
 fn testspeed(args: &Args, threads: usize) -> Result<Option<f64>, PerfError> {
-    let script = args.peers.join("testspeed.sh");
+    let script = args.peers.dir.join("testspeed.sh");
     let installed = Command::new("sh")
         .args(["-c", "command -v mujoco-testspeed"])
         .output()
@@ -153,8 +149,12 @@ fn engine_comparison(args: &Args, model: &Model) -> Result<Option<f64>, PerfErro
 }
 
 fn python_peer_us(args: &Args, model: &str) -> Result<Option<f64>, PerfError> {
-    let python = peers::python(args.python.as_ref());
-    peers::run(&python, &args.peers.join("py_transitionfd.py"), &[model])
+    let python = peers::python(args.peers.python.as_ref());
+    peers::run(
+        &python,
+        &args.peers.dir.join("py_transitionfd.py"),
+        &[model],
+    )
 }
 
 /// Runs `bench sim` (module docs).
@@ -189,6 +189,9 @@ pub fn run(args: &Args) -> Result<Figures, PerfError> {
     let rollouts = 4 * threads.max(2);
     let (mut t1, mut tn) = (0.0, 0.0);
     let (mut speed1, mut speedn) = (PeerRounds::default(), PeerRounds::default());
+    // Each round's own scaling beside testspeed's of the same minute: the median of those
+    // ratios is the figure (a slow minute slows both sides of its round).
+    let mut ours_scaling = Vec::new();
     for round in 0..args.rounds.max(2) {
         let seed = round as u64;
         let a =
@@ -197,6 +200,7 @@ pub fn run(args: &Args) -> Result<Figures, PerfError> {
             many.install(|| super::rollout_throughput(&model, rollouts, 100, args.substeps, seed))?;
         t1 += 1.0 / a.0;
         tn += 1.0 / b.0;
+        ours_scaling.push(b.0 / a.0);
         if speed1.ok() && speedn.ok() {
             speed1.record(testspeed(args, 1), SETUP);
             speedn.record(testspeed(args, threads), SETUP);
@@ -216,9 +220,18 @@ pub fn run(args: &Args) -> Result<Figures, PerfError> {
             out.line(format!("testspeed_steps_per_s_1t: {a:.0}"));
             out.line(format!("testspeed_steps_per_s_{threads}t: {b:.0}"));
             out.line(format!("testspeed_{threads}t_vs_1t: {:.3}", b / a));
+            let ratios: Vec<f64> = ours_scaling
+                .iter()
+                .zip(speed1.values.iter().zip(&speedn.values))
+                .map(|(ours, (one, many))| ours / (many / one))
+                .collect();
+            out.line(format!(
+                "rollout_scaling_vs_testspeed_rounds: {}",
+                super::peers::joined(&ratios)
+            ));
             out.line(format!(
                 "rollout_scaling_vs_testspeed: {:.3}",
-                (t1 / tn) / (b / a)
+                super::peers::median(&ratios)
             ));
         }
         (_, _, note) => out.line(format!(

@@ -168,9 +168,9 @@ pub enum InitKind {
     /// Zero gains, the task's initial controls as the bias, `init_var`·I.
     Zero,
     /// `init_lqr`: LQR of a guessed double integrator holding the start state
-    /// ([`lqg_kl::init_lqr`]) plus the initial controls.
+    /// ([`crate::learn::gps::init::init_lqr`]) plus the initial controls.
     Lqr,
-    /// `init_pd`: a PD servo to the start state ([`lqg_kl::init_pd`]) plus the initial controls.
+    /// `init_pd`: a PD servo to the start state ([`crate::learn::gps::init::init_pd`]) plus the initial controls.
     Pd,
     /// A demonstration: the feedback controller of an iLQG plan on the true model with the
     /// task's own iLQG settings ([`crate::task::plan`]), `u = ū_t + K_t (x − x̄_t)`, with
