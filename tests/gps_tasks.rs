@@ -4,8 +4,7 @@
 mod common;
 
 use apprentice::control::tvlg::LinearGaussianController;
-use apprentice::env::EpisodeOptions;
-use apprentice::learn::experts::{DemoNoise, ExplorationNoise, LinearGaussianPolicy, NoisyExpert};
+use apprentice::env::{EpisodeOptions, EpisodeStart, Policy, PolicyError, PolicyInput};
 use apprentice::learn::gps::{Sampler, track};
 use apprentice::sim::linearize::{FdSettings, Linearization, Linearizer, NoResidual};
 use apprentice::sim::{Data, Model};
@@ -109,18 +108,48 @@ fn the_walker_walks_without_falling() {
             );
         }
     }
-    // Ten episodes of each law on the one runner, white noise σ 0.03 on every executed control.
+    // Ten episodes of each law on the one runner: white noise σ 0.03 (episode i's from
+    // ChaCha8(i)) added to the law's unclamped action, the sum clamped by the runner.
+    struct Pushed<'a> {
+        law: LinearGaussianController,
+        model: &'a apprentice::sim::Model,
+        rng: rand_chacha::ChaCha8Rng,
+    }
+    impl Policy for Pushed<'_> {
+        fn name(&self) -> String {
+            "law + noise".into()
+        }
+        fn begin(&mut self, start: &EpisodeStart<'_>) -> Result<(), PolicyError> {
+            use rand::SeedableRng;
+            self.rng = rand_chacha::ChaCha8Rng::seed_from_u64(start.episode as u64);
+            Ok(())
+        }
+        fn act(&mut self, input: &PolicyInput<'_>, u: &mut [f64]) -> Result<(), PolicyError> {
+            use rand_distr::{Distribution, Normal};
+            let s = input.state;
+            self.law
+                .act(self.model, input.step, &s.qpos, &s.qvel, &s.act, u)?;
+            let normal = Normal::new(0.0, 0.03).unwrap();
+            u.iter_mut()
+                .for_each(|v| *v += normal.sample(&mut self.rng));
+            Ok(())
+        }
+    }
     let problem = walker.problem().unwrap();
     let mut sampler = Sampler::new(&walker, 0).unwrap();
-    let noise = DemoNoise {
-        std: 0.03,
-        correlation: 0.0,
-    };
     let mut standing = |law: &LinearGaussianController| {
+        // The law's own action unclamped (the runner clamps the noisy sum).
+        let mut law = law.clone();
+        law.lower = vec![None; law.nu];
+        law.upper = vec![None; law.nu];
         sampler
-            .run(&problem, 0, EpisodeOptions::new(10).sampled(), |_| {
-                let policy = LinearGaussianPolicy::new(law, model, ExplorationNoise::White)?;
-                Ok(NoisyExpert::new(policy, noise).unwrap())
+            .run(&problem, 0, EpisodeOptions::new(10), |_| {
+                use rand::SeedableRng;
+                Ok(Pushed {
+                    law: law.clone(),
+                    model,
+                    rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
+                })
             })
             .unwrap()
             .iter()
