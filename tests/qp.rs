@@ -13,14 +13,7 @@ struct Random {
 }
 
 fn random_problem(rng: &mut ChaCha8Rng, n: usize) -> Random {
-    let m: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
-    let mut h = vec![0.0; n * n];
-    for i in 0..n {
-        for j in 0..n {
-            h[i * n + j] = (0..n).map(|k| m[i * n + k] * m[j * n + k]).sum::<f64>()
-                + if i == j { 0.1 } else { 0.0 };
-        }
-    }
+    let h = apprentice::perf::qp::random_hessian(rng, n);
     let g = (0..n).map(|_| rng.random_range(-3.0..3.0)).collect();
     let mut lower = vec![0.0; n];
     let mut upper = vec![0.0; n];

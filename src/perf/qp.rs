@@ -11,6 +11,20 @@ pub struct Args {
     pub problems: usize,
 }
 
+/// A random positive-definite Hessian (n × n row-major): `M Mᵀ + 0.1 I` with M's entries
+/// uniform in [−1, 1], drawn row by row from `rng` (the box QP's benchmark and tests).
+pub fn random_hessian(rng: &mut impl rand::Rng, n: usize) -> Vec<f64> {
+    let m: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let mut h = vec![0.0; n * n];
+    for i in 0..n {
+        for j in 0..n {
+            h[i * n + j] = (0..n).map(|k| m[i * n + k] * m[j * n + k]).sum::<f64>()
+                + if i == j { 0.1 } else { 0.0 };
+        }
+    }
+    h
+}
+
 /// (H, g, lower, upper) of a random box QP.
 type BoxProblem = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>);
 
@@ -49,14 +63,7 @@ pub fn run(args: &Args) -> Result<Figures, PerfError> {
     for n in [2usize, 4, 8, 16, 30] {
         let data: Vec<BoxProblem> = (0..problems)
             .map(|_| {
-                let m: Vec<f64> = (0..n * n).map(|_| rng.random_range(-1.0..1.0)).collect();
-                let mut h = vec![0.0; n * n];
-                for i in 0..n {
-                    for j in 0..n {
-                        h[i * n + j] = (0..n).map(|k| m[i * n + k] * m[j * n + k]).sum::<f64>()
-                            + if i == j { 0.1 } else { 0.0 };
-                    }
-                }
+                let h = random_hessian(&mut rng, n);
                 let g: Vec<f64> = (0..n).map(|_| rng.random_range(-3.0..3.0)).collect();
                 let lo: Vec<f64> = (0..n).map(|_| rng.random_range(-2.0..0.0)).collect();
                 let hi: Vec<f64> = lo.iter().map(|l| l + rng.random_range(0.5..2.0)).collect();
