@@ -63,8 +63,8 @@ enum Bench {
     /// Adam on 100k synthetic samples, at batch 64 and 1024 on one and two threads, and the
     /// latency of one deterministic action for a single observation. With ../shared/peers
     /// set up with PyTorch (`bash ../shared/peers/setup.sh torch`) it runs torch_bc_train.py and
-    /// torch_infer.py in the same rounds, each after ours (the best round of each side), and
-    /// prints `bc_b64_vs_torch` (target ≥ 4),
+    /// torch_infer.py in the same rounds, each after ours, and prints, each the median of the
+    /// rounds' ratios (the per-round ratios beside it), `bc_b64_vs_torch` (target ≥ 4),
     /// `bc_b1024_vs_torch` (target ≥ 2) and `infer_vs_torch` (target ≥ 20), each against
     /// PyTorch's faster thread setting.
     Nn(perf::nn::Args),
@@ -74,8 +74,9 @@ enum Bench {
     /// round each): `env_vs_raw_<task>` and `env_vs_raw` (the lowest of the four; target ≥ 0.9).
     /// With ../shared/peers set up it runs gymnasium-robotics (gym_adroit.py, a single process:
     /// its fastest configuration on 2 cores) in the same rounds, after ours, and prints
-    /// `env_vs_gymnasium_<task>` and `env_vs_gymnasium` (the lowest; targets ≥ 1.2 on MuJoCo
-    /// 2.2.2, ≥ 2 on 4.0.1), our env steps/s over the threads against its env steps/s.
+    /// `env_vs_gymnasium_<task>` (the median of the rounds' ratios: our env steps/s over the
+    /// threads against its env steps/s) and `env_vs_gymnasium` (the lowest; targets ≥ 1.2 on
+    /// MuJoCo 2.2.2, ≥ 2 on 4.0.1).
     Env(perf::env::Args),
     /// The batched step (every environment one step per call, from the calling thread, as the
     /// Python `VectorEnv` drives it) on relocate: the `Lockstep` (the caller and spinning
