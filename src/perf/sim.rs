@@ -53,12 +53,6 @@ fn load(arg: &str) -> Result<(String, Model), PerfError> {
     Ok((name, Model::from_xml_path(path)?))
 }
 
-fn pool(threads: usize) -> Result<rayon::ThreadPool, PerfError> {
-    Ok(rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()?)
-}
-
 /// MuJoCo's testspeed on the model at `threads` threads (steps/s over all threads), `None`
 /// when it is not installed.
 fn testspeed(args: &Args, threads: usize) -> Result<Option<f64>, PerfError> {
@@ -184,8 +178,8 @@ pub fn run(args: &Args) -> Result<Figures, PerfError> {
 
     // 2. Rollout scaling, interleaved with MuJoCo's own testspeed at one and `threads`
     //    threads (how far this machine scales a bare MuJoCo loop in the same minutes).
-    let one = pool(1)?;
-    let many = pool(threads)?;
+    let (_, one) = peers::pool(Some(1))?;
+    let (_, many) = peers::pool(Some(threads))?;
     let rollouts = 4 * threads.max(2);
     let (mut t1, mut tn) = (0.0, 0.0);
     let (mut speed1, mut speedn) = (PeerRounds::default(), PeerRounds::default());

@@ -28,6 +28,16 @@ pub enum PegKind {
     Arm3d,
 }
 
+impl PegKind {
+    /// Its registered task name (`peg2d`, `peg3d`).
+    pub fn name(self) -> &'static str {
+        match self {
+            PegKind::Planar => "peg2d",
+            PegKind::Arm3d => "peg3d",
+        }
+    }
+}
+
 /// The insertion task; the hole moves per condition.
 #[derive(Debug, Clone)]
 pub struct Peg {
@@ -103,10 +113,7 @@ impl Peg {
             peg_length,
             offset: [0.0; 3],
             condition: 0,
-            reset_noise: ResetNoise::for_task(match kind {
-                PegKind::Planar => "peg2d",
-                PegKind::Arm3d => "peg3d",
-            }),
+            reset_noise: ResetNoise::for_task(kind.name()),
             targets: [0.0; 6],
             floor_targets: [0.0; 6],
             stage: Self::STAGE_HEIGHTS.len() - 1,
@@ -226,10 +233,7 @@ impl Task for Peg {
     crate::planning_env_methods!();
 
     fn name(&self) -> &'static str {
-        match self.kind {
-            PegKind::Planar => "peg2d",
-            PegKind::Arm3d => "peg3d",
-        }
+        self.kind.name()
     }
     fn model(&self) -> &Model {
         &self.model
