@@ -30,6 +30,27 @@ pub enum ExplorationNoise {
     },
 }
 
+/// `controller`'s action at the input's step for the input's state: its mean, clamped, or with
+/// `noise` (nu standard-normal draws, under `factors`) a sample.
+fn controller_action(
+    controller: &LinearGaussianController,
+    factors: &NoiseFactors,
+    model: &Model,
+    input: &PolicyInput<'_>,
+    noise: Option<&[f64]>,
+    action: &mut [f64],
+) -> Result<(), PolicyError> {
+    let s = input.state;
+    let t = input.step;
+    match noise {
+        None => controller.act(model, t, &s.qpos, &s.qvel, &s.act, action)?,
+        Some(noise) => {
+            controller.sample_with(factors, model, t, &s.qpos, &s.qvel, &s.act, noise, action)?
+        }
+    }
+    Ok(())
+}
+
 /// One linear-Gaussian controller as a [`Policy`], in whatever condition the episode is:
 /// `act` is `clamp(ū_t + K_t (x ⊖ x̄_t))` at the episode's step t, `sample` adds the
 /// controller's noise (`F_t ε`, F F ᵀ = Σ_t) before the clamp. Guided policy search samples
@@ -115,17 +136,14 @@ impl Policy for LinearGaussianPolicy<'_> {
                 })?
             }
         };
-        let s = input.state;
-        Ok(self.controller.sample_with(
+        controller_action(
+            self.controller,
             &self.factors,
             self.model,
-            input.step,
-            &s.qpos,
-            &s.qvel,
-            &s.act,
-            noise,
+            input,
+            Some(noise),
             action,
-        )?)
+        )
     }
 }
 
@@ -134,7 +152,9 @@ impl Policy for LinearGaussianPolicy<'_> {
 #[derive(Debug, Clone)]
 pub struct TvlgExpert {
     /// The controllers, one per condition.
-    pub controllers: Vec<LinearGaussianController>,
+    controllers: Vec<LinearGaussianController>,
+    /// Their noise factors, made once.
+    factors: Vec<NoiseFactors>,
     model: Model,
     condition: usize,
     noise: Vec<f64>,
@@ -160,10 +180,21 @@ impl TvlgExpert {
         }
         Ok(TvlgExpert {
             noise: vec![0.0; controllers[0].nu],
+            factors: controllers
+                .iter()
+                .map(LinearGaussianController::noise_factors)
+                .collect::<Result<_, _>>()?,
             controllers,
             model: model.clone(),
             condition: 0,
         })
+    }
+}
+
+impl TvlgExpert {
+    /// The controllers, one per condition.
+    pub fn controllers(&self) -> &[LinearGaussianController] {
+        &self.controllers
     }
 }
 
@@ -183,15 +214,15 @@ impl Policy for TvlgExpert {
         Ok(())
     }
     fn act(&mut self, input: &PolicyInput<'_>, action: &mut [f64]) -> Result<(), PolicyError> {
-        let s = input.state;
-        Ok(self.controllers[self.condition].act(
+        let c = self.condition;
+        controller_action(
+            &self.controllers[c],
+            &self.factors[c],
             &self.model,
-            input.step,
-            &s.qpos,
-            &s.qvel,
-            &s.act,
+            input,
+            None,
             action,
-        )?)
+        )
     }
     fn sample(
         &mut self,
@@ -202,16 +233,15 @@ impl Policy for TvlgExpert {
         for n in &mut self.noise {
             *n = StandardNormal.sample(rng);
         }
-        let s = input.state;
-        Ok(self.controllers[self.condition].sample(
+        let c = self.condition;
+        controller_action(
+            &self.controllers[c],
+            &self.factors[c],
             &self.model,
-            input.step,
-            &s.qpos,
-            &s.qvel,
-            &s.act,
-            &self.noise,
+            input,
+            Some(&self.noise),
             action,
-        )?)
+        )
     }
 }
 
