@@ -254,3 +254,54 @@ fn every_family_declares_the_shared_commands_once_and_its_flags_do_not_collide()
     let c = peg2d_config(&["peg2d", "npg", "--pg-iterations", "3", "--iterations", "7"]);
     assert_eq!((c.pg.learner.iterations, c.ilqg.max_iterations), (3, 7));
 }
+
+#[test]
+fn one_run_table_serves_both_families_and_the_adroit_tasks_refuse_planning_entries() {
+    let dir = scratch("run-table");
+    // A config's `[run] expert` holds unless `--expert` is given (the flag used to replace it
+    // with its default on every learning command).
+    let file = dir.join("expert.toml");
+    std::fs::write(&file, "[run]\nexpert = \"tvlg\"\n").unwrap();
+    let c = peg2d_config(&["peg2d", "dagger", "--config", file.to_str().unwrap()]);
+    assert_eq!(c.run.expert, apprentice::learn::experts::ExpertKind::Tvlg);
+    let c = peg2d_config(&[
+        "peg2d",
+        "dagger",
+        "--config",
+        file.to_str().unwrap(),
+        "--expert",
+        "mpc",
+    ]);
+    assert_eq!(c.run.expert, apprentice::learn::experts::ExpertKind::Mpc);
+    // The same type on the ADROIT side, with its own episode default.
+    let cli = AdroitCli::try_parse_from(["door", "mpc"]).unwrap();
+    let c =
+        apprentice::cli::adroit::load_config(AdroitKind::Door, &cli.common, &cli.command).unwrap();
+    assert_eq!(c.run.episodes, apprentice::cli::run::ADROIT_EPISODES);
+    let _: &apprentice::cli::run::RunSettings = &c.run;
+    // A planning-only entry set on an ADROIT task is refused by its dotted name, from a file
+    // or from a flag.
+    let file = dir.join("push.toml");
+    std::fs::write(&file, "[run]\npush = 2.0\n").unwrap();
+    let cli =
+        AdroitCli::try_parse_from(["door", "mpc", "--config", file.to_str().unwrap()]).unwrap();
+    let e = apprentice::cli::adroit::load_config(AdroitKind::Door, &cli.common, &cli.command)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("run.push = 2"), "{e}");
+    let cli = AdroitCli::try_parse_from(["door", "dagger", "--expert", "tvlg"]).unwrap();
+    let e = apprentice::cli::adroit::load_config(AdroitKind::Door, &cli.common, &cli.command)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("run.expert = tvlg"), "{e}");
+    // An unknown key is still refused.
+    std::fs::write(&file, "[run]\npushh = 2.0\n").unwrap();
+    let cli =
+        AdroitCli::try_parse_from(["door", "mpc", "--config", file.to_str().unwrap()]).unwrap();
+    assert!(
+        apprentice::cli::adroit::load_config(AdroitKind::Door, &cli.common, &cli.command)
+            .unwrap_err()
+            .to_string()
+            .contains("pushh")
+    );
+}

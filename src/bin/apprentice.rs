@@ -15,7 +15,6 @@ use apprentice::cli::Common;
 use apprentice::cli::adroit::{AdroitArgs, Command};
 use apprentice::cli::learning::{LearnArgs, LearnCommand};
 use apprentice::cli::pg::{PgArgs, PgCommand, PgCommandArgs};
-use apprentice::learn::experts::ExpertKind;
 use clap::{Args, Parser, ValueEnum};
 
 #[derive(Parser)]
@@ -110,7 +109,7 @@ fn pipeline(p: Pipeline, shared: Common) -> Result<()> {
             ..PgArgs::default()
         },
         learn: LearnArgs {
-            expert: ExpertKind::Mpc,
+            expert: None,
             init_noise: None,
             eval_episodes: None,
             loss: None,

@@ -13,10 +13,10 @@ use serde::{Deserialize, Serialize};
 use super::Common;
 use super::config::{self, ConfigError};
 use super::learning::{
-    self, Experts, LearnArgs, LearnCommand, LearnConfig, LearnCounts, LearnRunSettings,
-    progress_bar,
+    self, Experts, LearnArgs, LearnCommand, LearnConfig, LearnCounts, progress_bar,
 };
 use super::pg::{PgArgs, PgConfig};
+use super::run::RunSettings;
 use super::video::{Recorder, VideoArgs, control_dt, record_episode};
 use crate::env::{EpisodeOptions, EpisodeSummary, Evaluation, Policy, VecEnv};
 use crate::io::run_dir::RunDir;
@@ -124,37 +124,6 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// The `[run]` table: what the flags set.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RunSettings {
-    /// Seed of everything random. Default 0.
-    pub seed: u64,
-    /// Episodes of `mpc`, `demos` and `eval`. Default 10.
-    pub episodes: usize,
-    /// DAgger: also run BC at the same label budget. Default false.
-    pub compare_bc: bool,
-    /// The model file (default: the fetched gymnasium-robotics model).
-    pub model: Option<PathBuf>,
-    /// The dataset of `bc` (input) or `demos` (file to extend).
-    pub dataset: Option<PathBuf>,
-    /// The checkpoint of `eval`.
-    pub checkpoint: Option<PathBuf>,
-}
-
-impl Default for RunSettings {
-    fn default() -> Self {
-        RunSettings {
-            seed: 0,
-            episodes: 10,
-            compare_bc: false,
-            model: None,
-            dataset: None,
-            checkpoint: None,
-        }
-    }
-}
-
 /// The config of an ADROIT binary.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -187,7 +156,7 @@ impl AdroitConfig {
         learn.dagger.bc.hidden = vec![32, 32];
         learn.bc.hidden = vec![32, 32];
         AdroitConfig {
-            run: RunSettings::default(),
+            run: RunSettings::adroit(),
             task: AdroitSettings::default(),
             expert: ExpertSettings::for_task(kind),
             learn,
@@ -197,12 +166,7 @@ impl AdroitConfig {
 
     /// Applies the command's flags over the config.
     pub fn apply(&mut self, common: &Common, command: &Command) {
-        if let Some(s) = common.seed {
-            self.run.seed = s;
-        }
-        if let Some(m) = &common.model {
-            self.run.model = Some(m.clone());
-        }
+        self.run.apply_common(common);
         let t = command.task_args();
         if let Some(e) = t.episodes {
             self.run.episodes = e;
@@ -223,15 +187,10 @@ impl AdroitConfig {
             self.task.velocities = true;
         }
         if let Command::Learn(l) = command {
-            let mut entries = LearnRunSettings {
-                dataset: self.run.dataset.clone(),
-                checkpoint: self.run.checkpoint.clone(),
-                compare_bc: self.run.compare_bc,
-            };
-            l.apply(&mut self.learn, &mut self.pg, &mut entries);
-            self.run.dataset = entries.dataset;
-            self.run.checkpoint = entries.checkpoint;
-            self.run.compare_bc = entries.compare_bc;
+            if let Some(e) = l.learn_args().expert {
+                self.run.expert = e;
+            }
+            l.apply(&mut self.learn, &mut self.pg, &mut self.run);
             // `eval` runs --episodes episodes; --eval-episodes says the same.
             if let (LearnCommand::Eval { .. }, Some(e)) = (l, l.learn_args().eval_episodes) {
                 self.run.episodes = e;
@@ -242,8 +201,8 @@ impl AdroitConfig {
 
 impl Validate for AdroitConfig {
     fn validate(&self) -> Result<(), SettingError> {
-        crate::settings::toml_seed("run.seed", self.run.seed)?;
-        crate::settings::at_least("run.episodes", self.run.episodes, 1)?;
+        self.run.validate().map_err(|e| e.within("run"))?;
+        self.run.validate_adroit().map_err(|e| e.within("run"))?;
         self.expert.validate().map_err(|e| e.within("expert"))?;
         self.learn.validate().map_err(|e| e.within("learn"))?;
         self.pg.validate().map_err(|e| e.within("pg"))
@@ -438,11 +397,6 @@ pub fn run_over(
             demo_episodes: config.run.episodes,
             eval_episodes: config.run.episodes,
         };
-        let entries = LearnRunSettings {
-            dataset: config.run.dataset.clone(),
-            checkpoint: config.run.checkpoint.clone(),
-            compare_bc: config.run.compare_bc,
-        };
         let experts = AdroitExperts {
             task: &task,
             settings: expert,
@@ -453,7 +407,7 @@ pub fn run_over(
             &experts,
             &config.learn,
             &config.pg,
-            &entries,
+            &config.run,
             counts,
         );
     }

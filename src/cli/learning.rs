@@ -27,6 +27,7 @@ use crate::learn::experts::{DemoNoise, ExpertKind};
 use crate::learn::pg::Algorithm;
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::BcTrainer;
+use super::run::RunSettings;
 use crate::seeds::{self, Stream};
 use crate::sim::State;
 use crate::task::Task;
@@ -40,9 +41,9 @@ pub use crate::learn::demos::{DemoRecording, ExpertFactory};
 #[derive(Args, Debug, Clone)]
 pub struct LearnArgs {
     /// Which expert labels the states (planning tasks; the ADROIT tasks have one expert, the
-    /// sampling MPC).
-    #[arg(long, value_enum, default_value_t = ExpertKind::Mpc)]
-    pub expert: ExpertKind,
+    /// sampling MPC, and refuse `tvlg`); overrides `[run] expert` (default mpc).
+    #[arg(long, value_enum)]
+    pub expert: Option<ExpertKind>,
     /// Standard deviation of the noise on the start state's qpos (rad or m; planning tasks);
     /// overrides `[reset] qpos_std` (default 0.05).
     #[arg(long, allow_negative_numbers = true)]
@@ -743,7 +744,7 @@ impl<T: Args> LearnCommand<T> {
     /// Applies the flags every family shares to its config's `[learn]` and `[pg]` tables and
     /// to `run`, the `[run]` entries of the learning commands (the family applies its own
     /// task flags).
-    pub fn apply(&self, learn: &mut LearnConfig, pg: &mut PgConfig, run: &mut LearnRunSettings) {
+    pub fn apply(&self, learn: &mut LearnConfig, pg: &mut PgConfig, run: &mut RunSettings) {
         learn.apply(self.learn_args());
         match self {
             LearnCommand::Demos { dataset, .. } => {
@@ -762,17 +763,6 @@ impl<T: Args> LearnCommand<T> {
             }
         }
     }
-}
-
-/// The `[run]` entries of the learning commands, the same in every family's `[run]` table.
-#[derive(Debug, Clone, Default)]
-pub struct LearnRunSettings {
-    /// The dataset of `bc` (input) or `demos` (file to extend).
-    pub dataset: Option<PathBuf>,
-    /// The checkpoint of `eval`.
-    pub checkpoint: Option<PathBuf>,
-    /// DAgger: also run BC at the same label budget.
-    pub compare_bc: bool,
 }
 
 /// What a binary family gives the shared learning commands: its experts, made only when a
@@ -809,7 +799,7 @@ pub fn run_learning<T: Task, A: Args, E: Experts<T>>(
     experts: &E,
     learn: &LearnConfig,
     pg: &PgConfig,
-    run: &LearnRunSettings,
+    run: &RunSettings,
     counts: LearnCounts,
 ) -> Result<()> {
     match command {

@@ -13,6 +13,7 @@ pub mod gps;
 pub mod learning;
 pub mod pg;
 pub mod planning;
+pub mod run;
 pub mod video;
 
 use std::path::PathBuf;

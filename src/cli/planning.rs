@@ -13,9 +13,10 @@ use super::Common;
 use super::config::{self, ConfigError};
 use super::gps::GpsArgs;
 use super::learning::{
-    self, Experts, LearnCommand, LearnConfig, LearnCounts, LearnRunSettings, progress_bar,
+    self, Experts, LearnCommand, LearnConfig, LearnCounts, progress_bar,
 };
 use super::pg::{PgArgs, PgConfig};
+use super::run::RunSettings;
 use super::video::{Recorder, VideoArgs};
 use crate::control::ilqg::{IlqgSettings, IterationStats};
 use crate::control::mpc::{Disturbances, MpcSettings, planner_for};
@@ -171,85 +172,6 @@ pub struct Cli {
     pub command: Command,
 }
 
-/// The `[run]` table: what the flags set (each flag overrides its entry).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct RunSettings {
-    /// Seed of everything random. Default 0.
-    pub seed: u64,
-    /// Condition of `plan` and `mpc`. Default 0.
-    pub condition: usize,
-    /// Control steps in a plan and an episode (0: the task's own). Default 0.
-    pub horizon: usize,
-    /// The expert of the learning commands. Default `mpc`.
-    pub expert: ExpertKind,
-    /// Episodes of `demos`. Default 8.
-    pub episodes: usize,
-    /// MPC: control steps to simulate (0: 1.5 × the horizon). Default 0.
-    pub steps: usize,
-    /// MPC: push magnitude (N or N·m). Default 0.
-    pub push: f64,
-    /// MPC: sensor noise standard deviation. Default 0.
-    pub noise: f64,
-    /// DAgger: also run BC at the same label budget. Default false.
-    pub compare_bc: bool,
-    /// GPS: also run the NIPS 2014 comparison. Default false.
-    pub compare: bool,
-    /// The model file (default: the task's own).
-    pub model: Option<PathBuf>,
-    /// The dataset of `bc` (input) or `demos` (file to extend).
-    pub dataset: Option<PathBuf>,
-    /// The checkpoint of `eval`.
-    pub checkpoint: Option<PathBuf>,
-}
-
-impl Default for RunSettings {
-    fn default() -> Self {
-        RunSettings {
-            seed: 0,
-            condition: 0,
-            horizon: 0,
-            expert: ExpertKind::Mpc,
-            episodes: 8,
-            steps: 0,
-            push: 0.0,
-            noise: 0.0,
-            compare_bc: false,
-            compare: false,
-            model: None,
-            dataset: None,
-            checkpoint: None,
-        }
-    }
-}
-
-impl RunSettings {
-    /// The learning commands' entries ([`LearnRunSettings`]).
-    pub fn learn_entries(&self) -> LearnRunSettings {
-        LearnRunSettings {
-            dataset: self.dataset.clone(),
-            checkpoint: self.checkpoint.clone(),
-            compare_bc: self.compare_bc,
-        }
-    }
-    /// Sets the learning commands' entries.
-    pub fn set_learn_entries(&mut self, entries: LearnRunSettings) {
-        self.dataset = entries.dataset;
-        self.checkpoint = entries.checkpoint;
-        self.compare_bc = entries.compare_bc;
-    }
-}
-
-impl Validate for RunSettings {
-    fn validate(&self) -> Result<(), SettingError> {
-        use crate::settings::{at_least, finite, non_negative, toml_seed};
-        toml_seed("seed", self.seed)?;
-        at_least("episodes", self.episodes, 1)?;
-        finite("push", self.push)?;
-        non_negative("noise", self.noise)
-    }
-}
-
 /// The config of a planning binary: every field optional in a file, unknown fields refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -311,12 +233,7 @@ impl PlanningConfig {
     /// Applies the command's flags over the config.
     pub fn apply(&mut self, common: &Common, command: &Command) {
         let run = &mut self.run;
-        if let Some(s) = common.seed {
-            run.seed = s;
-        }
-        if let Some(m) = &common.model {
-            run.model = Some(m.clone());
-        }
+        run.apply_common(common);
         let p = command.plan_args();
         if let Some(c) = p.condition {
             run.condition = c;
@@ -350,16 +267,16 @@ impl PlanningConfig {
             }
             Command::Learn(l) => {
                 let flags = l.learn_args();
-                run.expert = flags.expert;
+                if let Some(e) = flags.expert {
+                    run.expert = e;
+                }
                 if let Some(n) = flags.init_noise {
                     self.reset.qpos_std = n;
                 }
                 if let (LearnCommand::Demos { .. }, Some(e)) = (l, l.task_args().episodes) {
                     run.episodes = e;
                 }
-                let mut entries = self.run.learn_entries();
-                l.apply(&mut self.learn, &mut self.pg, &mut entries);
-                self.run.set_learn_entries(entries);
+                l.apply(&mut self.learn, &mut self.pg, run);
             }
             Command::Plan { .. } => {}
         }
@@ -499,7 +416,7 @@ pub fn run<T: PlanningTask + FromAny>(
                 &experts,
                 &config.learn,
                 &config.pg,
-                &config.run.learn_entries(),
+                &config.run,
                 counts,
             );
         }
