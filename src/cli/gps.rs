@@ -17,9 +17,11 @@ use super::learning::progress_bar;
 use crate::control::dynamics::LinearGaussianDynamics;
 use crate::control::ilqg::IlqgSettings;
 use crate::control::tvlg::LinearGaussianController;
+use crate::io::checkpoint::save_policy;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
+use crate::learn::gps::mdgps::{self, MdgpsSettings};
 use crate::learn::gps::{GpsSettings, train};
 use crate::task::PlanningTask;
 
@@ -349,5 +351,162 @@ fn run_compare<T: PlanningTask>(
             run.path().display()
         )));
     }
+    Ok(())
+}
+
+/// Flags of `mdgps` (each overrides its `[mdgps]` or `[gps]` entry).
+#[derive(Args, Debug, Clone, Default)]
+pub struct MdgpsArgs {
+    /// MDGPS iterations (`[mdgps] iterations`; default 12).
+    #[arg(long = "mdgps-iterations", id = "mdgps_iterations", value_name = "N")]
+    pub iterations: Option<usize>,
+    /// Samples per condition per iteration (`[gps] samples`; default 5).
+    #[arg(long = "samples", id = "mdgps_samples", value_name = "N")]
+    pub samples: Option<usize>,
+    /// Adam steps per S-step (`[mdgps] sstep_iterations`; default 4000).
+    #[arg(long, value_name = "N")]
+    pub sstep_iterations: Option<usize>,
+    /// Evaluation episodes of the network per position (`[mdgps] eval_episodes`; default
+    /// 10).
+    #[arg(long = "eval-episodes", id = "mdgps_eval_episodes", value_name = "N")]
+    pub eval_episodes: Option<usize>,
+}
+
+impl MdgpsArgs {
+    /// Applies the flags over the settings.
+    pub fn apply(&self, gps: &mut GpsSettings, mdgps: &mut MdgpsSettings) {
+        if let Some(n) = self.iterations {
+            mdgps.iterations = n;
+        }
+        if let Some(n) = self.samples {
+            gps.samples = n;
+        }
+        if let Some(n) = self.sstep_iterations {
+            mdgps.sstep_iterations = n;
+        }
+        if let Some(n) = self.eval_episodes {
+            mdgps.eval_episodes = n;
+        }
+    }
+}
+
+/// Runs `mdgps` on every condition of `task` into `run`: `metrics.jsonl` (one line per
+/// iteration), `policy.safetensors` (the network, for `eval --checkpoint` and `--video`),
+/// `controllers.json` (the last local controller of each condition), `success.svg`/`.png`
+/// (the network's success against samples, training and held-out positions),
+/// `summary.json`. Prints `samples:`, `heldout_success_rate:` (when the task has held-out
+/// positions) and `success_rate:` last (the network alone on the training positions). Ctrl-C
+/// stops after the current iteration and keeps what is done.
+///
+/// Errors: the settings', the learner's, the files'.
+pub fn run_mdgps<T: PlanningTask>(
+    task: &T,
+    run: &RunDir,
+    seed: u64,
+    gps: &GpsSettings,
+    settings: &MdgpsSettings,
+) -> Result<()> {
+    super::install_interrupt_handler();
+    let name = task.name();
+    let bar = progress_bar(settings.iterations as u64, "MDGPS");
+    let mut lines = Vec::new();
+    let result = mdgps::train(task, gps, settings, seed, |it| {
+        bar.inc(1);
+        bar.set_message(format!(
+            "samples {}: network {:.2}{}",
+            it.samples,
+            it.train.success_rate,
+            it.heldout
+                .as_ref()
+                .map(|h| format!(", held out {:.2}", h.success_rate))
+                .unwrap_or_default()
+        ));
+        lines.push(it.clone());
+        // Every iteration on disk as it ends (a killed run keeps what it did).
+        let _ = run.write_jsonl("metrics.jsonl", &lines);
+        if super::interrupted() {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    bar.finish_and_clear();
+    run.write_jsonl("metrics.jsonl", &result.history)?;
+    let last = result.history.last();
+    let samples = last.map_or(0, |l| l.samples);
+    save_policy(
+        &run.file("policy.safetensors"),
+        &result.policy,
+        Some(name),
+        serde_json::json!({"algorithm": "mdgps", "samples": samples, "settings": settings}),
+    )?;
+    let controllers = result
+        .controllers
+        .iter()
+        .map(controller_file)
+        .collect::<Result<Vec<_>>>()?;
+    run.write_json("controllers.json", &controllers)?;
+    let success = last.map(|l| l.train.success_rate);
+    let heldout = last.and_then(|l| l.heldout.as_ref().map(|h| h.success_rate));
+    run.write_json(
+        "summary.json",
+        &serde_json::json!({
+            "task": name,
+            "command": "mdgps",
+            "conditions": result.controllers.len(),
+            "heldout_positions": settings.heldout,
+            "iterations": result.history.len(),
+            "samples": samples,
+            "success_rate": success,
+            "heldout_success_rate": heldout,
+            "interrupted": result.stopped,
+        }),
+    )?;
+    let train_points: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .map(|it| (it.samples as f64, it.train.success_rate))
+        .collect();
+    let heldout_points: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .filter_map(|it| {
+            it.heldout
+                .as_ref()
+                .map(|h| (it.samples as f64, h.success_rate))
+        })
+        .collect();
+    let mut series = vec![Series {
+        label: "training positions",
+        points: &train_points,
+    }];
+    if !heldout_points.is_empty() {
+        series.push(Series {
+            label: "held-out positions",
+            points: &heldout_points,
+        });
+    }
+    line_plot(
+        &run.file("success"),
+        &format!("{name}: MDGPS network"),
+        "samples",
+        "success rate",
+        &series,
+    )?;
+    if let Some(l) = last {
+        for c in &l.conditions {
+            println!(
+                "condition_{}: samples cost {:.3}, controller expected {:.3}, network \
+                 expected {:.3}",
+                c.condition, c.mean_cost, c.expected_cost, c.policy_expected_cost
+            );
+        }
+    }
+    println!("run: {}", run.path().display());
+    println!("samples: {samples}");
+    if let Some(h) = heldout {
+        println!("heldout_success_rate: {h:.3}");
+    }
+    println!("success_rate: {:.3}", success.unwrap_or(0.0));
     Ok(())
 }

@@ -14,6 +14,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::pg::{PgArgs, PgCommand, PgConfig};
+use super::run::RunSettings;
 use super::video::VideoArgs;
 use crate::env::{Evaluation, Policy, PolicyError, VecEnv};
 use crate::io::checkpoint::{load_policy, save_policy};
@@ -27,7 +28,6 @@ use crate::learn::experts::{DemoNoise, ExpertKind};
 use crate::learn::pg::Algorithm;
 use crate::learn::policy::NeuralPolicy;
 use crate::nn::BcTrainer;
-use super::run::RunSettings;
 use crate::seeds::{self, Stream};
 use crate::sim::State;
 use crate::task::Task;

@@ -11,10 +11,8 @@ use serde::{Deserialize, Serialize};
 
 use super::Common;
 use super::config::{self, ConfigError};
-use super::gps::GpsArgs;
-use super::learning::{
-    self, Experts, LearnCommand, LearnConfig, LearnCounts, progress_bar,
-};
+use super::gps::{GpsArgs, MdgpsArgs};
+use super::learning::{self, Experts, LearnCommand, LearnConfig, LearnCounts, progress_bar};
 use super::pg::{PgArgs, PgConfig};
 use super::run::RunSettings;
 use super::video::{Recorder, VideoArgs};
@@ -27,6 +25,7 @@ use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertKind, PlannedExperts};
 use crate::learn::gps::GpsSettings;
 use crate::learn::gps::compare::CompareSettings;
+use crate::learn::gps::mdgps::MdgpsSettings;
 use crate::learn::mpc::{MpcPolicy, run_disturbed};
 use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
@@ -109,6 +108,23 @@ pub enum Command {
         #[command(flatten)]
         gps: GpsArgs,
     },
+    /// Guided policy search's policy half, mirror descent (MDGPS; Montgomery & Levine 2016):
+    /// one local linear-Gaussian controller per condition (every hole position of the task),
+    /// each improved by the KL-constrained LQG step toward the network's linearization, and
+    /// one neural network trained on all their samples with precision-weighted targets; the
+    /// network alone is tested on the training positions and on held-out positions between
+    /// them (`[mdgps] heldout`). Writes metrics.jsonl, policy.safetensors (for `eval` and
+    /// `--video`), controllers.json, success.svg / .png, summary.json; prints samples:,
+    /// heldout_success_rate:, then success_rate: (the training positions). Ctrl-C keeps the
+    /// iterations done.
+    Mdgps {
+        /// Planning flags (--horizon).
+        #[command(flatten)]
+        plan: PlanArgs,
+        /// MDGPS flags.
+        #[command(flatten)]
+        mdgps: MdgpsArgs,
+    },
     /// The learning commands every binary has (`demos`, `bc`, `dagger`, `eval`, `reinforce`,
     /// `npg`, `dapg`, `ppo`), with the iLQG experts (`--expert tvlg|mpc`).
     #[command(flatten)]
@@ -132,7 +148,7 @@ impl Command {
         match self {
             Command::Plan { video, .. } | Command::Mpc { video, .. } => Some(video),
             Command::Learn(l) => l.video(),
-            Command::Gps { .. } => None,
+            Command::Gps { .. } | Command::Mdgps { .. } => None,
         }
     }
 
@@ -141,14 +157,16 @@ impl Command {
             Command::Plan { .. } => "plan",
             Command::Mpc { .. } => "mpc",
             Command::Gps { .. } => "gps",
+            Command::Mdgps { .. } => "mdgps",
             Command::Learn(l) => l.name(),
         }
     }
     fn plan_args(&self) -> &PlanArgs {
         match self {
-            Command::Plan { plan, .. } | Command::Mpc { plan, .. } | Command::Gps { plan, .. } => {
-                plan
-            }
+            Command::Plan { plan, .. }
+            | Command::Mpc { plan, .. }
+            | Command::Gps { plan, .. }
+            | Command::Mdgps { plan, .. } => plan,
             Command::Learn(l) => &l.task_args().plan,
         }
     }
@@ -194,6 +212,8 @@ pub struct PlanningConfig {
     pub gps: GpsSettings,
     /// The comparison of `gps --compare`.
     pub gps_compare: CompareSettings,
+    /// Guided policy search's policy half (`mdgps`; its sampling, fit and cost are `[gps]`'s).
+    pub mdgps: MdgpsSettings,
 }
 
 impl Default for PlanningConfig {
@@ -208,6 +228,7 @@ impl Default for PlanningConfig {
             pg: PgConfig::default(),
             gps: GpsSettings::default(),
             gps_compare: CompareSettings::default(),
+            mdgps: MdgpsSettings::default(),
         }
     }
 }
@@ -226,6 +247,7 @@ impl PlanningConfig {
             },
             reset: task.reset_noise(),
             gps: GpsSettings::for_task(task.name()),
+            mdgps: MdgpsSettings::for_task(task.name()),
             ..PlanningConfig::default()
         }
     }
@@ -265,6 +287,7 @@ impl PlanningConfig {
                 run.compare |= gps.compare;
                 gps.apply(&mut self.gps, &mut self.gps_compare);
             }
+            Command::Mdgps { mdgps, .. } => mdgps.apply(&mut self.gps, &mut self.mdgps),
             Command::Learn(l) => {
                 let flags = l.learn_args();
                 if let Some(e) = flags.expert {
@@ -298,7 +321,8 @@ impl Validate for PlanningConfig {
         })?;
         self.gps_compare
             .validate()
-            .map_err(|e| e.within("gps_compare"))
+            .map_err(|e| e.within("gps_compare"))?;
+        self.mdgps.validate().map_err(|e| e.within("mdgps"))
     }
 }
 
@@ -400,6 +424,9 @@ pub fn run<T: PlanningTask + FromAny>(
                 config.ilqg,
                 threads,
             );
+        }
+        Command::Mdgps { .. } => {
+            return super::gps::run_mdgps(&task, &run, config.run.seed, &config.gps, &config.mdgps);
         }
         Command::Learn(l) => {
             let experts = PlanningExperts {

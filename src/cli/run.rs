@@ -100,13 +100,37 @@ impl RunSettings {
     pub fn validate_adroit(&self) -> Result<(), SettingError> {
         let planning = RunSettings::default();
         let refused = [
-            ("condition", self.condition.to_string(), self.condition != planning.condition),
-            ("horizon", self.horizon.to_string(), self.horizon != planning.horizon),
-            ("expert", self.expert.name().to_string(), self.expert != planning.expert),
-            ("steps", self.steps.to_string(), self.steps != planning.steps),
+            (
+                "condition",
+                self.condition.to_string(),
+                self.condition != planning.condition,
+            ),
+            (
+                "horizon",
+                self.horizon.to_string(),
+                self.horizon != planning.horizon,
+            ),
+            (
+                "expert",
+                self.expert.name().to_string(),
+                self.expert != planning.expert,
+            ),
+            (
+                "steps",
+                self.steps.to_string(),
+                self.steps != planning.steps,
+            ),
             ("push", self.push.to_string(), self.push != planning.push),
-            ("noise", self.noise.to_string(), self.noise != planning.noise),
-            ("compare", self.compare.to_string(), self.compare != planning.compare),
+            (
+                "noise",
+                self.noise.to_string(),
+                self.noise != planning.noise,
+            ),
+            (
+                "compare",
+                self.compare.to_string(),
+                self.compare != planning.compare,
+            ),
         ];
         match refused.into_iter().find(|(_, _, set)| *set) {
             Some((name, value, _)) => Err(SettingError::new(

@@ -419,6 +419,56 @@ impl<T: Real> GaussianPolicy<T> {
         total
     }
 
+    /// Adds `scale ×` the gradient of the precision-weighted loss summed over this batch to
+    /// the network part of `grad` and returns `scale ×` that sum:
+    /// `Σ_b ½ (μ_b − μ*_b)ᵀ W_b (μ_b − μ*_b)`, with μ* the `targets` (batch × act_dim, action
+    /// units) and W_b the `precisions` (batch × act_dim², row-major, symmetric), guided policy
+    /// search's S-step (the mean-dependent part of KL(p ‖ π_θ) under the teacher's precision).
+    /// log σ gets no gradient. With `scale = 1/B` it is the minibatch mean.
+    ///
+    /// Panics on buffer lengths that do not match (internal use by the trainers).
+    #[allow(clippy::too_many_arguments)]
+    pub fn weighted_loss_grad(
+        &self,
+        obs_normalized: &[T],
+        targets: &[T],
+        precisions: &[T],
+        batch: usize,
+        scale: f64,
+        ws: &mut PolicyWorkspace<T>,
+        grad: &mut [T],
+    ) -> f64 {
+        let ad = self.act_dim();
+        assert_eq!(targets.len(), batch * ad, "target batch shape");
+        assert_eq!(precisions.len(), batch * ad * ad, "precision batch shape");
+        assert_eq!(grad.len(), self.params.len(), "gradient length");
+        self.mean_normalized(obs_normalized, batch, ws);
+        let n_net = self.mlp.num_params();
+        let mut total = 0.0;
+        let mut e = vec![T::zero(); ad];
+        for ((row, a), w) in ws
+            .d_out
+            .chunks_exact_mut(ad)
+            .zip(targets.chunks_exact(ad))
+            .zip(precisions.chunks_exact(ad * ad))
+        {
+            for j in 0..ad {
+                e[j] = row[j] - a[j];
+            }
+            for j in 0..ad {
+                // (W e)_j; the loss adds ½ e_j (W e)_j.
+                let mut we = T::zero();
+                for k in 0..ad {
+                    we += w[j * ad + k] * e[k];
+                }
+                total += 0.5 * (e[j] * we).as_f64();
+                row[j] = T::lit(scale) * we * self.out_scale[j];
+            }
+        }
+        self.backward_d_out(obs_normalized, batch, ws, &mut grad[..n_net]);
+        total * scale
+    }
+
     /// The log-likelihoods `log π(a_b | s_b)` of a batch (normalized observations, actions
     /// in action units), written to `out` (batch).
     ///

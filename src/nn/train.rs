@@ -24,6 +24,7 @@ struct Chunk {
     /// This chunk's gathered rows (epochs over a permutation).
     obs: Vec<f32>,
     act: Vec<f32>,
+    prec: Vec<f32>,
 }
 
 /// Which rows of the training set a step uses.
@@ -94,7 +95,49 @@ impl BcTrainer {
                 actions.len()
             )));
         }
-        self.step_rows(policy, obs_normalized, actions, Rows::Range(0, batch))
+        self.step_rows(policy, obs_normalized, actions, None, Rows::Range(0, batch))
+    }
+
+    /// One Adam step of guided policy search's precision-weighted loss
+    /// ([`GaussianPolicy::weighted_loss_grad`], the minibatch mean) on the listed `rows` of a
+    /// training set of normalized observations (n × obs_dim), targets (n × act_dim) and
+    /// precisions (n × act_dim², row-major). log σ is not trained (the caller sets it).
+    /// Returns the minibatch's mean loss (before the step).
+    ///
+    /// Errors: [`NnError::Dimension`] for mismatched shapes, no rows or a row out of range;
+    /// [`NnError::NotFinite`] if the gradient is not finite (the policy is then unchanged).
+    pub fn step_weighted(
+        &mut self,
+        policy: &mut GaussianPolicy<f32>,
+        obs_normalized: &[f32],
+        targets: &[f32],
+        precisions: &[f32],
+        rows: &[usize],
+    ) -> Result<f64, NnError> {
+        let (od, ad) = (policy.obs_dim(), policy.act_dim());
+        let n = targets.len() / ad.max(1);
+        if rows.is_empty()
+            || obs_normalized.len() != n * od
+            || targets.len() != n * ad
+            || precisions.len() != n * ad * ad
+            || rows.iter().any(|&r| r >= n)
+        {
+            return Err(NnError::Dimension(format!(
+                "weighted step on {} rows of {} observation, {} target and {} precision values \
+                 for obs_dim {od}, act_dim {ad}",
+                rows.len(),
+                obs_normalized.len(),
+                targets.len(),
+                precisions.len()
+            )));
+        }
+        self.step_rows(
+            policy,
+            obs_normalized,
+            targets,
+            Some(precisions),
+            Rows::Indexed(rows),
+        )
     }
 
     /// The step on rows of the training set: each chunk gathers its own rows inside the
@@ -104,6 +147,7 @@ impl BcTrainer {
         policy: &mut GaussianPolicy<f32>,
         obs_all: &[f32],
         act_all: &[f32],
+        prec_all: Option<&[f32]>,
         rows: Rows<'_>,
     ) -> Result<f64, NnError> {
         let (od, ad) = (policy.obs_dim(), policy.act_dim());
@@ -125,6 +169,7 @@ impl BcTrainer {
                 loss: chunk_loss,
                 obs: obs_buf,
                 act: act_buf,
+                prec: prec_buf,
             } = chunk;
             let start = (c * rows_per).min(batch);
             let end = ((c + 1) * rows_per).min(batch);
@@ -134,22 +179,31 @@ impl BcTrainer {
             if end == start {
                 return;
             }
-            let (obs, act): (&[f32], &[f32]) = match rows {
+            let pd = ad * ad;
+            let (obs, act, prec): (&[f32], &[f32], &[f32]) = match rows {
                 Rows::Range(first, _) => (
                     &obs_all[(first + start) * od..(first + end) * od],
                     &act_all[(first + start) * ad..(first + end) * ad],
+                    prec_all.map_or(&[][..], |p| &p[(first + start) * pd..(first + end) * pd]),
                 ),
                 Rows::Indexed(idx) => {
                     obs_buf.clear();
                     act_buf.clear();
+                    prec_buf.clear();
                     for &i in &idx[start..end] {
                         obs_buf.extend_from_slice(&obs_all[i * od..(i + 1) * od]);
                         act_buf.extend_from_slice(&act_all[i * ad..(i + 1) * ad]);
+                        if let Some(p) = prec_all {
+                            prec_buf.extend_from_slice(&p[i * pd..(i + 1) * pd]);
+                        }
                     }
-                    (obs_buf, act_buf)
+                    (obs_buf, act_buf, prec_buf)
                 }
             };
-            *chunk_loss = pol.bc_loss_grad(obs, act, end - start, loss, scale, ws, grad);
+            *chunk_loss = match prec_all {
+                Some(_) => pol.weighted_loss_grad(obs, act, prec, end - start, scale, ws, grad),
+                None => pol.bc_loss_grad(obs, act, end - start, loss, scale, ws, grad),
+            };
         };
         if n_chunks == 1 {
             work((0, &mut self.chunks[0]));
@@ -167,8 +221,9 @@ impl BcTrainer {
             }
             total += chunk.loss;
         }
-        if loss == BcLoss::Mse {
-            // MSE does not train log σ (mjrl keeps it at the demonstrations' spread).
+        if loss == BcLoss::Mse || prec_all.is_some() {
+            // MSE does not train log σ (mjrl keeps it at the demonstrations' spread), nor does
+            // the weighted loss (GPS sets it in closed form).
             let n_net = policy.mlp().num_params();
             self.grad[n_net..].fill(0.0);
         }
@@ -213,7 +268,7 @@ impl BcTrainer {
         let mut batches = 0;
         let mut result = Ok(());
         for idx in order.chunks(batch_size) {
-            match self.step_rows(policy, obs_normalized, actions, Rows::Indexed(idx)) {
+            match self.step_rows(policy, obs_normalized, actions, None, Rows::Indexed(idx)) {
                 Ok(l) => sum += l,
                 Err(e) => {
                     result = Err(e);

@@ -249,3 +249,101 @@ impl<T: Task> Task for OneCondition<T> {
         self.task.set_params(params)
     }
 }
+
+/// A task whose conditions are given reset parameters ([`Task::params`]; the pegs' hole
+/// offsets, a target's position): episode condition `c` resets as the task's condition 0
+/// does (its start state and reset noise), then takes `params[c]` (for held-out positions
+/// between the training ones: the tasks whose conditions move a target, not the start).
+#[derive(Debug, Clone)]
+pub struct AtParams<T: Task> {
+    /// The task.
+    pub task: T,
+    /// The reset parameters of each condition.
+    pub params: Vec<Vec<f64>>,
+}
+
+impl<T: Task> AtParams<T> {
+    /// `task` with one condition per entry of `params`.
+    ///
+    /// Errors: [`TaskError::Condition`] for no entries; the task's [`Task::set_params`]
+    /// errors for an entry it refuses (a wrong length, a NaN).
+    pub fn new(task: T, params: Vec<Vec<f64>>) -> Result<AtParams<T>, TaskError> {
+        if params.is_empty() {
+            return Err(TaskError::Condition {
+                task: task.name(),
+                condition: 0,
+                conditions: 0,
+            });
+        }
+        let mut probe = task.clone();
+        for p in &params {
+            probe.set_params(p)?;
+        }
+        Ok(AtParams { task, params })
+    }
+}
+
+impl<T: Task> Task for AtParams<T> {
+    type Scratch = T::Scratch;
+    fn name(&self) -> &'static str {
+        self.task.name()
+    }
+    fn model(&self) -> &Model {
+        self.task.model()
+    }
+    fn obs_dim(&self) -> usize {
+        self.task.obs_dim()
+    }
+    fn action_dim(&self) -> usize {
+        self.task.action_dim()
+    }
+    fn frame_skip(&self) -> usize {
+        self.task.frame_skip()
+    }
+    fn horizon(&self) -> usize {
+        self.task.horizon()
+    }
+    fn success_goal_steps(&self) -> usize {
+        self.task.success_goal_steps()
+    }
+    fn conditions(&self) -> usize {
+        self.params.len()
+    }
+    fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
+        self.task.action_to_ctrl(action, ctrl)
+    }
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.task.action_bounds()
+    }
+    /// The task's condition-0 reset, then `params[condition]` and a forward pass.
+    fn reset(
+        &mut self,
+        condition: usize,
+        rng: &mut dyn rand::RngCore,
+        data: &mut Data,
+    ) -> Result<(), TaskError> {
+        check_condition(self, condition)?;
+        self.task.reset(0, rng, data)?;
+        self.task.set_params(&self.params[condition])?;
+        data.forward(self.task.model())?;
+        Ok(())
+    }
+    fn observe(&self, data: &Data, obs: &mut [f64]) {
+        self.task.observe(data, obs)
+    }
+    fn step(
+        &self,
+        scratch: &mut Self::Scratch,
+        data: &mut Data,
+        ctrl: &[f64],
+        last: bool,
+    ) -> Result<StepEval, TaskError> {
+        self.task.step(scratch, data, ctrl, last)
+    }
+    fn params(&self) -> Vec<f64> {
+        self.task.params()
+    }
+    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+        self.task.set_params(params)
+    }
+}

@@ -26,7 +26,7 @@ pub mod registry;
 pub mod swimmer;
 pub mod walker;
 
-pub use environment::{OneCondition, StepEval, Task, TaskError};
+pub use environment::{AtParams, OneCondition, StepEval, Task, TaskError};
 pub use planning::ResetNoise;
 
 use crate::control::cost::{Residual, Term};

@@ -23,7 +23,7 @@ pub mod prior;
 
 use nalgebra::{DMatrix, DVector};
 
-pub use prior::{DynamicsPrior, GmmSettings, NiwPrior};
+pub use prior::{DynamicsPrior, GmmSettings, MixturePrior, NiwPrior};
 
 /// What can go wrong when fitting dynamics.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -223,18 +223,35 @@ impl LinearGaussianDynamics {
 /// One step's (F_t, f_t, W_t).
 type StepFit = (DMatrix<f64>, DVector<f64>, DMatrix<f64>);
 
-/// One step's regression from its transition points: the empirical moments, the prior's
-/// covariance if any, the ridge, the conditioning.
-fn fit_step(
+/// The linear-Gaussian regression of the last `d_out` entries of `points` on their first
+/// `d_in` (y = [a; b], b ~ N(F a + f, W)): the empirical moments, the prior's covariance if
+/// any (the module's formula), `ridge` on the diagonal of the a-block, the conditioning. One
+/// time step of [`fit`] (a = [x_t; u_t], b = x_{t+1}), and of a policy's linearization
+/// (a = x_t, b = the policy's mean action).
+///
+/// Errors: [`DynamicsError::Dimension`] for no points or points of another length than
+/// `d_in + d_out`; [`DynamicsError::NotPositiveDefinite`] (naming `step`) when the a-block is
+/// not positive definite even with the ridge.
+pub fn regress(
     points: &[DVector<f64>],
-    dx: usize,
-    du: usize,
+    d_in: usize,
+    d_out: usize,
     prior: Option<&NiwPrior>,
     ridge: f64,
     step: usize,
 ) -> Result<StepFit, DynamicsError> {
+    let d = d_in + d_out;
+    if let Some(bad) = points.iter().find(|p| p.len() != d) {
+        return Err(DynamicsError::Dimension {
+            what: "regression points",
+            expected: d,
+            got: bad.len(),
+        });
+    }
+    if points.is_empty() {
+        return Err(DynamicsError::TooFewSamples { got: 0 });
+    }
     let n = points.len() as f64;
-    let d = 2 * dx + du;
     let mean = points.iter().fold(DVector::zeros(d), |acc, p| acc + p) / n;
     let mut sigma = points.iter().fold(DMatrix::zeros(d, d), |acc, p| {
         let c = p - &mean;
@@ -246,23 +263,35 @@ fn fit_step(
             (&sigma * n + &p.phi + (&diff * diff.transpose()) * (n * p.m / (n + p.m))) / (n + p.n0);
     }
     sigma = (&sigma + sigma.transpose()) * 0.5;
-    let xu = dx + du;
+    let xu = d_in;
     for i in 0..xu {
         sigma[(i, i)] += ridge;
     }
     let s_xuxu = sigma.view((0, 0), (xu, xu)).into_owned();
-    let s_nxu = sigma.view((xu, 0), (dx, xu)).into_owned();
-    let s_nn = sigma.view((xu, xu), (dx, dx)).into_owned();
+    let s_nxu = sigma.view((xu, 0), (d_out, xu)).into_owned();
+    let s_nn = sigma.view((xu, xu), (d_out, d_out)).into_owned();
     let chol = s_xuxu
         .clone()
         .cholesky()
         .ok_or(DynamicsError::NotPositiveDefinite { step, ridge })?;
-    // F = Σ_x'xu Σ_xuxu⁻¹  ⇔  Σ_xuxu Fᵀ = Σ_xux'.
+    // F = Σ_ba Σ_aa⁻¹  ⇔  Σ_aa Fᵀ = Σ_ab.
     let fm = chol.solve(&s_nxu.transpose()).transpose();
-    let fv = mean.rows(xu, dx) - &fm * mean.rows(0, xu);
+    let fv = mean.rows(xu, d_out) - &fm * mean.rows(0, xu);
     let w = &s_nn - &fm * &s_xuxu * fm.transpose();
     let w = (&w + w.transpose()) * 0.5;
     Ok((fm, fv, w))
+}
+
+/// One step's regression from its transition points ([`regress`] of x_{t+1} on [x_t; u_t]).
+fn fit_step(
+    points: &[DVector<f64>],
+    dx: usize,
+    du: usize,
+    prior: Option<&NiwPrior>,
+    ridge: f64,
+    step: usize,
+) -> Result<StepFit, DynamicsError> {
+    regress(points, dx + du, dx, prior, ridge, step)
 }
 
 /// Fits the dynamics of `samples` (at least 2 trajectories) per time step, under `prior` if

@@ -295,9 +295,118 @@ impl Gmm {
     }
 }
 
-/// The prior of one condition: the most recent trajectories and the mixture over their
-/// transitions. Feed it every iteration's samples with [`DynamicsPrior::update`]; fit with
-/// `dynamics::fit(samples, Some(&prior), …)`.
+/// A Gaussian mixture over points of any one dimension D, refitted by EM (warm-started) each
+/// time it is given points, turned into a normal-inverse-Wishart prior for the points of one
+/// time step ([`MixturePrior::evaluate`]). [`DynamicsPrior`] is one over transitions; guided
+/// policy search's policy prior is one over [x_t; μ_θ(o_t)].
+#[derive(Debug, Clone)]
+pub struct MixturePrior {
+    settings: GmmSettings,
+    gmm: Option<Gmm>,
+    points_at_init: usize,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl MixturePrior {
+    /// An empty mixture; its EM initializations draw from `seed`.
+    ///
+    /// Errors: [`GmmSettings::validate`]'s.
+    pub fn new(settings: GmmSettings, seed: u64) -> Result<MixturePrior, DynamicsError> {
+        settings.validate()?;
+        Ok(MixturePrior {
+            settings,
+            gmm: None,
+            points_at_init: 0,
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+        })
+    }
+
+    /// Clusters of the current mixture (0 before the first fit).
+    pub fn clusters(&self) -> usize {
+        self.gmm.as_ref().map_or(0, Gmm::clusters)
+    }
+
+    /// Refits the mixture over `points` (all of one dimension): K = clamp(⌊points /
+    /// min_samples_per_cluster⌋, 2, max_clusters), warm-started from the last fit when K is
+    /// the same. No points: the mixture is left as it was.
+    ///
+    /// Errors: [`DynamicsError::Dimension`] for points of unequal dimensions;
+    /// [`DynamicsError::NonFinite`] for a non-finite entry.
+    pub fn fit(&mut self, points: &[DVector<f64>]) -> Result<(), DynamicsError> {
+        let Some(d) = points.first().map(|p| p.len()) else {
+            return Ok(());
+        };
+        if let Some(p) = points.iter().find(|p| p.len() != d) {
+            return Err(DynamicsError::Dimension {
+                what: "mixture points",
+                expected: d,
+                got: p.len(),
+            });
+        }
+        if let Some(index) = points
+            .iter()
+            .flat_map(|p| p.iter())
+            .position(|v| !v.is_finite())
+        {
+            return Err(DynamicsError::NonFinite {
+                what: "mixture points",
+                index,
+            });
+        }
+        let k = (points.len() / self.settings.min_samples_per_cluster)
+            .clamp(2, self.settings.max_clusters)
+            .min(points.len().max(1));
+        let points_len = points.len();
+        let points = DMatrix::from_columns(points);
+        let previous = self.gmm.take();
+        if previous.as_ref().is_none_or(|g| g.clusters() != k) {
+            self.points_at_init = points_len;
+        }
+        self.gmm = Some(Gmm::em(
+            &points,
+            k,
+            previous,
+            self.settings.em_iterations,
+            &mut self.rng,
+        ));
+        Ok(())
+    }
+
+    /// The prior for a step whose points are `points` (None before the first fit):
+    /// the mixture weights from their mean responsibilities, the moments of the weighted
+    /// mixture, strengths from the settings (module docs).
+    pub fn evaluate(&self, points: &[DVector<f64>]) -> Option<NiwPrior> {
+        let gmm = self.gmm.as_ref()?;
+        if points.is_empty() {
+            return None;
+        }
+        let (r, _) = gmm.responsibilities(&DMatrix::from_columns(points));
+        let k = gmm.clusters();
+        let mut w: Vec<f64> = (0..k)
+            .map(|c| r[c].iter().sum::<f64>() / points.len() as f64)
+            .collect();
+        let total: f64 = w.iter().sum::<f64>().max(1e-300);
+        w.iter_mut().for_each(|v| *v /= total);
+        let d = points[0].len();
+        let mean = (0..k).fold(DVector::zeros(d), |acc, c| acc + &gmm.means[c] * w[c]);
+        let sigma = (0..k).fold(DMatrix::zeros(d, d), |acc, c| {
+            let diff = &gmm.means[c] - &mean;
+            acc + (&gmm.covs[c] + &diff * diff.transpose()) * w[c]
+        });
+        let s = self.settings.strength;
+        let n_gmm = self.points_at_init.max(1) as f64;
+        Some(NiwPrior {
+            mean,
+            phi: sigma * s,
+            m: s,
+            n0: s * (1.0 - (d as f64 + 2.0) / n_gmm).max(0.0),
+        })
+    }
+}
+
+/// The prior of one condition (or of several sharing it): the most recent trajectories and
+/// the mixture over their transitions. Feed it every iteration's samples with
+/// [`DynamicsPrior::update`]; fit with `dynamics::fit(samples, Some(&prior), …)`.
 #[derive(Debug, Clone)]
 pub struct DynamicsPrior {
     settings: GmmSettings,
@@ -305,9 +414,7 @@ pub struct DynamicsPrior {
     du: usize,
     steps: usize,
     trajectories: VecDeque<(Vec<f64>, Vec<f64>)>,
-    gmm: Option<Gmm>,
-    points_at_init: usize,
-    rng: rand_chacha::ChaCha8Rng,
+    mixture: MixturePrior,
 }
 
 impl DynamicsPrior {
@@ -337,9 +444,7 @@ impl DynamicsPrior {
             du,
             steps,
             trajectories: VecDeque::new(),
-            gmm: None,
-            points_at_init: 0,
-            rng: rand_chacha::ChaCha8Rng::seed_from_u64(seed),
+            mixture: MixturePrior::new(settings, seed)?,
         })
     }
 
@@ -350,7 +455,7 @@ impl DynamicsPrior {
 
     /// Clusters of the current mixture (0 before the first update).
     pub fn clusters(&self) -> usize {
-        self.gmm.as_ref().map_or(0, Gmm::clusters)
+        self.mixture.clusters()
     }
 
     /// Adds `samples`' trajectories (dropping the oldest beyond the window) and refits the
@@ -397,51 +502,11 @@ impl DynamicsPrior {
             .flat_map(|i| (0..self.steps - 1).map(move |t| (i, t)))
             .map(|(i, t)| all.transition(i, t))
             .collect();
-        let k = (points.len() / self.settings.min_samples_per_cluster)
-            .clamp(2, self.settings.max_clusters)
-            .min(points.len().max(1));
-        let points_len = points.len();
-        let points = DMatrix::from_columns(&points);
-        let previous = self.gmm.take();
-        if previous.as_ref().is_none_or(|g| g.clusters() != k) {
-            self.points_at_init = points_len;
-        }
-        self.gmm = Some(Gmm::em(
-            &points,
-            k,
-            previous,
-            self.settings.em_iterations,
-            &mut self.rng,
-        ));
-        Ok(())
+        self.mixture.fit(&points)
     }
 
     /// The prior for a step whose transitions are `points` (None before the first update).
     pub fn evaluate(&self, points: &[DVector<f64>]) -> Option<NiwPrior> {
-        let gmm = self.gmm.as_ref()?;
-        if points.is_empty() {
-            return None;
-        }
-        let (r, _) = gmm.responsibilities(&DMatrix::from_columns(points));
-        let k = gmm.clusters();
-        let mut w: Vec<f64> = (0..k)
-            .map(|c| r[c].iter().sum::<f64>() / points.len() as f64)
-            .collect();
-        let total: f64 = w.iter().sum::<f64>().max(1e-300);
-        w.iter_mut().for_each(|v| *v /= total);
-        let d = points[0].len();
-        let mean = (0..k).fold(DVector::zeros(d), |acc, c| acc + &gmm.means[c] * w[c]);
-        let sigma = (0..k).fold(DMatrix::zeros(d, d), |acc, c| {
-            let diff = &gmm.means[c] - &mean;
-            acc + (&gmm.covs[c] + &diff * diff.transpose()) * w[c]
-        });
-        let s = self.settings.strength;
-        let n_gmm = self.points_at_init.max(1) as f64;
-        Some(NiwPrior {
-            mean,
-            phi: sigma * s,
-            m: s,
-            n0: s * (1.0 - (d as f64 + 2.0) / n_gmm).max(0.0),
-        })
+        self.mixture.evaluate(points)
     }
 }

@@ -18,6 +18,7 @@
 
 pub mod compare;
 pub mod init;
+pub mod mdgps;
 mod rollout;
 mod settings;
 

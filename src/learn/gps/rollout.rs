@@ -14,8 +14,10 @@
 use std::sync::Mutex;
 
 use crate::control::problem::Problem;
+use std::ops::ControlFlow;
+
 use crate::env::{
-    EpisodeHook, EpisodeOptions, EpisodeSpec, EpisodeSummary, Policy, PolicyError, VecEnv,
+    EpisodeHook, EpisodeOptions, EpisodeSpec, EpisodeSummary, Policy, PolicyError, Seen, VecEnv,
 };
 use crate::sim::linearize::Residual;
 use crate::sim::{Data, Model, State};
@@ -33,6 +35,8 @@ pub struct Rollout {
     pub ctrls: Vec<f64>,
     /// The state before each control (T), with that control set.
     pub states: Vec<State>,
+    /// What the policy observed before each control (T × the task's observation size).
+    pub observations: Vec<f64>,
     /// The state after the last control.
     pub final_state: State,
 }
@@ -102,6 +106,7 @@ impl<T: PlanningTask> Sampler<T> {
                 ),
             });
         }
+        let obs_dim = crate::task::Task::obs_dim(task);
         let results: Mutex<Vec<Option<Rollout>>> = Mutex::new(vec![None; count]);
         let summaries = self.envs.run_episodes_hooked(
             seed,
@@ -113,6 +118,7 @@ impl<T: PlanningTask> Sampler<T> {
                 clamped: vec![0.0; problem.model.nu()],
                 warmstart: Vec::with_capacity(problem.model.nv()),
                 first,
+                obs_dim,
                 results: &results,
                 r: vec![0.0; problem.running_residual.dim()],
                 rt: vec![0.0; problem.terminal_residual.dim()],
@@ -150,6 +156,8 @@ struct CostHook<'a, 'm, R: Residual, RT: Residual> {
     /// The solver's warm start before the hook's forward pass.
     warmstart: Vec<f64>,
     first: usize,
+    /// The task's observation size.
+    obs_dim: usize,
     results: &'a Mutex<Vec<Option<Rollout>>>,
     r: Vec<f64>,
     rt: Vec<f64>,
@@ -166,9 +174,23 @@ impl<R: Residual, RT: Residual> EpisodeHook for CostHook<'_, '_, R, RT> {
                 cost: 0.0,
                 ctrls: Vec::with_capacity(p.horizon * p.model.nu()),
                 states: Vec::with_capacity(p.horizon),
+                observations: Vec::with_capacity(p.horizon * self.obs_dim),
                 final_state: State::default(),
             }),
         ));
+    }
+
+    fn before_act(
+        &mut self,
+        _step: usize,
+        _model: &Model,
+        _data: &Data,
+        seen: &mut Seen<'_>,
+    ) -> ControlFlow<()> {
+        if let Some((_, Some(rollout))) = self.current.as_mut() {
+            rollout.observations.extend_from_slice(seen.obs);
+        }
+        ControlFlow::Continue(())
     }
 
     fn before_step(&mut self, step: usize, model: &Model, data: &mut Data, action: &[f64]) {
