@@ -1,0 +1,289 @@
+//! Guided policy search's policy half (MDGPS): the S-step's precision-weighted loss, the
+//! policy's linearization, the held-out positions' task, the settings, and a short run that
+//! gives the same numbers on one thread and on two.
+
+use std::ops::ControlFlow;
+
+use apprentice::control::tvlg::Shape;
+use apprentice::learn::gps::GpsSettings;
+use apprentice::learn::gps::mdgps::{
+    MdgpsSettings, PolicySamples, SStepData, linearize_policy, s_step, train,
+};
+use apprentice::nn::{Activation, AdamSettings, BcLoss, BcTrainer, GaussianPolicy};
+use apprentice::sim::{Data, Model};
+use apprentice::task::peg::{Peg, PegKind};
+use apprentice::task::{AtParams, Task};
+use nalgebra::{DMatrix, DVector};
+use rand::{Rng, SeedableRng};
+
+fn policy(obs: usize, act: usize, seed: u64) -> GaussianPolicy<f32> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    GaussianPolicy::new(obs, act, &[16], Activation::Tanh, 0.0, &mut rng).unwrap()
+}
+
+/// `n` points in 3-D with targets a fixed linear function of them, each with precision
+/// `precision`·I (2 actions).
+fn data(n: usize, precision: f64, seed: u64, shift: f64) -> SStepData {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut d = SStepData::default();
+    for _ in 0..n {
+        let o: Vec<f64> = (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
+        d.targets.push(o[0] - 0.5 * o[1] + shift);
+        d.targets.push(0.3 * o[2] - shift);
+        d.precisions.extend([precision, 0.0, 0.0, precision]);
+        d.obs.extend(o);
+    }
+    d
+}
+
+#[test]
+fn the_s_step_lowers_its_loss_and_weights_each_point_by_its_precision() {
+    let adam = AdamSettings {
+        learning_rate: 3e-3,
+        ..AdamSettings::default()
+    };
+    // Fixed targets: the loss falls.
+    let mut p = policy(3, 2, 0);
+    let mut trainer = BcTrainer::new(&p, BcLoss::Mse, adam).unwrap();
+    let d = data(200, 1.0, 1, 0.0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    let report = s_step(&mut p, &mut trainer, &d, 2000, 25, &mut rng).unwrap();
+    assert!(
+        report.loss_last < 0.05 * report.loss_first,
+        "{} → {}",
+        report.loss_first,
+        report.loss_last
+    );
+    // The closed-form variance: 1 / mean precision.
+    assert_eq!(report.policy_var, vec![1.0, 1.0]);
+    assert_eq!(p.log_std(), &[0.0, 0.0]);
+    // Zero precision everywhere (no weight decay): the network does not move at all.
+    let mut p = policy(3, 2, 0);
+    let before = p.network_params().to_vec();
+    let mut trainer = BcTrainer::new(&p, BcLoss::Mse, adam).unwrap();
+    let zero = data(200, 0.0, 1, 0.0);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    // (The closed-form variance needs a positive mean precision: that is the one error.)
+    assert!(s_step(&mut p, &mut trainer, &zero, 200, 25, &mut rng).is_err());
+    assert_eq!(p.network_params(), &before[..]);
+    // Two sets of targets at the same observations, one with precision 1 and one with 0: the
+    // network learns the first and ignores the second.
+    let mut p = policy(3, 2, 0);
+    let mut trainer = BcTrainer::new(&p, BcLoss::Mse, adam).unwrap();
+    let mut mixed = data(200, 1.0, 1, 0.0);
+    let other = data(200, 0.0, 1, 5.0);
+    mixed.obs.extend(&other.obs);
+    mixed.targets.extend(&other.targets);
+    mixed.precisions.extend(&other.precisions);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    s_step(&mut p, &mut trainer, &mixed, 3000, 25, &mut rng).unwrap();
+    let mut ws = Default::default();
+    let mut action = [0.0; 2];
+    let mut worst: f64 = 0.0;
+    for i in 0..50 {
+        p.act(&mixed.obs[3 * i..3 * i + 3], &mut action, &mut ws)
+            .unwrap();
+        worst = worst
+            .max((action[0] - mixed.targets[2 * i]).abs())
+            .max((action[1] - mixed.targets[2 * i + 1]).abs());
+    }
+    assert!(
+        worst < 0.15,
+        "the precision-1 targets are off by {worst} (the others by 5)"
+    );
+}
+
+#[test]
+fn the_linearization_of_a_known_linear_gaussian_policy_recovers_its_gains() {
+    let (dx, du, steps, n) = (4, 2, 3, 30);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let gains: Vec<DMatrix<f64>> = (0..steps)
+        .map(|_| DMatrix::from_fn(du, dx, |_, _| rng.random_range(-2.0..2.0)))
+        .collect();
+    let biases: Vec<DVector<f64>> = (0..steps)
+        .map(|_| DVector::from_fn(du, |_, _| rng.random_range(-1.0..1.0)))
+        .collect();
+    let (mut x, mut mu) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        for t in 0..steps {
+            let xt = DVector::from_fn(dx, |_, _| rng.random_range(-1.0..1.0));
+            let m = &gains[t] * &xt + &biases[t];
+            x.extend(xt.iter());
+            mu.extend(m.iter());
+        }
+    }
+    let samples = PolicySamples {
+        dx,
+        du,
+        steps,
+        x: &x,
+        mu: &mu,
+    };
+    let var = [0.3, 0.05];
+    let lin = linearize_policy(&samples, &var, None, 0.0, &Shape::unbounded(dx, du)).unwrap();
+    for t in 0..steps {
+        let k = lin.gain_matrix(t);
+        assert!(
+            (&k - &gains[t]).abs().max() < 1e-9,
+            "t {t}: {k} vs {}",
+            gains[t]
+        );
+        let b = lin.affine_bias(t).unwrap();
+        assert!((&b - &biases[t]).abs().max() < 1e-9);
+        // The conditional covariance is ~0: Σ̄ is the network's own variance.
+        let cov = lin.covariance_matrix(t);
+        let expected = DMatrix::from_diagonal(&DVector::from_column_slice(&var));
+        assert!((&cov - &expected).abs().max() < 1e-9, "{cov}");
+    }
+    // With the mixture prior, over a time-invariant policy (so that the mixture of every
+    // step's points holds the same relation): the gains stay, nearly (the prior counts as
+    // about one more point).
+    let (mut x2, mut mu2) = (Vec::new(), Vec::new());
+    for _ in 0..n {
+        for _ in 0..steps {
+            let xt = DVector::from_fn(dx, |_, _| rng.random_range(-1.0..1.0));
+            let m = &gains[0] * &xt + &biases[0];
+            x2.extend(xt.iter());
+            mu2.extend(m.iter());
+        }
+    }
+    let invariant = PolicySamples {
+        x: &x2,
+        mu: &mu2,
+        ..samples
+    };
+    let mut prior = apprentice::control::dynamics::MixturePrior::new(
+        apprentice::control::dynamics::GmmSettings::default(),
+        0,
+    )
+    .unwrap();
+    let lin = linearize_policy(
+        &invariant,
+        &var,
+        Some(&mut prior),
+        1e-9,
+        &Shape::unbounded(dx, du),
+    )
+    .unwrap();
+    assert_eq!(prior.clusters(), 2);
+    for t in 0..steps {
+        let err = (lin.gain_matrix(t) - &gains[0]).abs().max();
+        assert!(err < 1e-2, "t {t}: {err}");
+    }
+    // Too few samples, and mismatched arrays, are errors.
+    let one = PolicySamples {
+        x: &x[..steps * dx],
+        mu: &mu[..steps * du],
+        ..samples
+    };
+    assert!(linearize_policy(&one, &var, None, 0.0, &Shape::unbounded(dx, du)).is_err());
+    assert!(linearize_policy(&samples, &[0.1], None, 0.0, &Shape::unbounded(dx, du)).is_err());
+}
+
+#[test]
+fn a_held_out_position_resets_the_task_there() {
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let peg = Peg::new(PegKind::Planar, model).unwrap();
+    let mut at = AtParams::new(
+        peg.clone(),
+        vec![vec![0.0, 0.0, 0.0], vec![0.025, 0.0, 0.0]],
+    )
+    .unwrap();
+    assert_eq!(at.conditions(), 2);
+    let mut data = Data::new(peg.model()).unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+    at.reset(1, &mut rng, &mut data).unwrap();
+    assert_eq!(at.task.offset(), [0.025, 0.0, 0.0]);
+    at.reset(0, &mut rng, &mut data).unwrap();
+    assert_eq!(at.task.offset(), [0.0, 0.0, 0.0]);
+    assert!(at.reset(2, &mut rng, &mut data).is_err());
+    // Positions the task refuses, and none at all, are errors.
+    assert!(AtParams::new(peg.clone(), vec![vec![f64::NAN, 0.0, 0.0]]).is_err());
+    assert!(AtParams::new(peg.clone(), vec![vec![0.0]]).is_err());
+    assert!(AtParams::new(peg, vec![]).is_err());
+}
+
+#[test]
+fn the_settings_come_from_the_task_file_and_refuse_bad_values_by_name() {
+    let peg2d = MdgpsSettings::for_task("peg2d");
+    assert_eq!(peg2d.heldout.len(), 9);
+    assert_eq!(MdgpsSettings::for_task("peg3d").heldout.len(), 9);
+    assert!(MdgpsSettings::for_task("cartpole").heldout.is_empty());
+    for (bad, name) in [
+        (
+            MdgpsSettings {
+                batch_size: 0,
+                ..peg2d.clone()
+            },
+            "mdgps.batch_size",
+        ),
+        (
+            MdgpsSettings {
+                min_step_mult: 4.0,
+                ..peg2d.clone()
+            },
+            "mdgps.max_step_mult",
+        ),
+        (
+            MdgpsSettings {
+                heldout: vec![vec![f64::NAN]],
+                ..peg2d.clone()
+            },
+            "mdgps.heldout[0]",
+        ),
+        (
+            MdgpsSettings {
+                hidden: vec![],
+                ..peg2d.clone()
+            },
+            "mdgps.hidden",
+        ),
+    ] {
+        let e = bad.check().unwrap_err().to_string();
+        assert!(e.contains(name), "{e}");
+    }
+}
+
+#[test]
+fn a_short_run_gives_the_same_numbers_on_one_thread_and_on_two() {
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let task = Peg::new(PegKind::Planar, model).unwrap();
+    let gps = GpsSettings::for_task("peg2d");
+    let settings = MdgpsSettings {
+        iterations: 2,
+        sstep_iterations: 300,
+        eval_episodes: 2,
+        heldout: vec![vec![0.0, 0.0, 0.0]],
+        ..MdgpsSettings::for_task("peg2d")
+    };
+    let run_on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| train(&task, &gps, &settings, 3, |_| ControlFlow::Continue(())).unwrap())
+    };
+    let (one, two) = (run_on(1), run_on(2));
+    assert_eq!(one.policy.params, two.policy.params);
+    assert_eq!(one.controllers, two.controllers);
+    assert_eq!(one.history.len(), 2);
+    for (a, b) in one.history.iter().zip(&two.history) {
+        let strip = |it: &apprentice::learn::gps::mdgps::MdgpsIteration| {
+            let mut v = serde_json::to_value(it).unwrap();
+            v.as_object_mut().unwrap().remove("seconds");
+            v
+        };
+        assert_eq!(strip(a), strip(b));
+    }
+    // Four conditions of 5 samples an iteration; the S-step saw all of their steps.
+    let last = one.history.last().unwrap();
+    assert_eq!(last.samples, 40);
+    assert_eq!(last.sstep.points, 4 * 5 * task.horizon());
+    assert!(one.history[0].catch_up.is_some() && last.catch_up.is_none());
+    // The C-step moved each controller toward the network within its bound.
+    for c in &last.conditions {
+        assert!(c.kl > 0.0 && c.kl.is_finite(), "{c:?}");
+    }
+    // The network sees what the task observes.
+    assert_eq!(one.policy.obs_dim(), task.obs_dim());
+}
