@@ -210,3 +210,34 @@ fn bad_input_is_an_error_naming_it() {
     .unwrap_err();
     assert!(e.to_string().contains("max_clusters 1"), "{e}");
 }
+
+#[test]
+fn a_mixture_whose_covariance_overflows_is_an_error_not_an_endless_loop() {
+    // Points of magnitude 1e200: their moments overflow to infinity, which no diagonal
+    // jitter makes positive definite (the factorization used to add jitter forever).
+    use apprentice::control::dynamics::MixturePrior;
+    let points: Vec<nalgebra::DVector<f64>> = (0..100)
+        .map(|i| nalgebra::DVector::from_row_slice(&[1e200 * (i % 7) as f64, -1e200, i as f64]))
+        .collect();
+    let mut prior = MixturePrior::new(GmmSettings::default(), 0).unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(prior.fit(&points));
+    });
+    let result = rx
+        .recv_timeout(std::time::Duration::from_secs(60))
+        .expect("the fit ends");
+    match result {
+        Err(DynamicsError::NonFinite { what, .. }) => {
+            assert!(what.contains("covariance"), "{what}")
+        }
+        other => panic!("{other:?}"),
+    }
+    // Ordinary points still fit.
+    let points: Vec<nalgebra::DVector<f64>> = (0..100)
+        .map(|i| nalgebra::DVector::from_row_slice(&[(i % 7) as f64, (i % 3) as f64, i as f64]))
+        .collect();
+    let mut prior = MixturePrior::new(GmmSettings::default(), 0).unwrap();
+    prior.fit(&points).unwrap();
+    assert_eq!(prior.clusters(), 2);
+}

@@ -428,3 +428,34 @@ fn bench_gps_runs_both_thread_counts_and_prints_its_ratio_last() {
     .unwrap_err();
     assert!(e.to_string().contains("peg3d"), "lists the tasks: {e}");
 }
+
+/// GPS's samples record the controls the policy commanded, the variable its controllers
+/// output and the LQG step moves: the dynamics are fitted and the cost quadratized on them.
+/// (They used to record the clamped controls, which differ wherever an actuator saturates.)
+#[test]
+fn gps_samples_record_the_commanded_controls_beyond_the_actuator_ranges() {
+    use apprentice::env::EpisodeOptions;
+    use apprentice::learn::gps::{OpenLoop, Sampler};
+    use apprentice::task::{PlanningTask, Task};
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let peg = Peg::new(PegKind::Planar, model).unwrap();
+    let problem = peg.problem().unwrap();
+    let nu = peg.model().nu();
+    let (lo, hi) = peg.model().ctrl_ranges()[0].expect("peg2d's motors are limited");
+    // Twice the upper bound on the first motor, at every step.
+    let mut plan = vec![0.0; problem.horizon * nu];
+    for t in 0..problem.horizon {
+        plan[t * nu] = 2.0 * hi.max(-lo);
+    }
+    let plans = vec![plan.clone()];
+    let mut sampler = Sampler::new(&peg, 1).unwrap();
+    let (rollout, _) = sampler
+        .run(&problem, 0, EpisodeOptions::new(1), |_| {
+            Ok(OpenLoop::new(&plans, 0))
+        })
+        .unwrap()
+        .pop()
+        .unwrap();
+    assert_eq!(rollout.ctrls, plan);
+    assert_eq!(rollout.observations.len(), problem.horizon * peg.obs_dim());
+}

@@ -428,3 +428,30 @@ fn the_limit_penalty_pulls_mean_actions_back_into_their_range() {
         Err(LqgKlError::Dimension(_))
     ));
 }
+
+#[test]
+fn a_reference_whose_covariance_is_not_positive_definite_is_refused_by_name() {
+    // Before: the backward pass replaced its precision by 1e12·I and stepped, while the KL
+    // divergence to it was infinite, so the step's KL and its penalty disagreed.
+    let (d, c) = (dynamics(), cost());
+    let mut covs = vec![DMatrix::from_row_slice(1, 1, &[1.0]); STEPS];
+    covs[4] = DMatrix::from_row_slice(1, 1, &[-0.5]);
+    let bad = LinearGaussianController::affine(
+        &Shape::unbounded(2, 1),
+        &vec![DMatrix::zeros(1, 2); STEPS],
+        &vec![DVector::zeros(1); STEPS],
+        &covs,
+    )
+    .unwrap();
+    for result in [
+        step(&d, &c, &bad, &LqgKlSettings::default()).map(|o| o.controller),
+        backward(&d, &c, &bad, 1.0).map(|(k, _)| k),
+    ] {
+        match result {
+            Err(LqgKlError::NotPositiveDefinite { step: 4, what }) => {
+                assert!(what.contains("reference"), "{what}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

@@ -31,7 +31,9 @@ use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
 use crate::sim::{Model, State};
 use crate::task::registry::FromAny;
-use crate::task::{PlanningTask, ResetNoise, plan_with_progress};
+use crate::task::{
+    Observation, PlanningTask, PlanningTaskSettings, ResetNoise, plan_with_progress,
+};
 
 /// Flags of the planning subcommands that select the task's condition and size the plan.
 #[derive(Args, Debug, Clone, Default)]
@@ -47,6 +49,11 @@ pub struct PlanArgs {
     /// Maximum iLQG iterations; overrides `[ilqg] max_iterations`.
     #[arg(long)]
     pub iterations: Option<usize>,
+    /// The learners see joint angles and velocities only (the pegs: the hole's position is
+    /// left out of the observation, so a policy must find it by touch); overrides `[task]
+    /// observation = "blind"` (default full). Planners always see the full state.
+    #[arg(long)]
+    pub blind: bool,
     /// MPC's planner (`mpc` and the MPC expert): iLQG, warm-started from the offline plan, or
     /// predictive sampling (derivative-free, from scratch); overrides `[mpc] planner`
     /// (default ilqg).
@@ -196,6 +203,8 @@ pub struct Cli {
 pub struct PlanningConfig {
     /// What the flags set.
     pub run: RunSettings,
+    /// What the learners observe.
+    pub task: PlanningTaskSettings,
     /// The start-state noise of the learning commands' episodes.
     pub reset: ResetNoise,
     /// iLQG settings of offline planning (the plans of `plan`, `mpc` and the experts).
@@ -220,6 +229,7 @@ impl Default for PlanningConfig {
     fn default() -> Self {
         PlanningConfig {
             run: RunSettings::default(),
+            task: PlanningTaskSettings::default(),
             reset: ResetNoise::default(),
             ilqg: IlqgSettings::default(),
             mpc: MpcSettings::default(),
@@ -268,6 +278,9 @@ impl PlanningConfig {
         }
         if let Some(k) = p.planner {
             self.mpc.planner = k;
+        }
+        if p.blind {
+            self.task.observation = Observation::Blind;
         }
         match command {
             Command::Mpc {
@@ -398,6 +411,7 @@ pub fn run<T: PlanningTask + FromAny>(
         task.set_horizon(config.run.horizon);
     }
     task.set_reset_noise(config.reset)?;
+    task.set_observation(config.task.observation)?;
     let cmd = command.name();
     let run = RunDir::create(common.out.as_deref(), name, cmd)?;
     super::write_run_config(&run, &config, cmd, common.overwrite)?;

@@ -27,7 +27,7 @@ pub mod swimmer;
 pub mod walker;
 
 pub use environment::{AtParams, OneCondition, StepEval, Task, TaskError};
-pub use planning::ResetNoise;
+pub use planning::{Observation, PlanningTaskSettings, ResetNoise};
 
 use crate::control::cost::{Residual, Term};
 use crate::control::problem::{Problem, ProblemError};
@@ -86,6 +86,20 @@ pub trait PlanningTask: Task {
     /// Sets the start-state noise. Errors: [`TaskError::Setting`] for a negative or
     /// non-finite deviation (nothing changes then).
     fn set_reset_noise(&mut self, noise: ResetNoise) -> Result<(), TaskError>;
+    /// Sets what the observation holds ([`Observation`]; [`Task::obs_dim`] follows).
+    /// Errors: [`TaskError::Setting`] for a kind the task does not have (the default: only
+    /// `full`).
+    fn set_observation(&mut self, observation: Observation) -> Result<(), TaskError> {
+        match observation {
+            Observation::Full => Ok(()),
+            other => Err(TaskError::Setting {
+                task: self.name(),
+                setting: "task.observation",
+                value: other.name().to_string(),
+                expected: "is not one of this task's (it observes its full state: `full`)",
+            }),
+        }
+    }
     /// Whether the final state of an episode counts as success.
     fn success(&self, final_state: &State) -> bool;
     /// Named scalar measures of the final state, for reports (distances, angles …).

@@ -52,6 +52,7 @@ pub struct Peg {
     peg_length: f64,
     offset: [f64; 3],
     condition: usize,
+    observation: super::Observation,
     reset_noise: ResetNoise,
     targets: [f64; 6],
     floor_targets: [f64; 6],
@@ -113,6 +114,7 @@ impl Peg {
             peg_length,
             offset: [0.0; 3],
             condition: 0,
+            observation: super::Observation::Full,
             reset_noise: ResetNoise::for_task(kind.name()),
             targets: [0.0; 6],
             floor_targets: [0.0; 6],
@@ -268,14 +270,22 @@ impl Task for Peg {
         Ok(self.set_offset(offset)?)
     }
     fn obs_dim(&self) -> usize {
-        self.model.nq() + self.model.nv() + 6
+        let hole = match self.observation {
+            super::Observation::Full => 6,
+            super::Observation::Blind => 0,
+        };
+        self.model.nq() + self.model.nv() + hole
     }
-    /// `qpos`, `qvel`, then the peg bottom and top relative to their targets at the hole floor
-    /// (m, world): what tells a policy where the hole is (GPS's end-effector points).
+    /// `qpos`, `qvel`, then (unless blind) the peg bottom and top relative to their targets
+    /// at the hole floor (m, world): what tells a policy where the hole is (GPS's
+    /// end-effector points).
     fn observe(&self, data: &Data, obs: &mut [f64]) {
         let (nq, nv) = (self.model.nq(), self.model.nv());
         obs[..nq].copy_from_slice(data.qpos());
         obs[nq..nq + nv].copy_from_slice(data.qvel());
+        if self.observation == super::Observation::Blind {
+            return;
+        }
         let sites = data.site_xpos();
         for (k, site) in [self.bottom, self.top].into_iter().enumerate() {
             for i in 0..3 {
@@ -297,6 +307,10 @@ impl PlanningTask for Peg {
     }
     fn condition(&self) -> usize {
         self.condition
+    }
+    fn set_observation(&mut self, observation: super::Observation) -> Result<(), TaskError> {
+        self.observation = observation;
+        Ok(())
     }
     fn set_condition(&mut self, condition: usize) -> Result<(), TaskError> {
         super::environment::check_condition(self, condition)?;

@@ -11,6 +11,38 @@ use super::environment::{StepEval, Task, TaskError, check_condition};
 use crate::control::cost::{Residual, Terms};
 use crate::sim::Data;
 
+/// What a planning task's observation holds (`[task] observation`): everything the task
+/// observes, or (`blind`) the joint angles and velocities only — the peg tasks' "search for an
+/// unknown slot" of guided policy search, where the hole's position is left out and the
+/// policy must find it by touch. Planners always see the full state.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Observation {
+    /// The task's whole observation. The default.
+    #[default]
+    Full,
+    /// `qpos` and `qvel` only (the tasks that have more: the pegs).
+    Blind,
+}
+
+impl Observation {
+    /// The name in configs and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Observation::Full => "full",
+            Observation::Blind => "blind",
+        }
+    }
+}
+
+/// The `[task]` table of the planning binaries: what the learners observe.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlanningTaskSettings {
+    /// The observation. Default `full`.
+    pub observation: Observation,
+}
+
 /// Gaussian noise added to a condition's start state at reset.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -112,14 +112,35 @@ fn log_sum_exp(v: &[f64]) -> f64 {
     max + v.iter().map(|x| (x - max).exp()).sum::<f64>().ln()
 }
 
-/// The Cholesky factor of `cov`, adding to its diagonal until it is positive definite.
-fn factor(mut cov: DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>, f64) {
+/// A cluster's covariance with its Cholesky factor and log-determinant.
+type Factored = (DMatrix<f64>, DMatrix<f64>, f64);
+
+/// The Cholesky factor of `cov`, adding to its diagonal (1e-9, then ten times more each time)
+/// until it is positive definite, at most until the jitter exceeds the matrix's largest entry
+/// times its size (a finite symmetric matrix is positive definite by then).
+///
+/// Errors: [`DynamicsError::NonFinite`] for a covariance with a NaN or an infinity (points so
+/// large that their moments overflow), which no jitter repairs — it used to loop forever.
+fn factor(mut cov: DMatrix<f64>) -> Result<Factored, DynamicsError> {
+    if let Some(index) = cov.iter().position(|v| !v.is_finite()) {
+        return Err(DynamicsError::NonFinite {
+            what: "a mixture cluster's covariance (the points' moments overflow)",
+            index,
+        });
+    }
+    let bound = cov.amax().max(1.0) * cov.nrows().max(1) as f64 * 10.0;
     let mut jitter = 1e-9;
     loop {
         if let Some(c) = cov.clone().cholesky() {
             let l = c.l();
             let log_det = 2.0 * l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
-            return (cov, l, log_det);
+            return Ok((cov, l, log_det));
+        }
+        if jitter > bound {
+            return Err(DynamicsError::NonFinite {
+                what: "a mixture cluster's covariance (not symmetric positive semi-definite)",
+                index: 0,
+            });
         }
         for i in 0..cov.nrows() {
             cov[(i, i)] += jitter;
@@ -144,7 +165,11 @@ fn moments(points: &DMatrix<f64>, weights: &[f64]) -> (DVector<f64>, DMatrix<f64
 }
 
 impl Gmm {
-    fn from_parts(weights: Vec<f64>, means: Vec<DVector<f64>>, covs: Vec<DMatrix<f64>>) -> Gmm {
+    fn from_parts(
+        weights: Vec<f64>,
+        means: Vec<DVector<f64>>,
+        covs: Vec<DMatrix<f64>>,
+    ) -> Result<Gmm, DynamicsError> {
         let mut gmm = Gmm {
             log_weights: weights.iter().map(|w| w.max(1e-300).ln()).collect(),
             means,
@@ -152,13 +177,13 @@ impl Gmm {
             lowers: Vec::new(),
             log_dets: Vec::new(),
         };
-        let factored: Vec<_> = covs.into_par_iter().map(factor).collect();
+        let factored: Vec<_> = covs.into_par_iter().map(factor).collect::<Result<_, _>>()?;
         for (cov, l, log_det) in factored {
             gmm.covs.push(cov);
             gmm.lowers.push(l);
             gmm.log_dets.push(log_det);
         }
-        gmm
+        Ok(gmm)
     }
 
     fn clusters(&self) -> usize {
@@ -232,7 +257,7 @@ impl Gmm {
         init: Option<Gmm>,
         iterations: usize,
         rng: &mut impl Rng,
-    ) -> Gmm {
+    ) -> Result<Gmm, DynamicsError> {
         let (d, n) = points.shape();
         let (data_mean, data_cov) = moments(points, &vec![1.0; n]);
         let mut gmm = match init {
@@ -250,7 +275,7 @@ impl Gmm {
                         }
                     })
                     .collect();
-                Gmm::from_parts(vec![1.0 / k as f64; k], means, vec![base; k])
+                Gmm::from_parts(vec![1.0 / k as f64; k], means, vec![base; k])?
             }
         };
         let mut previous = f64::NEG_INFINITY;
@@ -289,9 +314,9 @@ impl Gmm {
             }
             let total: f64 = weights.iter().sum();
             let weights = weights.iter().map(|w| w / total).collect();
-            gmm = Gmm::from_parts(weights, means, covs);
+            gmm = Gmm::from_parts(weights, means, covs)?;
         }
-        gmm
+        Ok(gmm)
     }
 }
 
@@ -368,7 +393,7 @@ impl MixturePrior {
             previous,
             self.settings.em_iterations,
             &mut self.rng,
-        ));
+        )?);
         Ok(())
     }
 

@@ -51,10 +51,11 @@ impl Relative {
             let cw = (&cw + cw.transpose()) * 0.5;
             let lw = tm.transpose() * (c * &s + &cost.gradient[t]);
             let p = match reference {
+                // `check` refused a reference whose Σ is not positive definite.
                 Some(r) => r.cov[t]
                     .clone()
                     .cholesky()
-                    .map_or_else(|| DMatrix::identity(du, du) * 1e12, |c| c.inverse()),
+                    .map_or_else(|| DMatrix::zeros(du, du), |c| c.inverse()),
                 None => DMatrix::zeros(du, du),
             };
             out.cost.push((cw, lw, p));
@@ -171,6 +172,18 @@ pub(super) fn check(
         && reference.gain.iter().all(|k| k.shape() == (du, dx))
         && cost.hessian.iter().all(|c| c.shape() == (dx + du, dx + du));
     if fits && steps > 0 {
+        // A reference Σ that is not positive definite has no KL (the divergence is infinite)
+        // and no penalty: refused, rather than replaced by a stand-in precision.
+        if let Some(step) = reference
+            .cov
+            .iter()
+            .position(|c| c.iter().any(|v| !v.is_finite()) || c.clone().cholesky().is_none())
+        {
+            return Err(LqgKlError::NotPositiveDefinite {
+                what: "the reference controller's Σ",
+                step,
+            });
+        }
         Ok(())
     } else {
         Err(LqgKlError::Dimension(format!(

@@ -4,7 +4,7 @@
 //!
 //! 1. sample N trajectories with the controller (a [`LinearGaussianPolicy`] on [`Sampler`]:
 //!    the one runner, in parallel), exploration noise smoothed in time (`tvlg::smooth_noise`,
-//!    σ in steps), controls clamped to the actuator ranges;
+//!    σ in steps), the controls recorded as commanded (the simulator clamps them);
 //! 2. fit the dynamics (`control::dynamics::fit`), under the GMM prior over the last
 //!    trajectories when one is used;
 //! 3. quadratize the task's cost around the samples (`lqg_kl::quadratize_samples`);
@@ -149,6 +149,62 @@ fn step_or_keep(
     }
 }
 
+/// One iteration's quadratic cost: the task's cost quadratized at the samples (`plain`), and
+/// the same with the actuator-limit penalty at the sampling controller's active set
+/// (`penalized`, what the LQG step minimizes).
+#[derive(Debug, Clone)]
+pub(crate) struct IterationCost {
+    pub(crate) plain: lqg_kl::QuadraticCost,
+    pub(crate) penalized: lqg_kl::QuadraticCost,
+    /// (Step, actuator) pairs the penalty covers.
+    pub(crate) penalized_pairs: usize,
+}
+
+impl IterationCost {
+    /// `plain` with the limit penalty of `weight` where `controller`'s mean action under
+    /// `fitted` leaves `ranges`.
+    ///
+    /// Errors: [`lqg_kl::add_limit_penalty`]'s.
+    pub(crate) fn new(
+        plain: lqg_kl::QuadraticCost,
+        controller: &LinearGaussianController,
+        fitted: &dynamics::LinearGaussianDynamics,
+        ranges: &[Option<(f64, f64)>],
+        weight: f64,
+    ) -> Result<IterationCost, lqg_kl::LqgKlError> {
+        let mut penalized = plain.clone();
+        let penalized_pairs =
+            lqg_kl::add_limit_penalty(&mut penalized, controller, fitted, ranges, weight)?;
+        Ok(IterationCost {
+            plain,
+            penalized,
+            penalized_pairs,
+        })
+    }
+}
+
+/// The step-size rule's (predicted, actual) improvements, Laplace estimates on the task's own
+/// cost (`plain`: the limit penalty is left out, because its active set is each iteration's
+/// own, and two penalties would make the two estimates measure different objectives):
+/// `before = Ĵ_old(baseline)`, `predicted = before − Ĵ_old(stepped)`,
+/// `actual = before − Ĵ_new(now)`. Trajectory GPS: baseline = the previous controller,
+/// stepped = now = the controller its step made; MDGPS: baseline = the previous
+/// linearization of the network, stepped = the controller, now = the new linearization.
+///
+/// Errors: [`lqg_kl::expected_cost`]'s.
+pub(crate) fn improvements(
+    old: (&dynamics::LinearGaussianDynamics, &IterationCost),
+    baseline: &LinearGaussianController,
+    stepped: &LinearGaussianController,
+    new: (&dynamics::LinearGaussianDynamics, &IterationCost),
+    now: &LinearGaussianController,
+) -> Result<(f64, f64), lqg_kl::LqgKlError> {
+    let before = expected_cost(baseline, old.0, &old.1.plain)?;
+    let predicted = before - expected_cost(stepped, old.0, &old.1.plain)?;
+    let actual = before - expected_cost(now, new.0, &new.1.plain)?;
+    Ok((predicted, actual))
+}
+
 /// iLQG's plan of `task` from its start state with the task's own iLQG settings (the
 /// demonstration of `init = "plan"`, `"mpc"` and `"track"`), its error as a [`LearnError`].
 pub(crate) fn plan_task<T: PlanningTask>(task: &T) -> Result<crate::task::Plan, LearnError> {
@@ -245,7 +301,7 @@ pub fn train<T: PlanningTask>(
     // The last iteration's fit, and its cost and controller when it stepped (the step-size
     // rule checks that step's prediction).
     let mut last_fit: Option<dynamics::LinearGaussianDynamics> = None;
-    let mut previous: Option<(lqg_kl::QuadraticCost, LinearGaussianController)> = None;
+    let mut previous: Option<(IterationCost, LinearGaussianController)> = None;
     let mut history = Vec::new();
     let mut stopped = false;
     let mut previous_stage = 0;
@@ -300,14 +356,14 @@ pub fn train<T: PlanningTask>(
         let fitted = dynamics::fit(&samples, prior.as_ref(), &settings.fit)?;
         lap(&mut timing.fit);
         // 3. Cost.
-        let mut cost = quadratize_samples(problem, fd, &states, &ctrls)?;
-        let penalized = lqg_kl::add_limit_penalty(
-            &mut cost,
+        let cost = IterationCost::new(
+            quadratize_samples(problem, fd, &states, &ctrls)?,
             &controller,
             &fitted,
             &ranges,
             settings.limit_penalty,
         )?;
+        let penalized = cost.penalized_pairs;
         lap(&mut timing.cost);
         // 4. Step size.
         let mut step_error = None;
@@ -316,9 +372,13 @@ pub fn train<T: PlanningTask>(
         if let (Some(old_fit), Some((old_cost, old_controller)), true) =
             (&last_fit, &previous, stage == previous_stage)
         {
-            let before = expected_cost(old_controller, old_fit, old_cost)?;
-            let predicted = before - expected_cost(&controller, old_fit, old_cost)?;
-            let actual = before - expected_cost(&controller, &fitted, &cost)?;
+            let (predicted, actual) = improvements(
+                (old_fit, old_cost),
+                old_controller,
+                &controller,
+                (&fitted, &cost),
+                &controller,
+            )?;
             improvement = Some((predicted, actual));
             step_mult = lqg_kl::step_multiplier(
                 step_mult,
@@ -332,7 +392,7 @@ pub fn train<T: PlanningTask>(
         // the step).
         let (outcome, failed) = step_or_keep(
             &fitted,
-            &cost,
+            &cost.penalized,
             &controller,
             &LqgKlSettings {
                 kl_target: settings.kl_step * step_mult * steps as f64,
@@ -367,8 +427,8 @@ pub fn train<T: PlanningTask>(
             samples: (iteration + 1) * n,
             predicted_improvement: improvement.map(|(p, _)| p),
             actual_improvement: improvement.map(|(_, a)| a),
-            expected_cost_after: expected_cost(&outcome.controller, &fitted, &cost)?,
-            expected_cost_before: expected_cost(&controller, &fitted, &cost)?,
+            expected_cost_after: expected_cost(&outcome.controller, &fitted, &cost.penalized)?,
+            expected_cost_before: expected_cost(&controller, &fitted, &cost.penalized)?,
             mean_cost: total_cost / n as f64,
             kl: outcome.kl,
             eta,
@@ -469,6 +529,56 @@ mod tests {
             step_or_keep(&d, &short, &reference, &settings),
             Err(lqg_kl::LqgKlError::Dimension(_))
         ));
+    }
+
+    #[test]
+    fn the_step_size_rule_measures_both_improvements_on_the_task_cost_alone() {
+        // The limit penalty's active set is each iteration's own: with it inside the Laplace
+        // estimates, the predicted improvement (under the old penalty) and the actual one
+        // (under the new) measured different objectives.
+        let (d, _) = problem(1.0);
+        let shape = crate::control::tvlg::Shape::unbounded(1, 1);
+        let affine = |gain: f64, bias: f64| {
+            LinearGaussianController::affine(
+                &shape,
+                &vec![DMatrix::from_element(1, 1, gain); 5],
+                &vec![DVector::from_element(1, bias); 5],
+                &vec![DMatrix::identity(1, 1) * 0.1; 5],
+            )
+            .unwrap()
+        };
+        let (old, new) = (affine(0.0, 0.0), affine(-0.5, 2.0));
+        let plain = lqg_kl::QuadraticCost {
+            hessian: vec![DMatrix::identity(2, 2); 5],
+            gradient: vec![DVector::zeros(2); 5],
+            constant: vec![0.0; 5],
+        };
+        let ranges = [Some((-1.0, 1.0))];
+        let with = |weight: f64, c: &LinearGaussianController| {
+            IterationCost::new(plain.clone(), c, &d, &ranges, weight).unwrap()
+        };
+        // The old controller stays in range, the new one leaves it: the active sets differ.
+        assert_eq!(with(100.0, &old).penalized_pairs, 0);
+        assert!(with(100.0, &new).penalized_pairs > 0);
+        let a = improvements(
+            (&d, &with(0.0, &old)),
+            &old,
+            &new,
+            (&d, &with(0.0, &new)),
+            &new,
+        )
+        .unwrap();
+        let b = improvements(
+            (&d, &with(100.0, &old)),
+            &old,
+            &new,
+            (&d, &with(100.0, &new)),
+            &new,
+        )
+        .unwrap();
+        assert_eq!(a, b);
+        // Under the same fit, both are the same number.
+        assert_eq!(a.0, a.1);
     }
 
     #[test]

@@ -1,9 +1,9 @@
 //! GPS's trajectories on the one runner: [`Sampler`] runs a policy's episodes of a planning
 //! task through [`VecEnv`] (one environment per worker, whole episodes per worker) in the
 //! task's current condition from its start state (no reset noise), and a hook records what
-//! guided policy search needs of each: the state before every control, the control applied
-//! (clamped to the actuator ranges, as the simulator applies it),
-//! and the planning cost in GPS's convention — the running cost of (x_t, u_t) at every step,
+//! guided policy search needs of each: the state before every control, the control the
+//! policy commanded (the simulator clamps it to the actuator ranges as it applies it), the
+//! observation, and the planning cost in GPS's convention — the running cost of (x_t, u_t) at every step,
 //! read after a forward pass with u_t set (where iLQG reads it; the solver's warm start put
 //! back after it, so the trajectory is the runner's own), and the terminal cost at the
 //! last state before the last control (the samples hold no state after it). Episode i of a
@@ -31,7 +31,11 @@ pub struct Rollout {
     /// The planning cost: running cost at every step, the terminal cost at the last state
     /// before the last control.
     pub cost: f64,
-    /// The controls applied (T × nu, clamped to the actuator ranges).
+    /// The controls the policy commanded (T × nu; the simulator clamps them to the actuator
+    /// ranges as it applies them). GPS fits its dynamics and quadratizes its cost on these,
+    /// the variable its controllers output (cbfinn/gps records the commanded action too);
+    /// fitting on the clamped controls while the LQG step moves the unclamped mean made the
+    /// two describe different inputs wherever an actuator saturates.
     pub ctrls: Vec<f64>,
     /// The state before each control (T), with that control set.
     pub states: Vec<State>,
@@ -114,8 +118,6 @@ impl<T: PlanningTask> Sampler<T> {
             make_policy,
             |_| CostHook {
                 problem,
-                ranges: problem.model.ctrl_ranges(),
-                clamped: vec![0.0; problem.model.nu()],
                 warmstart: Vec::with_capacity(problem.model.nv()),
                 first,
                 obs_dim,
@@ -149,10 +151,6 @@ impl<T: PlanningTask> Sampler<T> {
 /// The hook of [`Sampler::run`]: one per worker, its rollout in progress.
 struct CostHook<'a, 'm, R: Residual, RT: Residual> {
     problem: &'a Problem<'m, R, RT>,
-    /// The actuators' control ranges (`None`: unbounded).
-    ranges: Vec<Option<(f64, f64)>>,
-    /// The step's control clamped to them (what the simulator applies).
-    clamped: Vec<f64>,
     /// The solver's warm start before the hook's forward pass.
     warmstart: Vec<f64>,
     first: usize,
@@ -198,17 +196,13 @@ impl<R: Residual, RT: Residual> EpisodeHook for CostHook<'_, '_, R, RT> {
         let Some((_, Some(rollout))) = self.current.as_mut() else {
             return;
         };
-        for ((c, &a), range) in self.clamped.iter_mut().zip(action).zip(&self.ranges) {
-            *c = range.map_or(a, |(lo, hi)| a.clamp(lo, hi));
-        }
-        let clamped = &self.clamped;
         // The forward pass saves its accelerations as the solver's next warm start: put the
         // step's own back, so that the trajectory is the one the runner has without this hook
         // (and the cost is read exactly where the step's forward dynamics will read it).
         self.warmstart.clear();
         self.warmstart.extend_from_slice(data.qacc_warmstart());
         if data
-            .set_ctrl(clamped)
+            .set_ctrl(action)
             .and_then(|()| data.forward(model))
             .is_err()
         {
@@ -224,7 +218,7 @@ impl<R: Residual, RT: Residual> EpisodeHook for CostHook<'_, '_, R, RT> {
         }
         data.qacc_warmstart_mut().copy_from_slice(&self.warmstart);
         rollout.states.push(data.state());
-        rollout.ctrls.extend_from_slice(clamped);
+        rollout.ctrls.extend_from_slice(action);
     }
 
     fn end(&mut self, _steps: usize, _model: &Model, data: &Data) {

@@ -36,7 +36,7 @@ use std::ops::ControlFlow;
 
 use rand::SeedableRng;
 
-use super::{GpsSettings, Sampler, init, step_or_keep, task_problem};
+use super::{GpsSettings, IterationCost, Sampler, improvements, init, step_or_keep, task_problem};
 use crate::control::dynamics::{self, DynamicsPrior, MixturePrior, Samples};
 use crate::control::lqg_kl::{self, LqgKlSettings, LqgKlStatus, expected_cost, quadratize_samples};
 use crate::control::tvlg::LinearGaussianController;
@@ -121,7 +121,7 @@ struct Condition<T: PlanningTask> {
     /// The last iteration's fit, cost and linearization (the step-size rule checks them).
     previous: Option<(
         dynamics::LinearGaussianDynamics,
-        lqg_kl::QuadraticCost,
+        IterationCost,
         LinearGaussianController,
     )>,
 }
@@ -279,9 +279,8 @@ pub fn train<T: PlanningTask>(
             let fitted = dynamics::fit(&samples_of(m), prior.as_ref(), &gps.fit)?;
             let states: Vec<_> = drawn[m].iter().map(|r| r.states.clone()).collect();
             let ctrls: Vec<_> = drawn[m].iter().map(|r| r.ctrls.clone()).collect();
-            let mut cost = quadratize_samples(&problems[m], fd, &states, &ctrls)?;
-            lqg_kl::add_limit_penalty(
-                &mut cost,
+            let cost = IterationCost::new(
+                quadratize_samples(&problems[m], fd, &states, &ctrls)?,
                 &c.controller,
                 &fitted,
                 &ranges,
@@ -346,9 +345,15 @@ pub fn train<T: PlanningTask>(
             let (mut predicted, mut actual) = (0.0, 0.0);
             for (m, c) in conditions.iter().enumerate() {
                 let (old_fit, old_cost, old_lin) = c.previous.as_ref().expect("checked");
-                let before = expected_cost(old_lin, old_fit, old_cost)?;
-                predicted += before - expected_cost(&c.controller, old_fit, old_cost)?;
-                actual += before - expected_cost(&linearizations[m], &fits[m], &costs[m])?;
+                let (p, a) = improvements(
+                    (old_fit, old_cost),
+                    old_lin,
+                    &c.controller,
+                    (&fits[m], &costs[m]),
+                    &linearizations[m],
+                )?;
+                predicted += p;
+                actual += a;
             }
             let (predicted, actual) = (predicted / m_count as f64, actual / m_count as f64);
             improvement = Some((predicted, actual));
@@ -365,7 +370,7 @@ pub fn train<T: PlanningTask>(
         for (m, c) in conditions.iter_mut().enumerate() {
             let (outcome, failed) = step_or_keep(
                 &fits[m],
-                &costs[m],
+                &costs[m].penalized,
                 &linearizations[m],
                 &LqgKlSettings {
                     kl_target: settings.kl_step * step_mult * steps as f64,
@@ -377,8 +382,8 @@ pub fn train<T: PlanningTask>(
             figures.push(ConditionFigures {
                 condition: m,
                 mean_cost: mean_costs[m],
-                expected_cost: expected_cost(&outcome.controller, &fits[m], &costs[m])?,
-                policy_expected_cost: expected_cost(&linearizations[m], &fits[m], &costs[m])?,
+                expected_cost: expected_cost(&outcome.controller, &fits[m], &costs[m].plain)?,
+                policy_expected_cost: expected_cost(&linearizations[m], &fits[m], &costs[m].plain)?,
                 kl: outcome.kl,
                 eta: outcome.eta,
                 converged: outcome.status == LqgKlStatus::Converged,
