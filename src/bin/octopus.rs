@@ -1,5 +1,5 @@
 //! `octopus`: GPS's octopus arm on models/octopus.xml (`apprentice::task::octopus`); settings in
-//! configs/octopus.toml. Commands: `plan`, `mpc`, `gps`, and the learning commands every binary
+//! configs/octopus.toml. Commands: `plan`, `mpc`, `gps`, `mdgps`, and the learning commands every binary
 //! has (`demos`, `bc`, `dagger`, `eval`, `reinforce`, `npg`, `dapg`, `ppo`). `--help` lists the
 //! flags.
 use apprentice::task::octopus::Octopus;

@@ -1,5 +1,5 @@
 //! `peg2d`: planar peg insertion on models/peg2d.xml (4 hole offsets: `--condition 0..3`);
-//! settings in configs/peg2d.toml. Commands: `plan`, `mpc`, `gps`, and the learning commands
+//! settings in configs/peg2d.toml. Commands: `plan`, `mpc`, `gps`, `mdgps`, and the learning commands
 //! every binary has (`demos`, `bc`, `dagger`, `eval`, `reinforce`, `npg`, `dapg`, `ppo`).
 //! `--help` lists the flags.
 use apprentice::task::peg::Peg;

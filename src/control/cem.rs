@@ -27,8 +27,14 @@ pub struct CemSettings {
     pub population: usize,
     /// Candidates kept to refit the distribution (at most `population`). Default 4.
     pub elites: usize,
-    /// Initial standard deviation of every control (control units). Default 1.
+    /// Initial standard deviation of an unbounded actuator's control (control units).
+    /// Default 1.
     pub init_std: f64,
+    /// Initial standard deviation of a bounded actuator's control, as a fraction of half its
+    /// range: σ_j = fraction · (hi_j − lo_j) / 2. Default 0.2. (One σ of 1 for every actuator
+    /// was 1 % of peg3d's ±100 N·m and twice the octopus arm's [0, 1] half-range: a baseline
+    /// that explored the torque arm far less, and the muscles far more, than GPS did.)
+    pub init_std_fraction: f64,
     /// Time smoothing of the candidates' noise, σ in control steps (0: white). Default 2.
     pub smoothing: f64,
     /// Weight α of the old distribution in the update (0: none). Default 0.
@@ -43,6 +49,7 @@ impl Default for CemSettings {
             population: 20,
             elites: 4,
             init_std: 1.0,
+            init_std_fraction: 0.2,
             smoothing: 2.0,
             momentum: 0.0,
             min_std: 1e-3,
@@ -56,6 +63,7 @@ impl crate::settings::Validate for CemSettings {
         count_within("population", self.population, 2, 1_000_000)?;
         count_within("elites", self.elites, 1, self.population)?;
         positive("init_std", self.init_std)?;
+        positive("init_std_fraction", self.init_std_fraction)?;
         non_negative("smoothing", self.smoothing)?;
         within("momentum", self.momentum, 0.0, 0.999)?;
         positive("min_std", self.min_std)
@@ -75,11 +83,27 @@ pub struct Cem {
 }
 
 impl Cem {
-    /// The distribution around `mean` (T × nu) with σ = `settings.init_std`.
-    pub fn new(mean: Vec<f64>, steps: usize, nu: usize, settings: CemSettings) -> Cem {
+    /// The distribution around `mean` (T × nu): σ of actuator j `settings.init_std_fraction`
+    /// of half its range where `ranges[j]` bounds it, `settings.init_std` where it is `None`
+    /// (or `ranges` is shorter than nu).
+    pub fn new(
+        mean: Vec<f64>,
+        steps: usize,
+        nu: usize,
+        settings: CemSettings,
+        ranges: &[Option<(f64, f64)>],
+    ) -> Cem {
         debug_assert_eq!(mean.len(), steps * nu);
+        let per_actuator: Vec<f64> = (0..nu)
+            .map(|j| match ranges.get(j).copied().flatten() {
+                Some((lo, hi)) if hi > lo => settings.init_std_fraction * 0.5 * (hi - lo),
+                _ => settings.init_std,
+            })
+            .collect();
         Cem {
-            std: vec![settings.init_std; mean.len()],
+            std: (0..mean.len())
+                .map(|i| per_actuator[i % nu.max(1)])
+                .collect(),
             mean,
             steps,
             nu,
@@ -152,6 +176,25 @@ mod tests {
     }
 
     #[test]
+    fn the_initial_spread_follows_each_actuators_range() {
+        // peg3d's ±100 N·m motor, an octopus muscle's [0, 1], an unbounded actuator: σ is a
+        // fifth of the half-range of each bounded one (it was 1 for all three).
+        let ranges = [Some((-100.0, 100.0)), Some((0.0, 1.0)), None];
+        let cem = Cem::new(vec![0.0; 6], 2, 3, CemSettings::default(), &ranges);
+        assert_eq!(cem.std, vec![20.0, 0.1, 1.0, 20.0, 0.1, 1.0]);
+        let bad = CemSettings {
+            init_std_fraction: 0.0,
+            ..CemSettings::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("init_std_fraction")
+        );
+    }
+
+    #[test]
     fn minimizes_a_quadratic() {
         // f(u) = Σ (u_j − j/10)²: the mean goes to the minimizer.
         let target: Vec<f64> = (0..6).map(|j| j as f64 / 10.0).collect();
@@ -165,6 +208,7 @@ mod tests {
                 smoothing: 0.0,
                 ..CemSettings::default()
             },
+            &[],
         );
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let f = |u: &[f64]| -> f64 { u.iter().zip(&target).map(|(a, b)| (a - b).powi(2)).sum() };

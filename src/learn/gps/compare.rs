@@ -335,7 +335,13 @@ pub fn compare<T: PlanningTask>(
     if !stop {
         let started = Instant::now();
         let mut curve = vec![(0, start)];
-        let mut cem = Cem::new(initial_ctrls.clone(), steps, nu, settings.cem);
+        let mut cem = Cem::new(
+            initial_ctrls.clone(),
+            steps,
+            nu,
+            settings.cem,
+            &task.model().ctrl_ranges(),
+        );
         let problem = task_problem(&task)?;
         let mut drawn = 0;
         let mut iteration = 0u64;
