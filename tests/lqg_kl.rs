@@ -455,3 +455,20 @@ fn a_reference_whose_covariance_is_not_positive_definite_is_refused_by_name() {
         }
     }
 }
+
+#[test]
+fn the_closed_loop_radius_of_the_double_integrator() {
+    use apprentice::control::lqg_kl::closed_loop_radius;
+    let d = dynamics();
+    // Open loop: a double integrator's eigenvalues are 1 and 1.
+    let open = closed_loop_radius(&affine(STEPS, &[0.0, 0.0], 0.0, 1.0), &d).unwrap();
+    assert_eq!(open.len(), STEPS - 1);
+    assert!(open.iter().all(|r| (r - 1.0).abs() < 1e-6), "{open:?}");
+    // u = −x − v: A = [[0.995, 0.095], [−0.1, 0.9]], complex eigenvalues of modulus √det.
+    let closed = closed_loop_radius(&affine(STEPS, &[-1.0, -1.0], 0.0, 1.0), &d).unwrap();
+    let expected = (0.995_f64 * 0.9 + 0.095 * 0.1).sqrt();
+    assert!(
+        closed.iter().all(|r| (r - expected).abs() < 1e-9),
+        "{closed:?}"
+    );
+}

@@ -130,3 +130,27 @@ pub(super) fn kl_affine(new: &Affine, old: &Affine, dynamics: &LinearGaussianDyn
         })
         .sum()
 }
+
+/// The spectral radius of the closed loop of `controller` under `dynamics` at each step but
+/// the last (which has no successor): the largest |λ| of A_t = F_x,t + F_u,t K_t. Above 1 at
+/// many steps, the Laplace estimates (which propagate the state's mean and covariance through
+/// these matrices) grow geometrically along the horizon.
+///
+/// Errors: as [`forward`].
+pub fn closed_loop_radius(
+    controller: &LinearGaussianController,
+    dynamics: &LinearGaussianDynamics,
+) -> Result<Vec<f64>, LqgKlError> {
+    let affine = Affine::of(controller)?;
+    let (dx, du) = (dynamics.dx, dynamics.du);
+    Ok((0..affine.steps().saturating_sub(1).min(dynamics.fm.len()))
+        .map(|t| {
+            let f = &dynamics.fm[t];
+            let a = f.view((0, 0), (dx, dx)) + f.view((0, dx), (dx, du)) * &affine.gain[t];
+            a.complex_eigenvalues()
+                .iter()
+                .map(|l| l.norm())
+                .fold(0.0, f64::max)
+        })
+        .collect())
+}

@@ -52,7 +52,7 @@ mod step;
 pub use backward::backward;
 pub use cost::{QuadraticCost, add_limit_penalty, quadratize_samples};
 pub use error::LqgKlError;
-pub use forward::{Marginals, expected_cost, forward, kl_divergence};
+pub use forward::{Marginals, closed_loop_radius, expected_cost, forward, kl_divergence};
 pub use init::lqr;
 pub use settings::{LqgKlOutcome, LqgKlSettings, LqgKlStatus};
 pub use step::{step, step_multiplier};

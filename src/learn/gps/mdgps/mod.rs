@@ -61,6 +61,12 @@ pub struct ConditionFigures {
     pub expected_cost: f64,
     /// The expected cost of the network's linearization under its fit.
     pub policy_expected_cost: f64,
+    /// The largest closed-loop spectral radius over the steps (max_t of the largest |λ| of
+    /// F_x + F_u K_t under its fit) of the new controller, and of the network's
+    /// linearization: above 1 the Laplace estimates grow along the horizon.
+    pub closed_loop_radius: f64,
+    /// See `closed_loop_radius`.
+    pub policy_closed_loop_radius: f64,
     /// The KL of the new controller from the linearization (nats, summed over steps).
     pub kl: f64,
     /// The final η of its dual search.
@@ -384,6 +390,8 @@ pub fn train<T: PlanningTask>(
                 mean_cost: mean_costs[m],
                 expected_cost: expected_cost(&outcome.controller, &fits[m], &costs[m].plain)?,
                 policy_expected_cost: expected_cost(&linearizations[m], &fits[m], &costs[m].plain)?,
+                closed_loop_radius: max_radius(&outcome.controller, &fits[m])?,
+                policy_closed_loop_radius: max_radius(&linearizations[m], &fits[m])?,
                 kl: outcome.kl,
                 eta: outcome.eta,
                 converged: outcome.status == LqgKlStatus::Converged,
@@ -449,6 +457,16 @@ pub fn train<T: PlanningTask>(
         history,
         stopped,
     })
+}
+
+/// The largest closed-loop spectral radius of `controller` under `fitted` over its steps.
+fn max_radius(
+    controller: &LinearGaussianController,
+    fitted: &dynamics::LinearGaussianDynamics,
+) -> Result<f64, LearnError> {
+    Ok(lqg_kl::closed_loop_radius(controller, fitted)?
+        .into_iter()
+        .fold(0.0, f64::max))
 }
 
 /// The S-step's points: every sample's observations with, as targets, the mean actions of
