@@ -348,21 +348,30 @@ pub fn compare<T: PlanningTask>(
         while drawn + settings.cem.population <= settings.budget && !stop {
             let mut rng = crate::seeds::rng(seed, crate::seeds::Stream::Perturbation, iteration);
             let candidates = cem.candidates(&mut rng);
-            let costs: Vec<f64> = open_loop(&mut sampler, &problem, seed, &candidates)?
+            // A candidate the simulation cannot run (unstable) costs NaN: it ranks last.
+            let costs: Vec<f64> = sampler
+                .run_each(
+                    &problem,
+                    seed,
+                    EpisodeOptions::new(candidates.len()),
+                    |_| Ok(OpenLoop::new(&candidates, 0)),
+                )?
                 .into_iter()
-                .map(|r| r.cost)
+                .map(|r| r.map_or(f64::NAN, |(r, _)| r.cost))
                 .collect();
             drawn += candidates.len();
             cem.update(&candidates, &costs);
-            let mean = open_loop(
-                &mut sampler,
-                &problem,
-                seed,
-                std::slice::from_ref(&cem.mean),
-            )?
-            .pop()
-            .expect("one rollout");
-            let f = figure_of(&task, &mean.final_state, mean.cost);
+            let mean = sampler
+                .run_each(&problem, seed, EpisodeOptions::new(1), |_| {
+                    Ok(OpenLoop::new(std::slice::from_ref(&cem.mean), 0))
+                })?
+                .pop()
+                .expect("one rollout");
+            // A mean that blows up makes no progress on the curve.
+            let f = match mean {
+                Ok((mean, _)) => figure_of(&task, &mean.final_state, mean.cost),
+                Err(_) => curve.last().map_or(start, |&(_, f)| f),
+            };
             curve.push((drawn, f));
             report("cem", drawn, f, &mut stop);
             iteration += 1;

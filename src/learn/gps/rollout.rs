@@ -96,6 +96,30 @@ impl<T: PlanningTask> Sampler<T> {
         P: Policy + Send,
         M: Fn(usize) -> Result<P, PolicyError> + Sync,
     {
+        self.run_each(problem, seed, options, make_policy)?
+            .into_iter()
+            .collect()
+    }
+
+    /// [`Sampler::run`] with each episode's own outcome: an episode that failed (an unstable
+    /// simulation) is its error, and the others are kept (a baseline's candidate that blows
+    /// up is a bad candidate, not the end of the comparison).
+    ///
+    /// Errors: a `problem` of another horizon than the task's episodes; the first error of
+    /// `make_policy`.
+    pub fn run_each<R, RT, P, M>(
+        &mut self,
+        problem: &Problem<'_, R, RT>,
+        seed: u64,
+        options: EpisodeOptions,
+        make_policy: M,
+    ) -> Result<Vec<Result<(Rollout, EpisodeSummary), LearnError>>, LearnError>
+    where
+        R: Residual,
+        RT: Residual,
+        P: Policy + Send,
+        M: Fn(usize) -> Result<P, PolicyError> + Sync,
+    {
         let (first, count) = (options.first, options.count);
         let task = self.envs.task();
         if problem.horizon != task.horizon() || problem.substeps != task.frame_skip() {
@@ -130,7 +154,7 @@ impl<T: PlanningTask> Sampler<T> {
             &|| false,
         )?;
         let rollouts = results.into_inner().expect("no worker panicked");
-        summaries
+        Ok(summaries
             .into_iter()
             .zip(rollouts)
             .map(|(summary, rollout)| match (&summary.error, rollout) {
@@ -144,7 +168,7 @@ impl<T: PlanningTask> Sampler<T> {
                     message: "the episode recorded no rollout".into(),
                 }),
             })
-            .collect()
+            .collect())
     }
 }
 

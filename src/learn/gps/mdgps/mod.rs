@@ -67,6 +67,10 @@ pub struct ConditionFigures {
     pub closed_loop_radius: f64,
     /// See `closed_loop_radius`.
     pub policy_closed_loop_radius: f64,
+    /// Σ_t ln ρ_t of the linearization's closed loop (ρ_t its spectral radius at step t): above
+    /// 0 the fitted closed loop expands on balance over the horizon, and its Laplace estimate
+    /// with it (e^{2 Σ ln ρ} bounds the growth of a quadratic cost's mode).
+    pub policy_log_growth: f64,
     /// The KL of the new controller from the linearization (nats, summed over steps).
     pub kl: f64,
     /// The final η of its dual search.
@@ -392,6 +396,10 @@ pub fn train<T: PlanningTask>(
                 policy_expected_cost: expected_cost(&linearizations[m], &fits[m], &costs[m].plain)?,
                 closed_loop_radius: max_radius(&outcome.controller, &fits[m])?,
                 policy_closed_loop_radius: max_radius(&linearizations[m], &fits[m])?,
+                policy_log_growth: lqg_kl::closed_loop_radius(&linearizations[m], &fits[m])?
+                    .iter()
+                    .map(|r| r.max(1e-300).ln())
+                    .sum(),
                 kl: outcome.kl,
                 eta: outcome.eta,
                 converged: outcome.status == LqgKlStatus::Converged,
