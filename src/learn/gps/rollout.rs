@@ -45,6 +45,9 @@ pub struct Rollout {
     pub final_state: State,
 }
 
+/// One episode of [`Sampler::run_each`]: its rollout and summary, or why it failed.
+pub type EpisodeOutcome = Result<(Rollout, EpisodeSummary), LearnError>;
+
 /// Episodes of a planning task's current condition for guided policy search (module docs).
 #[derive(Debug)]
 pub struct Sampler<T: PlanningTask> {
@@ -113,7 +116,7 @@ impl<T: PlanningTask> Sampler<T> {
         seed: u64,
         options: EpisodeOptions,
         make_policy: M,
-    ) -> Result<Vec<Result<(Rollout, EpisodeSummary), LearnError>>, LearnError>
+    ) -> Result<Vec<EpisodeOutcome>, LearnError>
     where
         R: Residual,
         RT: Residual,
