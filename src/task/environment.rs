@@ -174,6 +174,59 @@ pub fn check_condition<T: Task>(task: &T, condition: usize) -> Result<(), TaskEr
     }
 }
 
+/// The [`Task`] methods a wrapper around `self.task` forwards unchanged (all but `reset` and
+/// `conditions`, which the wrappers define).
+macro_rules! forward_task_methods {
+    () => {
+        type Scratch = T::Scratch;
+        fn name(&self) -> &'static str {
+            self.task.name()
+        }
+        fn model(&self) -> &Model {
+            self.task.model()
+        }
+        fn obs_dim(&self) -> usize {
+            self.task.obs_dim()
+        }
+        fn action_dim(&self) -> usize {
+            self.task.action_dim()
+        }
+        fn frame_skip(&self) -> usize {
+            self.task.frame_skip()
+        }
+        fn horizon(&self) -> usize {
+            self.task.horizon()
+        }
+        fn success_goal_steps(&self) -> usize {
+            self.task.success_goal_steps()
+        }
+        fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
+            self.task.action_to_ctrl(action, ctrl)
+        }
+        fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+            self.task.action_bounds()
+        }
+        fn observe(&self, data: &Data, obs: &mut [f64]) {
+            self.task.observe(data, obs)
+        }
+        fn step(
+            &self,
+            scratch: &mut Self::Scratch,
+            data: &mut Data,
+            ctrl: &[f64],
+            last: bool,
+        ) -> Result<StepEval, TaskError> {
+            self.task.step(scratch, data, ctrl, last)
+        }
+        fn params(&self) -> Vec<f64> {
+            self.task.params()
+        }
+        fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
+            self.task.set_params(params)
+        }
+    };
+}
+
 /// A task restricted to one of its conditions: every episode resets in `condition` (for a
 /// learner compared with a planner on that condition alone, as `gps --compare` does).
 #[derive(Debug, Clone)]
@@ -193,34 +246,7 @@ impl<T: Task> OneCondition<T> {
 }
 
 impl<T: Task> Task for OneCondition<T> {
-    type Scratch = T::Scratch;
-    fn name(&self) -> &'static str {
-        self.task.name()
-    }
-    fn model(&self) -> &Model {
-        self.task.model()
-    }
-    fn obs_dim(&self) -> usize {
-        self.task.obs_dim()
-    }
-    fn action_dim(&self) -> usize {
-        self.task.action_dim()
-    }
-    fn frame_skip(&self) -> usize {
-        self.task.frame_skip()
-    }
-    fn horizon(&self) -> usize {
-        self.task.horizon()
-    }
-    fn success_goal_steps(&self) -> usize {
-        self.task.success_goal_steps()
-    }
-    fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
-        self.task.action_to_ctrl(action, ctrl)
-    }
-    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        self.task.action_bounds()
-    }
+    forward_task_methods!();
     /// Resets in the fixed condition whatever `condition` says (there is only one).
     fn reset(
         &mut self,
@@ -229,24 +255,6 @@ impl<T: Task> Task for OneCondition<T> {
         data: &mut Data,
     ) -> Result<(), TaskError> {
         self.task.reset(self.condition, rng, data)
-    }
-    fn observe(&self, data: &Data, obs: &mut [f64]) {
-        self.task.observe(data, obs)
-    }
-    fn step(
-        &self,
-        scratch: &mut Self::Scratch,
-        data: &mut Data,
-        ctrl: &[f64],
-        last: bool,
-    ) -> Result<StepEval, TaskError> {
-        self.task.step(scratch, data, ctrl, last)
-    }
-    fn params(&self) -> Vec<f64> {
-        self.task.params()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        self.task.set_params(params)
     }
 }
 
@@ -284,36 +292,9 @@ impl<T: Task> AtParams<T> {
 }
 
 impl<T: Task> Task for AtParams<T> {
-    type Scratch = T::Scratch;
-    fn name(&self) -> &'static str {
-        self.task.name()
-    }
-    fn model(&self) -> &Model {
-        self.task.model()
-    }
-    fn obs_dim(&self) -> usize {
-        self.task.obs_dim()
-    }
-    fn action_dim(&self) -> usize {
-        self.task.action_dim()
-    }
-    fn frame_skip(&self) -> usize {
-        self.task.frame_skip()
-    }
-    fn horizon(&self) -> usize {
-        self.task.horizon()
-    }
-    fn success_goal_steps(&self) -> usize {
-        self.task.success_goal_steps()
-    }
+    forward_task_methods!();
     fn conditions(&self) -> usize {
         self.params.len()
-    }
-    fn action_to_ctrl(&self, action: &[f64], ctrl: &mut [f64]) {
-        self.task.action_to_ctrl(action, ctrl)
-    }
-    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
-        self.task.action_bounds()
     }
     /// The task's condition-0 reset, then `params[condition]` and a forward pass.
     fn reset(
@@ -327,23 +308,5 @@ impl<T: Task> Task for AtParams<T> {
         self.task.set_params(&self.params[condition])?;
         data.forward(self.task.model())?;
         Ok(())
-    }
-    fn observe(&self, data: &Data, obs: &mut [f64]) {
-        self.task.observe(data, obs)
-    }
-    fn step(
-        &self,
-        scratch: &mut Self::Scratch,
-        data: &mut Data,
-        ctrl: &[f64],
-        last: bool,
-    ) -> Result<StepEval, TaskError> {
-        self.task.step(scratch, data, ctrl, last)
-    }
-    fn params(&self) -> Vec<f64> {
-        self.task.params()
-    }
-    fn set_params(&mut self, params: &[f64]) -> Result<(), TaskError> {
-        self.task.set_params(params)
     }
 }

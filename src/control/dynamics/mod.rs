@@ -282,18 +282,6 @@ pub fn regress(
     Ok((fm, fv, w))
 }
 
-/// One step's regression from its transition points ([`regress`] of x_{t+1} on [x_t; u_t]).
-fn fit_step(
-    points: &[DVector<f64>],
-    dx: usize,
-    du: usize,
-    prior: Option<&NiwPrior>,
-    ridge: f64,
-    step: usize,
-) -> Result<StepFit, DynamicsError> {
-    regress(points, dx + du, dx, prior, ridge, step)
-}
-
 /// Fits the dynamics of `samples` (at least 2 trajectories) per time step, under `prior` if
 /// given (evaluated at each step's transitions), and the initial-state distribution.
 ///
@@ -328,7 +316,7 @@ pub fn fit(
         .map(|t| {
             let points = samples.transitions_at(t);
             let niw = prior.and_then(|p| p.evaluate(&points));
-            fit_step(&points, dx, du, niw.as_ref(), settings.ridge, t)
+            regress(&points, dx + du, dx, niw.as_ref(), settings.ridge, t)
         })
         .collect::<Result<Vec<_>, _>>()?;
     for (fm, fv, w) in fitted {
