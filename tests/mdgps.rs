@@ -287,3 +287,25 @@ fn a_short_run_gives_the_same_numbers_on_one_thread_and_on_two() {
     // The network sees what the task observes.
     assert_eq!(one.policy.obs_dim(), task.obs_dim());
 }
+
+#[test]
+fn samples_under_the_reset_noise_start_elsewhere() {
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let task = Peg::new(PegKind::Planar, model).unwrap();
+    let gps = GpsSettings::for_task("peg2d");
+    let run = |noisy: bool| {
+        let settings = MdgpsSettings {
+            iterations: 1,
+            sstep_iterations: 20,
+            eval_episodes: 1,
+            heldout: vec![],
+            sample_reset_noise: noisy,
+            ..MdgpsSettings::for_task("peg2d")
+        };
+        train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap()
+    };
+    let (quiet, noisy) = (run(false), run(true));
+    let cost = |r: &apprentice::learn::gps::mdgps::MdgpsRun| r.history[0].conditions[0].mean_cost;
+    assert_ne!(cost(&quiet), cost(&noisy));
+    assert!(noisy.history[0].heldout.is_none());
+}

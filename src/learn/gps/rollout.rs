@@ -66,6 +66,16 @@ impl<T: PlanningTask> Sampler<T> {
             qpos_std: 0.0,
             qvel_std: 0.0,
         })?;
+        Self::keeping_reset_noise(&task, workers)
+    }
+
+    /// [`Sampler::new`] with the task's own reset noise: every episode starts from the
+    /// condition's start state plus that noise, drawn from the episode's seed (MDGPS's
+    /// samples, so that the network is trained where it is tested).
+    ///
+    /// Errors: as [`Sampler::new`].
+    pub fn keeping_reset_noise(task: &T, workers: usize) -> Result<Sampler<T>, LearnError> {
+        let task = task.clone();
         let workers = if workers == 0 {
             rayon::current_num_threads()
         } else {

@@ -179,7 +179,11 @@ pub fn train<T: PlanningTask>(
     let steps = problems[0].horizon;
     let mut conditions = Vec::with_capacity(m_count);
     for (m, t) in tasks.iter().enumerate() {
-        let mut sampler = Sampler::new(t, 0)?;
+        let mut sampler = if settings.sample_reset_noise {
+            Sampler::keeping_reset_noise(t, 0)?
+        } else {
+            Sampler::new(t, 0)?
+        };
         let controller = init::initial_controller(t, gps, seed, &mut sampler)?;
         conditions.push(Condition {
             sampler,

@@ -45,6 +45,12 @@ pub struct MdgpsSettings {
     /// Evaluation episodes of the network per position (under the task's reset noise).
     /// Default 10.
     pub eval_episodes: usize,
+    /// Draw the controllers' samples under the task's reset noise (`[reset]`), as the
+    /// network is evaluated; false starts them all from the condition's start state, as
+    /// trajectory GPS and cbfinn/gps do. Default false (on peg2d over seeds 0 – 2 it
+    /// printed 0.175 / 0.750 / 0.925 against 0.900 / 0.500 / 0.875 without: a steadier climb,
+    /// slower controllers, docs/results.md).
+    pub sample_reset_noise: bool,
     /// Held-out positions: reset parameters ([`crate::task::Task::params`]; the pegs' hole
     /// offsets, m) between the training conditions, on which the network alone is tested.
     /// Default none (the pegs' task files list theirs).
@@ -71,6 +77,7 @@ impl Default for MdgpsSettings {
             policy_prior: GmmSettings::default(),
             policy_ridge: 1e-6,
             eval_episodes: 10,
+            sample_reset_noise: false,
             heldout: Vec::new(),
         }
     }
