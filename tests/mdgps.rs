@@ -305,6 +305,26 @@ fn samples_under_the_reset_noise_start_elsewhere() {
         train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap()
     };
     let (quiet, noisy) = (run(false), run(true));
+    // Replay: the second S-step trains on both iterations' samples.
+    let replayed = train(
+        &task,
+        &gps,
+        &MdgpsSettings {
+            iterations: 2,
+            sstep_iterations: 20,
+            eval_episodes: 1,
+            heldout: vec![],
+            replay_iterations: 1,
+            ..MdgpsSettings::for_task("peg2d")
+        },
+        0,
+        |_| ControlFlow::Continue(()),
+    )
+    .unwrap();
+    assert_eq!(
+        replayed.history[1].sstep.points,
+        2 * replayed.history[0].sstep.points
+    );
     let cost = |r: &apprentice::learn::gps::mdgps::MdgpsRun| r.history[0].conditions[0].mean_cost;
     assert_ne!(cost(&quiet), cost(&noisy));
     assert!(noisy.history[0].heldout.is_none());

@@ -240,6 +240,9 @@ pub fn train<T: PlanningTask>(
     };
     let n = gps.samples;
     let mut step_mult = 1.0;
+    // The last `replay_iterations` iterations' samples, oldest first.
+    let mut replay: std::collections::VecDeque<Vec<Vec<super::Rollout>>> =
+        std::collections::VecDeque::new();
     let mut history = Vec::new();
     let mut stopped = false;
     for iteration in 0..settings.iterations {
@@ -308,7 +311,9 @@ pub fn train<T: PlanningTask>(
         let catch_up = if iteration == 0 {
             let targets: Vec<&LinearGaussianController> =
                 conditions.iter().map(|c| &c.controller).collect();
-            let data = sstep_data(&drawn, &targets)?;
+            let pooled: Vec<Vec<&super::Rollout>> =
+                drawn.iter().map(|d| d.iter().collect()).collect();
+            let data = sstep_data(&pooled, &targets)?;
             set_normalization(&mut policy, &data, settings.obs_scale_floor)?;
             Some(run_sstep(
                 &mut policy,
@@ -414,7 +419,16 @@ pub fn train<T: PlanningTask>(
         // 7. The S-step on the new controllers.
         let targets: Vec<&LinearGaussianController> =
             conditions.iter().map(|c| &c.controller).collect();
-        let data = sstep_data(&drawn, &targets)?;
+        // This iteration's samples, then the replayed ones (newest first).
+        let pooled: Vec<Vec<&super::Rollout>> = (0..m_count)
+            .map(|m| {
+                drawn[m]
+                    .iter()
+                    .chain(replay.iter().rev().flat_map(|past| past[m].iter()))
+                    .collect()
+            })
+            .collect();
+        let data = sstep_data(&pooled, &targets)?;
         let sstep = run_sstep(
             &mut policy,
             &mut trainer,
@@ -423,6 +437,12 @@ pub fn train<T: PlanningTask>(
             seed,
             2 * iteration + 1,
         )?;
+        if settings.replay_iterations > 0 {
+            replay.push_back(drawn.clone());
+            if replay.len() > settings.replay_iterations {
+                replay.pop_front();
+            }
+        }
         for (m, c) in conditions.iter_mut().enumerate() {
             c.previous = Some((fits[m].clone(), costs[m].clone(), linearizations[m].clone()));
         }
@@ -486,7 +506,7 @@ fn max_radius(
 ///
 /// Errors: [`LearnError::Controller`] for a covariance that is not positive definite.
 fn sstep_data(
-    drawn: &[Vec<super::Rollout>],
+    drawn: &[Vec<&super::Rollout>],
     controllers: &[&LinearGaussianController],
 ) -> Result<SStepData, LearnError> {
     let mut data = SStepData::default();

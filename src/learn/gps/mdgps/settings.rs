@@ -45,6 +45,10 @@ pub struct MdgpsSettings {
     /// Evaluation episodes of the network per position (under the task's reset noise).
     /// Default 10.
     pub eval_episodes: usize,
+    /// The S-step also trains on this many earlier iterations' samples (their observations
+    /// and states, the targets and precisions from the current controllers; the JMLR paper:
+    /// "beneficial to include sampled observations from previous iterations"). Default 0.
+    pub replay_iterations: usize,
     /// Draw the controllers' samples under the task's reset noise (`[reset]`), as the
     /// network is evaluated; false starts them all from the condition's start state, as
     /// trajectory GPS and cbfinn/gps do. Default false (on peg2d over seeds 0 – 2 it
@@ -77,6 +81,7 @@ impl Default for MdgpsSettings {
             policy_prior: GmmSettings::default(),
             policy_ridge: 1e-6,
             eval_episodes: 10,
+            replay_iterations: 0,
             sample_reset_noise: false,
             heldout: Vec::new(),
         }
@@ -124,6 +129,7 @@ impl Validate for MdgpsSettings {
             .map_err(|e| SettingError::new("policy_prior", "", e.to_string()))?;
         non_negative("policy_ridge", self.policy_ridge)?;
         count_within("eval_episodes", self.eval_episodes, 1, 100_000)?;
+        count_within("replay_iterations", self.replay_iterations, 0, 1_000)?;
         if let Some(i) = self
             .heldout
             .iter()
