@@ -289,7 +289,7 @@ fn a_short_run_gives_the_same_numbers_on_one_thread_and_on_two() {
 }
 
 #[test]
-fn samples_under_the_reset_noise_start_elsewhere() {
+fn reset_noise_replay_and_on_policy_sampling_change_what_the_s_step_sees() {
     let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
     let task = Peg::new(PegKind::Planar, model).unwrap();
     let gps = GpsSettings::for_task("peg2d");
@@ -325,6 +325,41 @@ fn samples_under_the_reset_noise_start_elsewhere() {
         replayed.history[1].sstep.points,
         2 * replayed.history[0].sstep.points
     );
+    // On-policy: the first iteration samples the controllers, the second the network.
+    let on = train(
+        &task,
+        &gps,
+        &MdgpsSettings {
+            iterations: 2,
+            sstep_iterations: 20,
+            eval_episodes: 1,
+            heldout: vec![],
+            on_policy: true,
+            ..MdgpsSettings::for_task("peg2d")
+        },
+        0,
+        |_| ControlFlow::Continue(()),
+    )
+    .unwrap();
+    let off = train(
+        &task,
+        &gps,
+        &MdgpsSettings {
+            iterations: 2,
+            sstep_iterations: 20,
+            eval_episodes: 1,
+            heldout: vec![],
+            ..MdgpsSettings::for_task("peg2d")
+        },
+        0,
+        |_| ControlFlow::Continue(()),
+    )
+    .unwrap();
+    let first = |r: &apprentice::learn::gps::mdgps::MdgpsRun, i: usize| {
+        r.history[i].conditions[0].mean_cost
+    };
+    assert_eq!(first(&on, 0), first(&off, 0));
+    assert_ne!(first(&on, 1), first(&off, 1));
     let cost = |r: &apprentice::learn::gps::mdgps::MdgpsRun| r.history[0].conditions[0].mean_cost;
     assert_ne!(cost(&quiet), cost(&noisy));
     assert!(noisy.history[0].heldout.is_none());

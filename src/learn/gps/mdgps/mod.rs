@@ -4,7 +4,8 @@
 //! §4.4, §9.5). Per iteration:
 //!
 //! 1. sample N trajectories of every training condition with its controller (off-policy:
-//!    [`LinearGaussianPolicy`] on the condition's [`Sampler`], smoothed exploration noise);
+//!    [`LinearGaussianPolicy`] on the condition's [`Sampler`], smoothed exploration noise),
+//!    or with `on_policy` from the second iteration with the network (its Gaussian noise);
 //! 2. fit each condition's dynamics under **one** GMM prior shared by every condition
 //!    (its window: `gps.gmm.max_trajectories` per condition), quadratize its cost around its
 //!    samples, penalize its controller's actions beyond the actuator ranges;
@@ -22,7 +23,8 @@
 //! 8. the network alone evaluated on the training conditions and on the held-out positions
 //!    (`mdgps.heldout`), `eval_episodes` each under the task's reset noise.
 //!
-//! Not yet: sampling from the network (on-policy), BADMM, the blind observation, resuming.
+//! `on_policy` samples the network instead of the controllers from the second iteration.
+//! Not yet: BADMM, resuming.
 
 mod linearize;
 mod settings;
@@ -251,14 +253,18 @@ pub fn train<T: PlanningTask>(
         let mut drawn = Vec::with_capacity(m_count);
         for (m, c) in conditions.iter_mut().enumerate() {
             let controller = &c.controller;
-            let rollouts = c.sampler.run(
-                &problems[m],
-                seed,
-                EpisodeOptions::new(n)
-                    .starting_at((iteration * m_count + m) * n)
-                    .sampled(),
-                |_| LinearGaussianPolicy::new(controller, model, noise),
-            )?;
+            let options = EpisodeOptions::new(n)
+                .starting_at((iteration * m_count + m) * n)
+                .sampled();
+            let rollouts = if settings.on_policy && iteration > 0 {
+                let actor = NeuralPolicy::new(policy.clone());
+                c.sampler
+                    .run(&problems[m], seed, options, |_| Ok(actor.clone()))?
+            } else {
+                c.sampler.run(&problems[m], seed, options, |_| {
+                    LinearGaussianPolicy::new(controller, model, noise)
+                })?
+            };
             drawn.push(rollouts.into_iter().map(|(r, _)| r).collect::<Vec<_>>());
         }
         // 2. The shared prior over every condition's samples, then each condition's fit and

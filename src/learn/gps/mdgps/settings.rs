@@ -45,6 +45,11 @@ pub struct MdgpsSettings {
     /// Evaluation episodes of the network per position (under the task's reset noise).
     /// Default 10.
     pub eval_episodes: usize,
+    /// Sample from the network (its mean plus its Gaussian noise, white) from the second
+    /// iteration on, instead of from the controllers: on-policy MDGPS, the linearization then
+    /// fitted at the network's own states. Default false (off-policy, cbfinn/gps's default;
+    /// its authors found on-policy sampling weak with only 4 conditions).
+    pub on_policy: bool,
     /// The S-step also trains on this many earlier iterations' samples (their observations
     /// and states, the targets and precisions from the current controllers; the JMLR paper:
     /// "beneficial to include sampled observations from previous iterations"). Default 0.
@@ -81,6 +86,7 @@ impl Default for MdgpsSettings {
             policy_prior: GmmSettings::default(),
             policy_ridge: 1e-6,
             eval_episodes: 10,
+            on_policy: false,
             replay_iterations: 0,
             sample_reset_noise: false,
             heldout: Vec::new(),
