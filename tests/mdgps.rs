@@ -293,74 +293,34 @@ fn reset_noise_replay_and_on_policy_sampling_change_what_the_s_step_sees() {
     let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
     let task = Peg::new(PegKind::Planar, model).unwrap();
     let gps = GpsSettings::for_task("peg2d");
-    let run = |noisy: bool| {
-        let settings = MdgpsSettings {
-            iterations: 1,
+    // A short run of `iterations` with `change` applied to peg2d's settings.
+    let run = |iterations: usize, change: &dyn Fn(&mut MdgpsSettings)| {
+        let mut settings = MdgpsSettings {
+            iterations,
             sstep_iterations: 20,
             eval_episodes: 1,
             heldout: vec![],
-            sample_reset_noise: noisy,
             ..MdgpsSettings::for_task("peg2d")
         };
+        change(&mut settings);
         train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap()
     };
-    let (quiet, noisy) = (run(false), run(true));
+    let cost = |r: &apprentice::learn::gps::mdgps::MdgpsRun, i: usize| {
+        r.history[i].conditions[0].mean_cost
+    };
+    // Under the reset noise the samples start elsewhere.
+    let off = run(2, &|_| {});
+    let noisy = run(1, &|s| s.sample_reset_noise = true);
+    assert_ne!(cost(&off, 0), cost(&noisy, 0));
+    assert!(noisy.history[0].heldout.is_none());
     // Replay: the second S-step trains on both iterations' samples.
-    let replayed = train(
-        &task,
-        &gps,
-        &MdgpsSettings {
-            iterations: 2,
-            sstep_iterations: 20,
-            eval_episodes: 1,
-            heldout: vec![],
-            replay_iterations: 1,
-            ..MdgpsSettings::for_task("peg2d")
-        },
-        0,
-        |_| ControlFlow::Continue(()),
-    )
-    .unwrap();
+    let replayed = run(2, &|s| s.replay_iterations = 1);
     assert_eq!(
         replayed.history[1].sstep.points,
         2 * replayed.history[0].sstep.points
     );
     // On-policy: the first iteration samples the controllers, the second the network.
-    let on = train(
-        &task,
-        &gps,
-        &MdgpsSettings {
-            iterations: 2,
-            sstep_iterations: 20,
-            eval_episodes: 1,
-            heldout: vec![],
-            on_policy: true,
-            ..MdgpsSettings::for_task("peg2d")
-        },
-        0,
-        |_| ControlFlow::Continue(()),
-    )
-    .unwrap();
-    let off = train(
-        &task,
-        &gps,
-        &MdgpsSettings {
-            iterations: 2,
-            sstep_iterations: 20,
-            eval_episodes: 1,
-            heldout: vec![],
-            ..MdgpsSettings::for_task("peg2d")
-        },
-        0,
-        |_| ControlFlow::Continue(()),
-    )
-    .unwrap();
-    let first = |r: &apprentice::learn::gps::mdgps::MdgpsRun, i: usize| {
-        r.history[i].conditions[0].mean_cost
-    };
-    assert_eq!(first(&on, 0), first(&off, 0));
-    assert_ne!(first(&on, 1), first(&off, 1));
-    let cost = |r: &apprentice::learn::gps::mdgps::MdgpsRun| r.history[0].conditions[0].mean_cost;
-    assert_ne!(cost(&quiet), cost(&noisy));
-    assert!(noisy.history[0].heldout.is_none());
+    let on = run(2, &|s| s.on_policy = true);
+    assert_eq!(cost(&on, 0), cost(&off, 0));
+    assert_ne!(cost(&on, 1), cost(&off, 1));
 }

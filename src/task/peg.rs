@@ -8,7 +8,8 @@
 //! and less than 0.05 above the hole floor.
 //!
 //! As an environment: observation `qpos`, `qvel`, then the peg bottom and top relative to
-//! their targets at the hole floor (m); action = the joint torques (clamped by the model);
+//! their targets at the hole floor (m; left out with [`super::Observation::Blind`], `[task]
+//! observation = "blind"`, so that a policy must find the hole by touch); action = the joint torques (clamped by the model);
 //! reward = − the planning cost of the step (the last step also pays the terminal cost); goal
 //! and success: the final state inserts the peg (above); reset: one of the four hole offsets
 //! ([`Peg::conditions`]) and the start posture plus [`ResetNoise`] (default 0.05 rad per
