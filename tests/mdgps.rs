@@ -4,11 +4,10 @@
 
 use std::ops::ControlFlow;
 
+use apprentice::control::dynamics::Samples;
 use apprentice::control::tvlg::Shape;
 use apprentice::learn::gps::GpsSettings;
-use apprentice::learn::gps::mdgps::{
-    MdgpsSettings, PolicySamples, SStepData, linearize_policy, s_step, train,
-};
+use apprentice::learn::gps::mdgps::{MdgpsSettings, SStepData, linearize_policy, s_step, train};
 use apprentice::nn::{Activation, AdamSettings, BcLoss, BcTrainer, GaussianPolicy};
 use apprentice::sim::{Data, Model};
 use apprentice::task::peg::{Peg, PegKind};
@@ -112,12 +111,13 @@ fn the_linearization_of_a_known_linear_gaussian_policy_recovers_its_gains() {
             mu.extend(m.iter());
         }
     }
-    let samples = PolicySamples {
+    // The network's mean actions stand where a sample's actions do.
+    let samples = Samples {
         dx,
         du,
         steps,
         x: &x,
-        mu: &mu,
+        u: &mu,
     };
     let var = [0.3, 0.05];
     let lin = linearize_policy(&samples, &var, None, 0.0, &Shape::unbounded(dx, du)).unwrap();
@@ -147,9 +147,9 @@ fn the_linearization_of_a_known_linear_gaussian_policy_recovers_its_gains() {
             mu2.extend(m.iter());
         }
     }
-    let invariant = PolicySamples {
+    let invariant = Samples {
         x: &x2,
-        mu: &mu2,
+        u: &mu2,
         ..samples
     };
     let mut prior = apprentice::control::dynamics::MixturePrior::new(
@@ -171,9 +171,9 @@ fn the_linearization_of_a_known_linear_gaussian_policy_recovers_its_gains() {
         assert!(err < 1e-2, "t {t}: {err}");
     }
     // Too few samples, and mismatched arrays, are errors.
-    let one = PolicySamples {
+    let one = Samples {
         x: &x[..steps * dx],
-        mu: &mu[..steps * du],
+        u: &mu[..steps * du],
         ..samples
     };
     assert!(linearize_policy(&one, &var, None, 0.0, &Shape::unbounded(dx, du)).is_err());

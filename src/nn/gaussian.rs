@@ -129,6 +129,8 @@ pub struct PolicyWorkspace<T> {
     pub mlp: Workspace<T>,
     obs: Vec<T>,
     d_out: Vec<T>,
+    /// One row's error μ − μ* (the weighted loss).
+    error: Vec<T>,
 }
 
 impl<T: Real> GaussianPolicy<T> {
@@ -445,7 +447,8 @@ impl<T: Real> GaussianPolicy<T> {
         self.mean_normalized(obs_normalized, batch, ws);
         let n_net = self.mlp.num_params();
         let mut total = 0.0;
-        let mut e = vec![T::zero(); ad];
+        let mut e = std::mem::take(&mut ws.error);
+        e.resize(ad, T::zero());
         for ((row, a), w) in ws
             .d_out
             .chunks_exact_mut(ad)
@@ -465,6 +468,7 @@ impl<T: Real> GaussianPolicy<T> {
                 row[j] = T::lit(scale) * we * self.out_scale[j];
             }
         }
+        ws.error = e;
         self.backward_d_out(obs_normalized, batch, ws, &mut grad[..n_net]);
         total * scale
     }

@@ -30,7 +30,7 @@ mod linearize;
 mod settings;
 mod sstep;
 
-pub use linearize::{PolicySamples, linearize_policy};
+pub use linearize::linearize_policy;
 pub use settings::MdgpsSettings;
 pub use sstep::{SStepData, SStepReport, s_step, set_normalization};
 
@@ -350,12 +350,12 @@ pub fn train<T: PlanningTask>(
                 }
             }
             let lin = linearize_policy(
-                &PolicySamples {
+                &Samples {
                     dx,
                     du,
                     steps,
                     x: &flat[m].0,
-                    mu: &mu,
+                    u: &mu,
                 },
                 &policy_var,
                 Some(&mut c.policy_prior),
