@@ -35,7 +35,7 @@ fn main() -> anyhow::Result<()> {
     };
     let mut envs = VecEnv::new(&task, rayon::current_num_threads())?;
     let make_expert = || experts.policy(ExpertKind::Tvlg);
-    let result = dagger(&mut envs, &make_expert, &settings, 0, None, |r| {
+    let result = dagger(&mut envs, &make_expert, &settings, 0, None, |r, _| {
         println!(
             "iteration {}: beta {:.2}, labels {}, loss {:.4}, success {:.2}",
             r.iteration, r.beta, r.labels, r.train_loss, r.success_rate

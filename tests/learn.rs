@@ -400,7 +400,7 @@ fn dagger_collects_expert_labels_at_the_learners_states_on_peg2d() {
     let mut envs = VecEnv::new(&task, 2).unwrap();
     let make = || experts.policy(ExpertKind::Tvlg);
     let mut run = |s: &DaggerSettings| {
-        dagger(&mut envs, &make, s, 7, None, |_| {
+        dagger(&mut envs, &make, s, 7, None, |_, _| {
             std::ops::ControlFlow::Continue(())
         })
         .unwrap()
@@ -464,11 +464,11 @@ fn dagger_resumes_exactly_from_its_state_directory() {
     let make = || experts.policy(ExpertKind::Tvlg);
     let mut envs = VecEnv::new(&task, 2).unwrap();
     let mut one_env = VecEnv::new(&task, 1).unwrap();
-    let whole = dagger(&mut envs, &make, &settings, 3, None, |_| {
+    let whole = dagger(&mut envs, &make, &settings, 3, None, |_, _| {
         ControlFlow::Continue(())
     })
     .unwrap();
-    let serial = dagger(&mut one_env, &make, &settings, 3, None, |_| {
+    let serial = dagger(&mut one_env, &make, &settings, 3, None, |_, _| {
         ControlFlow::Continue(())
     })
     .unwrap();
@@ -477,13 +477,13 @@ fn dagger_resumes_exactly_from_its_state_directory() {
         "one worker or two: the same run"
     );
     let dir = scratch("resume");
-    let first = dagger(&mut envs, &make, &settings, 3, Some(&dir), |_| {
+    let first = dagger(&mut envs, &make, &settings, 3, Some(&dir), |_, _| {
         ControlFlow::Break(())
     })
     .unwrap();
     assert!(!first.complete);
     assert_eq!(first.reports.len(), 1);
-    let resumed = dagger(&mut envs, &make, &settings, 3, Some(&dir), |_| {
+    let resumed = dagger(&mut envs, &make, &settings, 3, Some(&dir), |_, _| {
         ControlFlow::Continue(())
     })
     .unwrap();
@@ -493,7 +493,7 @@ fn dagger_resumes_exactly_from_its_state_directory() {
     assert_eq!(resumed.policy.policy.params, whole.policy.policy.params);
     assert_eq!(resumed.dataset.episodes(), whole.dataset.episodes());
     // Another seed on the same directory is refused.
-    let err = dagger(&mut envs, &make, &settings, 4, Some(&dir), |_| {
+    let err = dagger(&mut envs, &make, &settings, 4, Some(&dir), |_, _| {
         ControlFlow::Continue(())
     })
     .err()
@@ -501,7 +501,7 @@ fn dagger_resumes_exactly_from_its_state_directory() {
     assert!(err.to_string().contains("seed"), "{err}");
     // So is another expert.
     let mpc = || experts.policy(ExpertKind::Mpc);
-    let err = dagger(&mut envs, &mpc, &settings, 3, Some(&dir), |_| {
+    let err = dagger(&mut envs, &mpc, &settings, 3, Some(&dir), |_, _| {
         ControlFlow::Continue(())
     })
     .err()

@@ -324,3 +324,137 @@ fn reset_noise_replay_and_on_policy_sampling_change_what_the_s_step_sees() {
     assert_eq!(cost(&on, 0), cost(&off, 0));
     assert_ne!(cost(&on, 1), cost(&off, 1));
 }
+
+#[test]
+fn training_positions_of_its_own_move_the_swimmers_target_and_each_gets_a_controller() {
+    use apprentice::task::swimmer::Swimmer;
+    let model = Model::from_xml_path(apprentice::models::path("swimmer")).unwrap();
+    let mut task = Swimmer::new(model).unwrap();
+    // The swimmer's reset parameters are its target; bad ones are refused by what they are.
+    assert_eq!(task.params(), vec![0.8, 0.0]);
+    task.set_params(&[0.8, 0.1]).unwrap();
+    assert_eq!(task.target(), [0.8, 0.1]);
+    let e = task.set_params(&[0.8]).unwrap_err().to_string();
+    assert!(e.contains("target"), "{e}");
+    let e = task.set_params(&[0.8, f64::NAN]).unwrap_err().to_string();
+    assert!(e.contains("target") && e.contains("NaN"), "{e}");
+    task.set_params(&[0.8, 0.0]).unwrap();
+    let settings = MdgpsSettings {
+        iterations: 1,
+        sstep_iterations: 20,
+        eval_episodes: 2,
+        conditions: vec![vec![0.8, 0.15], vec![0.8, -0.15]],
+        heldout: vec![],
+        ..MdgpsSettings::for_task("swimmer")
+    };
+    let gps = GpsSettings::for_task("swimmer");
+    let run = train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(run.controllers.len(), 2);
+    let first = &run.history[0];
+    assert_eq!(first.conditions.len(), 2);
+    assert_eq!(first.samples, 2 * gps.samples);
+    assert_eq!(first.train.episodes, 2 * 2);
+    // The two targets are mirror images: the samples' costs differ.
+    assert_ne!(first.conditions[0].mean_cost, first.conditions[1].mean_cost);
+    // Each condition's controller and the network, measured at its own target.
+    assert_eq!(run.final_distances.len(), 2);
+    for d in &run.final_distances {
+        let (c, n) = (d.controller.unwrap(), d.network.unwrap());
+        assert!(c.is_finite() && c > 0.0 && n.is_finite() && n > 0.0, "{d:?}");
+    }
+    // A position of the wrong length is the task's error, before anything runs.
+    let bad = MdgpsSettings {
+        conditions: vec![vec![0.8, 0.1, 0.0]],
+        ..settings.clone()
+    };
+    let e = train(&task, &gps, &bad, 0, |_| ControlFlow::Continue(()))
+        .err()
+        .expect("a 3-value target is refused")
+        .to_string();
+    assert!(e.contains("target"), "{e}");
+}
+
+#[test]
+fn the_comparison_counts_the_experts_plans_and_races_every_method_on_the_held_out_positions() {
+    use apprentice::control::mpc::MpcSettings;
+    use apprentice::learn::experts::PlannedExperts;
+    use apprentice::learn::gps::mdgps::{MdgpsCompareSettings, compare};
+    use apprentice::task::PlanningTask;
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let task = Peg::new(PegKind::Planar, model).unwrap();
+    let gps = GpsSettings {
+        samples: 2,
+        ..GpsSettings::for_task("peg2d")
+    };
+    let settings = MdgpsSettings {
+        iterations: 1,
+        sstep_iterations: 20,
+        eval_episodes: 1,
+        heldout: vec![vec![0.0, 0.0, 0.0], vec![0.025, 0.0, 0.0]],
+        ..MdgpsSettings::for_task("peg2d")
+    };
+    let run = train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap();
+    let ilqg = apprentice::control::ilqg::IlqgSettings {
+        max_iterations: 2,
+        ..task.ilqg_settings()
+    };
+    let experts = PlannedExperts::plan(&task, ilqg, 1.0, MpcSettings::default(), |_, _| {}).unwrap();
+    assert_eq!(experts.plan_iterations.len(), 4);
+    let cmp = MdgpsCompareSettings {
+        budget_factor: 2,
+        episodes_per_iteration: 4,
+        epochs_per_iteration: 1,
+        ..MdgpsCompareSettings::default()
+    };
+    let mut points = Vec::new();
+    let result = compare(&task, &settings, &cmp, &run, &experts, &ilqg, 0, |p| {
+        points.push((p.method, p.samples));
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    // MDGPS drew 4 conditions × 2 samples; every method runs to twice that, 4 at a time.
+    assert_eq!(result.mdgps_samples, 8);
+    assert_eq!(result.target, run.history[0].heldout.as_ref().unwrap().success_rate);
+    let names: Vec<_> = result.methods.iter().map(|m| m.method).collect();
+    assert_eq!(names, ["bc", "dagger", "npg"]);
+    for m in &result.methods {
+        let samples: Vec<_> = m.curve.iter().map(|(s, _)| *s).collect();
+        assert_eq!(samples, [4, 8, 12, 16], "{}", m.method);
+        assert_eq!(m.samples, 16);
+        assert_eq!(m.heldout_at_mdgps_samples, m.curve[1].1);
+        // Reached means at least MDGPS's held-out success, first where it happened.
+        if let Some(s) = m.samples_to_reach {
+            let first = m.curve.iter().find(|(_, h)| *h >= result.target).unwrap();
+            assert_eq!(s, first.0);
+        } else {
+            assert!(m.curve.iter().all(|(_, h)| *h < result.target));
+        }
+    }
+    assert_eq!(points.len(), 12);
+    // The expert's plans: iterations × (centered differences over x and u, +1, +1).
+    let sizes = task.model().sizes();
+    let per_iteration = 2 * (sizes.nx() + sizes.nu) + 2;
+    let planned: usize = experts.plan_iterations.iter().sum();
+    assert!(planned > 0);
+    assert_eq!(result.expert_planning_rollouts, planned * per_iteration);
+    let ratio = result.mdgps_vs_dagger_samples().unwrap();
+    let dagger = result.method("dagger").unwrap();
+    let needed = dagger.samples_to_reach.unwrap_or(dagger.samples);
+    assert_eq!(ratio.lower_bound, dagger.samples_to_reach.is_none());
+    assert_eq!(
+        ratio.value,
+        (needed + result.expert_planning_rollouts) as f64 / 8.0
+    );
+    assert!((0.0..=1.0).contains(&result.expert_success_rate));
+    // Without held-out positions there is nothing to race on.
+    let none = MdgpsSettings {
+        heldout: vec![],
+        ..settings.clone()
+    };
+    let e = compare(&task, &none, &cmp, &run, &experts, &ilqg, 0, |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("mdgps.heldout"), "{e}");
+}

@@ -21,9 +21,12 @@ use crate::io::checkpoint::save_policy;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
 use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
-use crate::learn::gps::mdgps::{self, MdgpsSettings};
+use crate::learn::gps::mdgps::{self, MdgpsCompareSettings, MdgpsComparison, MdgpsSettings};
 use crate::learn::gps::{GpsSettings, train};
+use crate::learn::experts::PlannedExperts;
 use crate::task::PlanningTask;
+
+use super::planning::PlanningConfig;
 
 /// Flags of `gps` (each overrides its `[gps]` or `[gps_compare]` entry).
 #[derive(Args, Debug, Clone, Default)]
@@ -354,7 +357,7 @@ fn run_compare<T: PlanningTask>(
     Ok(())
 }
 
-/// Flags of `mdgps` (each overrides its `[mdgps]` or `[gps]` entry).
+/// Flags of `mdgps` (each overrides its `[mdgps]`, `[gps]` or `[mdgps_compare]` entry).
 #[derive(Args, Debug, Clone, Default)]
 pub struct MdgpsArgs {
     /// MDGPS iterations (`[mdgps] iterations`; default 12).
@@ -370,11 +373,27 @@ pub struct MdgpsArgs {
     /// 10).
     #[arg(long = "eval-episodes", id = "mdgps_eval_episodes", value_name = "N")]
     pub eval_episodes: Option<usize>,
+    /// Then train the same network by BC and by DAgger from the iLQG plans' controllers, and
+    /// by NPG from scratch, each tested on the held-out positions up to --budget-factor times
+    /// MDGPS's samples; prints <method>_heldout_success_rate: (at MDGPS's samples),
+    /// samples_<method>: (to reach MDGPS's held-out success) and mdgps_vs_dagger_samples:
+    /// last (the expert's planning rollouts counted).
+    #[arg(long = "compare", id = "mdgps_compare")]
+    pub compare: bool,
+    /// The comparison runs each method up to this many times MDGPS's samples
+    /// (`[mdgps_compare] budget_factor`; default 4).
+    #[arg(long, value_name = "K")]
+    pub budget_factor: Option<usize>,
 }
 
 impl MdgpsArgs {
     /// Applies the flags over the settings.
-    pub fn apply(&self, gps: &mut GpsSettings, mdgps: &mut MdgpsSettings) {
+    pub fn apply(
+        &self,
+        gps: &mut GpsSettings,
+        mdgps: &mut MdgpsSettings,
+        compare: &mut MdgpsCompareSettings,
+    ) {
         if let Some(n) = self.iterations {
             mdgps.iterations = n;
         }
@@ -387,6 +406,9 @@ impl MdgpsArgs {
         if let Some(n) = self.eval_episodes {
             mdgps.eval_episodes = n;
         }
+        if let Some(k) = self.budget_factor {
+            compare.budget_factor = k;
+        }
     }
 }
 
@@ -395,17 +417,14 @@ impl MdgpsArgs {
 /// `controllers.json` (the last local controller of each condition), `success.svg`/`.png`
 /// (the network's success against samples, training and held-out positions),
 /// `summary.json`. Prints `samples:`, `heldout_success_rate:` (when the task has held-out
-/// positions) and `success_rate:` last (the network alone on the training positions). Ctrl-C
-/// stops after the current iteration and keeps what is done.
+/// positions) and `success_rate:` (the network alone on the training positions). Ctrl-C
+/// stops after the current iteration and keeps what is done. With `run.compare`, then
+/// [`mdgps::compare`] into `compare.json` and `compare.svg`/`.png`, printing
+/// `mdgps_vs_dagger_samples:` last.
 ///
-/// Errors: the settings', the learner's, the files'.
-pub fn run_mdgps<T: PlanningTask>(
-    task: &T,
-    run: &RunDir,
-    seed: u64,
-    gps: &GpsSettings,
-    settings: &MdgpsSettings,
-) -> Result<()> {
+/// Errors: the settings', the learner's, the experts' plans', the files'.
+pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfig) -> Result<()> {
+    let (seed, gps, settings) = (config.run.seed, &config.gps, &config.mdgps);
     super::install_interrupt_handler();
     let name = task.name();
     let bar = progress_bar(settings.iterations as u64, "MDGPS");
@@ -459,6 +478,7 @@ pub fn run_mdgps<T: PlanningTask>(
             "samples": samples,
             "success_rate": success,
             "heldout_success_rate": heldout,
+            "final_distances": result.final_distances,
             "interrupted": result.stopped,
         }),
     )?;
@@ -502,11 +522,164 @@ pub fn run_mdgps<T: PlanningTask>(
             );
         }
     }
+    let fmt = |d: Option<f64>| d.map_or("none".to_string(), |d| format!("{d:.4}"));
+    for d in &result.final_distances {
+        println!(
+            "final_distance_{}: controller {}, network {}",
+            d.condition,
+            fmt(d.controller),
+            fmt(d.network)
+        );
+    }
+    let mean = |f: fn(&mdgps::FinalDistance) -> Option<f64>| {
+        let v: Option<Vec<f64>> = result.final_distances.iter().map(f).collect();
+        v.filter(|v| !v.is_empty())
+            .map(|v| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let (controllers_mean, network_mean) = (mean(|d| d.controller), mean(|d| d.network));
     println!("run: {}", run.path().display());
     println!("samples: {samples}");
+    if let (Some(c), Some(n)) = (controllers_mean, network_mean) {
+        println!("controllers_final_distance: {c:.4}");
+        println!("network_final_distance: {n:.4}");
+    }
     if let Some(h) = heldout {
         println!("heldout_success_rate: {h:.3}");
     }
     println!("success_rate: {:.3}", success.unwrap_or(0.0));
+    if !config.run.compare {
+        return Ok(());
+    }
+    if result.stopped {
+        return Err(crate::cli::stopped(format!(
+            "interrupted: the MDGPS iterations done are saved in {}; the comparison did not run",
+            run.path().display()
+        )));
+    }
+    run_mdgps_compare(task, run, config, &result)
+}
+
+/// `mdgps --compare` after the MDGPS run `result`: plans the experts, races BC, DAgger and
+/// NPG, writes `compare.json` and `compare.svg`/`.png`, prints the figures.
+fn run_mdgps_compare<T: PlanningTask>(
+    task: &T,
+    run: &RunDir,
+    config: &PlanningConfig,
+    result: &mdgps::MdgpsRun,
+) -> Result<()> {
+    let bar = progress_bar(task.conditions() as u64, "planning experts");
+    let experts = PlannedExperts::plan(
+        task,
+        config.ilqg,
+        config.covariance_scale,
+        config.mpc,
+        |c, success| {
+            bar.inc(1);
+            eprintln!("expert for condition {c}: plan success {}", u8::from(success));
+        },
+    )?;
+    bar.finish_and_clear();
+    let budget = config.mdgps_compare.budget_factor
+        * result.history.last().map_or(0, |l| l.samples);
+    let bar = progress_bar(3 * budget as u64, "compare");
+    let mut offset = 0;
+    let mut last_method = "";
+    let comparison: MdgpsComparison = mdgps::compare(
+        task,
+        &config.mdgps,
+        &config.mdgps_compare,
+        result,
+        &experts,
+        &config.ilqg,
+        config.run.seed,
+        |p| {
+            if p.method != last_method {
+                if !last_method.is_empty() {
+                    offset += budget as u64;
+                }
+                last_method = p.method;
+            }
+            bar.set_position(offset + p.samples as u64);
+            bar.set_message(format!("{} held out {:.2}", p.method, p.heldout));
+            if super::interrupted() {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        },
+    )?;
+    bar.finish_and_clear();
+    run.write_json("compare.json", &comparison)?;
+    let mdgps_curve: Vec<(f64, f64)> = result
+        .history
+        .iter()
+        .filter_map(|it| {
+            it.heldout
+                .as_ref()
+                .map(|h| (it.samples as f64, h.success_rate))
+        })
+        .collect();
+    let curves: Vec<(String, Vec<(f64, f64)>)> = std::iter::once(("mdgps".to_string(), mdgps_curve))
+        .chain(comparison.methods.iter().map(|m| {
+            (
+                m.method.to_string(),
+                m.curve.iter().map(|(s, h)| (*s as f64, *h)).collect(),
+            )
+        }))
+        .collect();
+    let series: Vec<Series<'_>> = curves
+        .iter()
+        .map(|(label, points)| Series { label, points })
+        .collect();
+    line_plot(
+        &run.file("compare"),
+        &format!("{}: held-out success of the network", task.name()),
+        "samples (episodes simulated; the expert's plans not counted)",
+        "held-out success rate",
+        &series,
+    )?;
+    println!("mdgps_heldout_success_rate: {:.3}", comparison.target);
+    println!("mdgps_samples: {}", comparison.mdgps_samples);
+    println!(
+        "expert_planning_rollouts: {} (iLQG on the true model, all training conditions; a lower \
+         bound)",
+        comparison.expert_planning_rollouts
+    );
+    println!(
+        "expert_success_rate: {:.3} (training positions, under the reset noise)",
+        comparison.expert_success_rate
+    );
+    for m in &comparison.methods {
+        println!(
+            "{}_heldout_success_rate: {:.3} (at {} samples; {:.3} at {}, training positions {:.3})",
+            m.method,
+            m.heldout_at_mdgps_samples,
+            comparison.mdgps_samples,
+            m.curve.last().map_or(0.0, |(_, h)| *h),
+            m.samples,
+            m.final_train_success
+        );
+    }
+    for m in &comparison.methods {
+        match m.samples_to_reach {
+            Some(s) => println!("samples_{}: {s}", m.method),
+            None => println!("samples_{}: >{}", m.method, m.samples),
+        }
+    }
+    match comparison.mdgps_vs_dagger_samples() {
+        Some(r) => println!("mdgps_vs_dagger_samples: {r}"),
+        None => {
+            return Err(crate::cli::stopped(format!(
+                "interrupted: the comparison's finished methods are saved in {}",
+                run.path().display()
+            )));
+        }
+    }
+    if comparison.methods.len() < 3 {
+        return Err(crate::cli::stopped(format!(
+            "interrupted: the comparison's finished methods are saved in {}",
+            run.path().display()
+        )));
+    }
     Ok(())
 }

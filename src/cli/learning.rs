@@ -529,7 +529,7 @@ pub fn run_dagger<T: Task>(
             s,
             ctx.seed,
             Some(&state_dir),
-            |r: &IterationReport| {
+            |r: &IterationReport, _: &_| {
                 bar.inc(1);
                 bar.set_message(format!(
                     "{label} iteration {}: success {:.2}",

@@ -25,7 +25,7 @@ use crate::io::run_dir::RunDir;
 use crate::learn::experts::{ExpertKind, PlannedExperts};
 use crate::learn::gps::GpsSettings;
 use crate::learn::gps::compare::CompareSettings;
-use crate::learn::gps::mdgps::MdgpsSettings;
+use crate::learn::gps::mdgps::{MdgpsCompareSettings, MdgpsSettings};
 use crate::learn::mpc::{MpcPolicy, run_disturbed};
 use crate::learn::pg::Algorithm;
 use crate::settings::{SettingError, Validate};
@@ -123,7 +123,9 @@ pub enum Command {
     /// them (`[mdgps] heldout`). Writes metrics.jsonl, policy.safetensors (for `eval` and
     /// `--video`), controllers.json, success.svg / .png, summary.json; prints samples:,
     /// heldout_success_rate:, then success_rate: (the training positions). Ctrl-C keeps the
-    /// iterations done.
+    /// iterations done. With --compare, then BC, DAgger (the iLQG plans' controllers as the
+    /// expert) and NPG on the same network: prints <method>_heldout_success_rate: at MDGPS's
+    /// samples and mdgps_vs_dagger_samples: last.
     Mdgps {
         /// Planning flags (--horizon).
         #[command(flatten)]
@@ -223,6 +225,8 @@ pub struct PlanningConfig {
     pub gps_compare: CompareSettings,
     /// Guided policy search's policy half (`mdgps`; its sampling, fit and cost are `[gps]`'s).
     pub mdgps: MdgpsSettings,
+    /// The comparison of `mdgps --compare`.
+    pub mdgps_compare: MdgpsCompareSettings,
 }
 
 impl Default for PlanningConfig {
@@ -239,6 +243,7 @@ impl Default for PlanningConfig {
             gps: GpsSettings::default(),
             gps_compare: CompareSettings::default(),
             mdgps: MdgpsSettings::default(),
+            mdgps_compare: MdgpsCompareSettings::default(),
         }
     }
 }
@@ -300,7 +305,10 @@ impl PlanningConfig {
                 run.compare |= gps.compare;
                 gps.apply(&mut self.gps, &mut self.gps_compare);
             }
-            Command::Mdgps { mdgps, .. } => mdgps.apply(&mut self.gps, &mut self.mdgps),
+            Command::Mdgps { mdgps, .. } => {
+                run.compare |= mdgps.compare;
+                mdgps.apply(&mut self.gps, &mut self.mdgps, &mut self.mdgps_compare);
+            }
             Command::Learn(l) => {
                 let flags = l.learn_args();
                 if let Some(e) = flags.expert {
@@ -335,7 +343,10 @@ impl Validate for PlanningConfig {
         self.gps_compare
             .validate()
             .map_err(|e| e.within("gps_compare"))?;
-        self.mdgps.validate().map_err(|e| e.within("mdgps"))
+        self.mdgps.validate().map_err(|e| e.within("mdgps"))?;
+        self.mdgps_compare
+            .validate()
+            .map_err(|e| e.within("mdgps_compare"))
     }
 }
 
@@ -440,7 +451,7 @@ pub fn run<T: PlanningTask + FromAny>(
             );
         }
         Command::Mdgps { .. } => {
-            return super::gps::run_mdgps(&task, &run, config.run.seed, &config.gps, &config.mdgps);
+            return super::gps::run_mdgps(&task, &run, &config);
         }
         Command::Learn(l) => {
             let experts = PlanningExperts {

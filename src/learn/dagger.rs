@@ -260,7 +260,7 @@ fn load_progress(
 
 /// DAgger on the environments `envs` with experts from `make_expert` (one per worker; it
 /// must label any condition of the task), seeded `seed`; `progress` sees every iteration's
-/// report and may stop the run after it (`ControlFlow::Break`, e.g. on an interrupt; the
+/// report and the learner after it, and may stop the run after it (`ControlFlow::Break`, e.g. on an interrupt; the
 /// state is saved first). With `state_dir`, the learner, the optimizer, the aggregated data and
 /// the reports are saved there after every iteration, and a run started on a directory holding
 /// a saved state (same task, expert, seed and settings) continues after its last complete
@@ -278,7 +278,7 @@ pub fn dagger<'e, T: Task>(
     settings: &DaggerSettings,
     seed: u64,
     state_dir: Option<&std::path::Path>,
-    mut progress: impl FnMut(&IterationReport) -> std::ops::ControlFlow<()>,
+    mut progress: impl FnMut(&IterationReport, &NeuralPolicy) -> std::ops::ControlFlow<()>,
 ) -> Result<DaggerResult, LearnError> {
     crate::settings::Validate::validate(settings)?;
     let task = envs.task();
@@ -365,7 +365,7 @@ pub fn dagger<'e, T: Task>(
             success_rate: eval.success_rate,
             mean_return: eval.mean_return,
         };
-        let flow = progress(&report);
+        let flow = progress(&report, neural);
         reports.push(report);
         if let Some(dir) = state_dir {
             save_progress(

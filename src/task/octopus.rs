@@ -7,7 +7,8 @@
 //! the 25 controls (the base motor in [−1, 1], the 24 muscles in [0, 1], clamped by the
 //! model); reward = − the planning cost of the step (the last step also pays the terminal
 //! cost); goal and success: the tip ends within 0.1 m of the target; reset: the start state
-//! (straight along +x, at rest) plus [`ResetNoise`] (default 0.02 on qpos); one condition.
+//! (straight along +x, at rest) plus [`ResetNoise`] (default 0.02 on qpos); one condition; reset parameters: the target
+//! (x, y, m; MDGPS trains at several, `[mdgps] conditions` in `configs/octopus.toml`).
 //! Planning cost: running ½·1‖tip − target‖² + ½·0.01‖u‖², terminal ½·100‖tip − target‖² +
 //! ½·0.1‖qvel‖².
 
@@ -113,7 +114,17 @@ impl Task for Octopus {
         obs[50] = p[0] - self.target[0];
         obs[51] = p[1] - self.target[1];
     }
-    crate::unparameterized_env_methods!();
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+    /// The target (x, y, m): 2 values.
+    fn params(&self) -> Vec<f64> {
+        self.target.to_vec()
+    }
+    /// Moves the target (x, y, m; the model's `target` site stays where the model puts it).
+    fn set_params(&mut self, params: &[f64]) -> Result<(), super::TaskError> {
+        planning::set_target(&mut self.target, params)
+    }
     fn frame_skip(&self) -> usize {
         5
     }

@@ -277,6 +277,29 @@ pub fn observe_state(data: &Data, obs: &mut [f64]) {
     obs[nq..nq + data.qvel().len()].copy_from_slice(data.qvel());
 }
 
+/// Sets a planar target (x, y, m) from reset parameters (the swimmer's and the octopus arm's).
+/// Errors: [`crate::sim::SimError::Dimension`] for other than 2 values,
+/// [`crate::sim::SimError::NonFinite`].
+pub fn set_target(target: &mut [f64; 2], params: &[f64]) -> Result<(), TaskError> {
+    let t: [f64; 2] = params
+        .try_into()
+        .map_err(|_| crate::sim::SimError::Dimension {
+            what: "reset parameters (the target's x and y)",
+            expected: 2,
+            got: params.len(),
+        })?;
+    if let Some(i) = t.iter().position(|v| !v.is_finite()) {
+        return Err(crate::sim::SimError::NonFinite {
+            what: "target",
+            index: i,
+            value: t[i],
+        }
+        .into());
+    }
+    *target = t;
+    Ok(())
+}
+
 /// Parameters of a task without reset parameters: checks that `params` is empty.
 /// Errors: [`crate::sim::SimError::Dimension`].
 pub fn no_params<T: Task>(_task: &T, params: &[f64]) -> Result<(), TaskError> {

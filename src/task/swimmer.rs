@@ -6,7 +6,8 @@
 //! x and y): 12 numbers; action = the two body torques (N·m, clamped to ±1 by the model);
 //! reward = − the planning cost of the step (the last step also pays the terminal cost); goal
 //! and success: the nose ends within 0.1 m of the target; reset: the start state (at rest,
-//! straight, at the origin) plus [`ResetNoise`] (default 0.05 on qpos); one condition.
+//! straight, at the origin) plus [`ResetNoise`] (default 0.05 on qpos); one condition; reset parameters: the target
+//! (x, y, m; MDGPS trains at several, `[mdgps] conditions` in `configs/swimmer.toml`).
 //! Planning cost: running ½·0.1‖nose − target‖² + ½·0.01‖u‖², terminal ½·100‖nose − target‖²;
 //! the initial controls are a travelling wave (forward thrust is second order in the wave's
 //! amplitude, so the cost's gradient at zero controls does not point forward).
@@ -115,7 +116,17 @@ impl Task for Swimmer {
         obs[10] = p[0] - self.target[0];
         obs[11] = p[1] - self.target[1];
     }
-    crate::unparameterized_env_methods!();
+    fn horizon(&self) -> usize {
+        self.horizon
+    }
+    /// The target (x, y, m): 2 values.
+    fn params(&self) -> Vec<f64> {
+        self.target.to_vec()
+    }
+    /// Moves the target (x, y, m; the model's `target` site stays where the model puts it).
+    fn set_params(&mut self, params: &[f64]) -> Result<(), super::TaskError> {
+        planning::set_target(&mut self.target, params)
+    }
     fn frame_skip(&self) -> usize {
         5
     }

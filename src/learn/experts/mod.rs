@@ -63,6 +63,8 @@ pub struct PlannedExperts<T: PlanningTask> {
     pub controllers: Vec<LinearGaussianController>,
     /// Whether each plan's final state is a success.
     pub plan_success: Vec<bool>,
+    /// The iLQG iterations of each plan, every stage counted.
+    pub plan_iterations: Vec<usize>,
     /// Settings of the MPC experts.
     pub mpc: MpcSettings,
 }
@@ -85,6 +87,7 @@ impl<T: PlanningTask> PlannedExperts<T> {
             plans: Vec::new(),
             controllers: Vec::new(),
             plan_success: Vec::new(),
+            plan_iterations: Vec::new(),
             mpc,
         };
         for c in 0..task.conditions() {
@@ -98,6 +101,7 @@ impl<T: PlanningTask> PlannedExperts<T> {
             experts.plans.push(p.ctrls);
             experts.controllers.push(p.controller);
             experts.plan_success.push(p.success);
+            experts.plan_iterations.push(p.stats.len());
             experts.tasks.push(t);
         }
         Ok(experts)

@@ -285,12 +285,7 @@ pub fn compare<T: PlanningTask>(
         plan.states.last().expect("T + 1 states"),
         plan.outcome.cost,
     );
-    let fd_runs = if ilqg.fd_centered {
-        2 * (sizes.nx() + nu) + 1
-    } else {
-        sizes.nx() + nu + 1
-    };
-    let ilqg_model_rollouts = plan.stats.len() * (fd_runs + 1);
+    let ilqg_model_rollouts = ilqg_model_rollouts(plan.stats.len(), &sizes, &ilqg);
     let reach = start - settings.reach_fraction * (start - ilqg_figure);
     report("ilqg", ilqg_model_rollouts, ilqg_figure, &mut stop);
     let mut methods = vec![MethodResult {
@@ -439,6 +434,22 @@ pub fn compare<T: PlanningTask>(
         ilqg_model_rollouts,
         methods,
     })
+}
+
+/// The trajectories of the true model that `iterations` iLQG iterations cost on a model of
+/// `sizes`: iterations × (finite-difference runs per knot + 1), a lower bound (line-search
+/// rollouts beyond the first are not counted).
+pub(crate) fn ilqg_model_rollouts(
+    iterations: usize,
+    sizes: &crate::sim::Sizes,
+    ilqg: &IlqgSettings,
+) -> usize {
+    let fd_runs = if ilqg.fd_centered {
+        2 * (sizes.nx() + sizes.nu) + 1
+    } else {
+        sizes.nx() + sizes.nu + 1
+    };
+    iterations * (fd_runs + 1)
 }
 
 /// The figure of the mean-action policy's episode from the condition's start state.

@@ -24,12 +24,14 @@
 //!    (`mdgps.heldout`), `eval_episodes` each under the task's reset noise.
 //!
 //! `on_policy` samples the network instead of the controllers from the second iteration.
-//! Not yet: BADMM, resuming.
+//! [`compare`] races the network against BC, DAgger and NPG. Not yet: BADMM, resuming.
 
+pub mod compare;
 mod linearize;
 mod settings;
 mod sstep;
 
+pub use compare::{MdgpsCompareSettings, MdgpsComparison, compare};
 pub use linearize::linearize_policy;
 pub use settings::MdgpsSettings;
 pub use sstep::{SStepData, SStepReport, s_step, set_normalization};
@@ -111,6 +113,19 @@ pub struct MdgpsIteration {
     pub seconds: f64,
 }
 
+/// A training condition's final distance to its target ([`PlanningTask::target_distance`],
+/// m; none for a task without one) after the noise-free episode of its last controller and of
+/// the network, from the condition's start state.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct FinalDistance {
+    /// The condition.
+    pub condition: usize,
+    /// Its controller's.
+    pub controller: Option<f64>,
+    /// The network's.
+    pub network: Option<f64>,
+}
+
 /// The result of [`train`].
 #[derive(Debug, Clone)]
 pub struct MdgpsRun {
@@ -120,6 +135,9 @@ pub struct MdgpsRun {
     pub controllers: Vec<LinearGaussianController>,
     /// Per-iteration figures.
     pub history: Vec<MdgpsIteration>,
+    /// The final distance to the target of each training condition's last controller and of
+    /// the network, each acting on its mean from the condition's start state.
+    pub final_distances: Vec<FinalDistance>,
     /// Whether `progress` stopped the run early.
     pub stopped: bool,
 }
@@ -166,11 +184,21 @@ pub fn train<T: PlanningTask>(
         .into());
     }
     let (dx, du) = (sizes.nx(), sizes.nu);
-    let m_count = Task::conditions(task).max(1);
+    let own_conditions = settings.conditions.is_empty();
+    let m_count = if own_conditions {
+        Task::conditions(task).max(1)
+    } else {
+        settings.conditions.len()
+    };
     let tasks: Vec<T> = (0..m_count)
         .map(|m| {
             let mut t = task.clone();
-            t.set_condition(m)?;
+            if own_conditions {
+                t.set_condition(m)?;
+            } else {
+                t.set_condition(0)?;
+                t.set_params(&settings.conditions[m])?;
+            }
             Ok(t)
         })
         .collect::<Result<_, LearnError>>()?;
@@ -233,7 +261,12 @@ pub fn train<T: PlanningTask>(
         seed,
         sigma: gps.smoothing,
     };
-    let mut train_envs = VecEnv::new(task, rayon::current_num_threads())?;
+    let mut train_envs = if own_conditions {
+        EvalEnvs::Own(VecEnv::new(task, rayon::current_num_threads())?)
+    } else {
+        let at = AtParams::new(task.clone(), settings.conditions.clone())?;
+        EvalEnvs::At(VecEnv::new(&at, rayon::current_num_threads())?)
+    };
     let mut heldout_envs = if settings.heldout.is_empty() {
         None
     } else {
@@ -454,12 +487,7 @@ pub fn train<T: PlanningTask>(
         }
         // 8. The network alone.
         let actor = NeuralPolicy::new(policy.clone());
-        let train_eval = evaluate(
-            &mut train_envs,
-            &actor,
-            settings.eval_episodes * m_count,
-            seed,
-        )?;
+        let train_eval = train_envs.evaluate(&actor, settings.eval_episodes * m_count, seed)?;
         let heldout = match heldout_envs.as_mut() {
             Some(envs) => Some(evaluate(
                 envs,
@@ -489,12 +517,59 @@ pub fn train<T: PlanningTask>(
             break;
         }
     }
+    // The controllers' and the network's noise-free episodes from each start state.
+    let next_episode = history.len() * m_count * n;
+    let actor = NeuralPolicy::new(policy.clone());
+    let mut final_distances = Vec::with_capacity(m_count);
+    for (m, c) in conditions.iter_mut().enumerate() {
+        let options = EpisodeOptions::new(1).starting_at(next_episode + m);
+        let controller = &c.controller;
+        let by_controller = c.sampler.run(&problems[m], seed, options, |_| {
+            LinearGaussianPolicy::new(controller, model, noise)
+        })?;
+        let by_network = c
+            .sampler
+            .run(&problems[m], seed, options, |_| Ok(actor.clone()))?;
+        let distance = |rollouts: &[(super::Rollout, _)]| {
+            rollouts
+                .first()
+                .and_then(|(r, _)| r.states.last())
+                .and_then(|x| tasks[m].target_distance(x))
+        };
+        final_distances.push(FinalDistance {
+            condition: m,
+            controller: distance(&by_controller),
+            network: distance(&by_network),
+        });
+    }
     Ok(MdgpsRun {
         policy,
         controllers: conditions.into_iter().map(|c| c.controller).collect(),
         history,
+        final_distances,
         stopped,
     })
+}
+
+/// The evaluation environments of the training conditions: the task's own, or the positions
+/// of `mdgps.conditions`.
+enum EvalEnvs<T: Task> {
+    Own(VecEnv<T>),
+    At(VecEnv<AtParams<T>>),
+}
+
+impl<T: Task> EvalEnvs<T> {
+    fn evaluate(
+        &mut self,
+        actor: &NeuralPolicy,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<Evaluation, crate::env::PolicyError> {
+        match self {
+            EvalEnvs::Own(envs) => evaluate(envs, actor, episodes, seed),
+            EvalEnvs::At(envs) => evaluate(envs, actor, episodes, seed),
+        }
+    }
 }
 
 /// The largest closed-loop spectral radius of `controller` under `fitted` over its steps.

@@ -60,6 +60,10 @@ pub struct MdgpsSettings {
     /// printed 0.175 / 0.750 / 0.925 against 0.900 / 0.500 / 0.875 without: a steadier climb,
     /// slower controllers, docs/results.md).
     pub sample_reset_noise: bool,
+    /// Training positions: reset parameters ([`crate::task::Task::params`]; the swimmer's and
+    /// the octopus arm's target, m), one condition each, every one reset from the task's
+    /// condition 0. Default none: the task's own conditions (the pegs' four hole offsets).
+    pub conditions: Vec<Vec<f64>>,
     /// Held-out positions: reset parameters ([`crate::task::Task::params`]; the pegs' hole
     /// offsets, m) between the training conditions, on which the network alone is tested.
     /// Default none (the pegs' task files list theirs).
@@ -89,6 +93,7 @@ impl Default for MdgpsSettings {
             on_policy: false,
             replay_iterations: 0,
             sample_reset_noise: false,
+            conditions: Vec::new(),
             heldout: Vec::new(),
         }
     }
@@ -136,16 +141,17 @@ impl Validate for MdgpsSettings {
         non_negative("policy_ridge", self.policy_ridge)?;
         count_within("eval_episodes", self.eval_episodes, 1, 100_000)?;
         count_within("replay_iterations", self.replay_iterations, 0, 1_000)?;
-        if let Some(i) = self
-            .heldout
-            .iter()
-            .position(|p| p.iter().any(|v| !v.is_finite()))
-        {
-            return Err(SettingError::new(
-                format!("heldout[{i}]"),
-                format!("{:?}", self.heldout[i]),
-                "must be finite",
-            ));
+        for (name, positions) in [("conditions", &self.conditions), ("heldout", &self.heldout)] {
+            if let Some(i) = positions
+                .iter()
+                .position(|p| p.iter().any(|v| !v.is_finite()))
+            {
+                return Err(SettingError::new(
+                    format!("{name}[{i}]"),
+                    format!("{:?}", positions[i]),
+                    "must be finite",
+                ));
+            }
         }
         Ok(())
     }
