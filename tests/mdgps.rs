@@ -261,7 +261,12 @@ fn a_short_run_gives_the_same_numbers_on_one_thread_and_on_two() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| train(&task, &gps, &settings, 3, |_| ControlFlow::Continue(())).unwrap())
+        pool.install(|| {
+            train(&task, &gps, &settings, 3, None, |_| {
+                ControlFlow::Continue(())
+            })
+            .unwrap()
+        })
     };
     let (one, two) = (run_on(1), run_on(2));
     assert_eq!(one.policy.params, two.policy.params);
@@ -303,7 +308,10 @@ fn reset_noise_replay_and_on_policy_sampling_change_what_the_s_step_sees() {
             ..MdgpsSettings::for_task("peg2d")
         };
         change(&mut settings);
-        train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap()
+        train(&task, &gps, &settings, 0, None, |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap()
     };
     let cost = |r: &apprentice::learn::gps::mdgps::MdgpsRun, i: usize| {
         r.history[i].conditions[0].mean_cost
@@ -348,7 +356,10 @@ fn training_positions_of_its_own_move_the_swimmers_target_and_each_gets_a_contro
         ..MdgpsSettings::for_task("swimmer")
     };
     let gps = GpsSettings::for_task("swimmer");
-    let run = train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap();
+    let run = train(&task, &gps, &settings, 0, None, |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
     assert_eq!(run.controllers.len(), 2);
     let first = &run.history[0];
     assert_eq!(first.conditions.len(), 2);
@@ -360,16 +371,18 @@ fn training_positions_of_its_own_move_the_swimmers_target_and_each_gets_a_contro
     assert_eq!(run.final_distances.len(), 2);
     for d in &run.final_distances {
         let (c, n) = (d.controller.unwrap(), d.network.unwrap());
-        assert!(c.is_finite() && c > 0.0 && n.is_finite() && n > 0.0, "{d:?}");
+        assert!(
+            c.is_finite() && c > 0.0 && n.is_finite() && n > 0.0,
+            "{d:?}"
+        );
     }
     // A position of the wrong length is the task's error, before anything runs.
     let bad = MdgpsSettings {
         conditions: vec![vec![0.8, 0.1, 0.0]],
         ..settings.clone()
     };
-    let e = train(&task, &gps, &bad, 0, |_| ControlFlow::Continue(()))
-        .err()
-        .expect("a 3-value target is refused")
+    let e = train(&task, &gps, &bad, 0, None, |_| ControlFlow::Continue(()))
+        .expect_err("a 3-value target is refused")
         .to_string();
     assert!(e.contains("target"), "{e}");
 }
@@ -378,7 +391,7 @@ fn training_positions_of_its_own_move_the_swimmers_target_and_each_gets_a_contro
 fn the_comparison_counts_the_experts_plans_and_races_every_method_on_the_held_out_positions() {
     use apprentice::control::mpc::MpcSettings;
     use apprentice::learn::experts::PlannedExperts;
-    use apprentice::learn::gps::mdgps::{MdgpsCompareSettings, compare};
+    use apprentice::learn::gps::mdgps::{MdgpsCompareSettings, Teacher, compare};
     use apprentice::task::PlanningTask;
     let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
     let task = Peg::new(PegKind::Planar, model).unwrap();
@@ -393,12 +406,16 @@ fn the_comparison_counts_the_experts_plans_and_races_every_method_on_the_held_ou
         heldout: vec![vec![0.0, 0.0, 0.0], vec![0.025, 0.0, 0.0]],
         ..MdgpsSettings::for_task("peg2d")
     };
-    let run = train(&task, &gps, &settings, 0, |_| ControlFlow::Continue(())).unwrap();
+    let run = train(&task, &gps, &settings, 0, None, |_| {
+        ControlFlow::Continue(())
+    })
+    .unwrap();
     let ilqg = apprentice::control::ilqg::IlqgSettings {
         max_iterations: 2,
         ..task.ilqg_settings()
     };
-    let experts = PlannedExperts::plan(&task, ilqg, 1.0, MpcSettings::default(), |_, _| {}).unwrap();
+    let experts =
+        PlannedExperts::plan(&task, ilqg, 1.0, MpcSettings::default(), |_, _| {}).unwrap();
     assert_eq!(experts.plan_iterations.len(), 4);
     let cmp = MdgpsCompareSettings {
         budget_factor: 2,
@@ -406,15 +423,22 @@ fn the_comparison_counts_the_experts_plans_and_races_every_method_on_the_held_ou
         epochs_per_iteration: 1,
         ..MdgpsCompareSettings::default()
     };
+    let teacher = Teacher {
+        experts: &experts,
+        ilqg: &ilqg,
+    };
     let mut points = Vec::new();
-    let result = compare(&task, &settings, &cmp, &run, &experts, &ilqg, 0, |p| {
+    let result = compare(&task, &settings, &cmp, &run, teacher, 0, |p| {
         points.push((p.method, p.samples));
         ControlFlow::Continue(())
     })
     .unwrap();
     // MDGPS drew 4 conditions × 2 samples; every method runs to twice that, 4 at a time.
     assert_eq!(result.mdgps_samples, 8);
-    assert_eq!(result.target, run.history[0].heldout.as_ref().unwrap().success_rate);
+    assert_eq!(
+        result.target,
+        run.history[0].heldout.as_ref().unwrap().success_rate
+    );
     let names: Vec<_> = result.methods.iter().map(|m| m.method).collect();
     assert_eq!(names, ["bc", "dagger", "npg"]);
     for m in &result.methods {
@@ -451,10 +475,91 @@ fn the_comparison_counts_the_experts_plans_and_races_every_method_on_the_held_ou
         heldout: vec![],
         ..settings.clone()
     };
-    let e = compare(&task, &none, &cmp, &run, &experts, &ilqg, 0, |_| {
+    let e = compare(&task, &none, &cmp, &run, teacher, 0, |_| {
         ControlFlow::Continue(())
     })
     .unwrap_err()
     .to_string();
     assert!(e.contains("mdgps.heldout"), "{e}");
+}
+
+#[test]
+fn a_stopped_run_resumes_with_the_numbers_of_an_uninterrupted_one() {
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let task = Peg::new(PegKind::Planar, model).unwrap();
+    let gps = GpsSettings {
+        samples: 2,
+        ..GpsSettings::for_task("peg2d")
+    };
+    // Replay keeps earlier samples in the state: it must survive the resume too.
+    let settings = MdgpsSettings {
+        iterations: 3,
+        sstep_iterations: 30,
+        eval_episodes: 1,
+        replay_iterations: 1,
+        heldout: vec![vec![0.0, 0.0, 0.0]],
+        ..MdgpsSettings::for_task("peg2d")
+    };
+    let go = |_: &[apprentice::learn::gps::mdgps::MdgpsIteration]| ControlFlow::Continue(());
+    let whole = train(&task, &gps, &settings, 5, None, go).unwrap();
+    let dir = std::env::temp_dir().join(format!("apprentice-mdgps-resume-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    // Stopped after its second iteration, then resumed.
+    let first = train(&task, &gps, &settings, 5, Some(&dir), |h| {
+        if h.len() == 2 {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    assert!(first.stopped);
+    assert_eq!(first.history.len(), 2);
+    let resumed = train(&task, &gps, &settings, 5, Some(&dir), go).unwrap();
+    assert_eq!(resumed.resumed_iterations, 2);
+    assert!(!resumed.stopped);
+    assert_eq!(resumed.policy.params, whole.policy.params);
+    assert_eq!(resumed.controllers, whole.controllers);
+    assert_eq!(resumed.final_distances, whole.final_distances);
+    let strip = |h: &[apprentice::learn::gps::mdgps::MdgpsIteration]| {
+        h.iter()
+            .map(|it| {
+                let mut v = serde_json::to_value(it).unwrap();
+                v.as_object_mut().unwrap().remove("seconds");
+                v
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(strip(&resumed.history), strip(&whole.history));
+    // Another seed on the same directory is refused, naming it.
+    let e = train(&task, &gps, &settings, 6, Some(&dir), go)
+        .expect_err("another seed is refused")
+        .to_string();
+    assert!(e.contains("seed 5") && e.contains("seed 6"), "{e}");
+    // So are other settings (iterations aside), by name.
+    let other = MdgpsSettings {
+        kl_step: 2.0,
+        ..settings.clone()
+    };
+    let e = train(&task, &gps, &other, 5, Some(&dir), go)
+        .expect_err("other settings are refused")
+        .to_string();
+    assert!(e.contains("kl_step"), "{e}");
+    // A truncated state file is an error that names it.
+    let snap = apprentice::io::state_dir::StateDir::new(&dir)
+        .committed("progress.json")
+        .unwrap()
+        .unwrap();
+    let state = snap.join("state.bin");
+    let bytes = std::fs::read(&state).unwrap();
+    std::fs::write(&state, &bytes[..bytes.len() / 2]).unwrap();
+    let more = MdgpsSettings {
+        iterations: 4,
+        ..settings.clone()
+    };
+    let e = train(&task, &gps, &more, 5, Some(&dir), go)
+        .expect_err("a truncated state is refused")
+        .to_string();
+    assert!(e.contains("state.bin"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }

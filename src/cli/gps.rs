@@ -20,10 +20,10 @@ use crate::control::tvlg::LinearGaussianController;
 use crate::io::checkpoint::save_policy;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
+use crate::learn::experts::PlannedExperts;
 use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
 use crate::learn::gps::mdgps::{self, MdgpsCompareSettings, MdgpsComparison, MdgpsSettings};
 use crate::learn::gps::{GpsSettings, train};
-use crate::learn::experts::PlannedExperts;
 use crate::task::PlanningTask;
 
 use super::planning::PlanningConfig;
@@ -428,9 +428,10 @@ pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfi
     super::install_interrupt_handler();
     let name = task.name();
     let bar = progress_bar(settings.iterations as u64, "MDGPS");
-    let mut lines = Vec::new();
-    let result = mdgps::train(task, gps, settings, seed, |it| {
-        bar.inc(1);
+    let state = run.file("state");
+    let result = mdgps::train(task, gps, settings, seed, Some(&state), |history| {
+        let it = history.last().expect("called after an iteration");
+        bar.set_position(history.len() as u64);
         bar.set_message(format!(
             "samples {}: network {:.2}{}",
             it.samples,
@@ -440,9 +441,8 @@ pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfi
                 .map(|h| format!(", held out {:.2}", h.success_rate))
                 .unwrap_or_default()
         ));
-        lines.push(it.clone());
         // Every iteration on disk as it ends (a killed run keeps what it did).
-        let _ = run.write_jsonl("metrics.jsonl", &lines);
+        let _ = run.write_jsonl("metrics.jsonl", history);
         if super::interrupted() {
             ControlFlow::Break(())
         } else {
@@ -450,6 +450,13 @@ pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfi
         }
     })?;
     bar.finish_and_clear();
+    if result.resumed_iterations > 0 {
+        eprintln!(
+            "resumed after {} saved iterations in {}",
+            result.resumed_iterations,
+            state.display()
+        );
+    }
     run.write_jsonl("metrics.jsonl", &result.history)?;
     let last = result.history.last();
     let samples = last.map_or(0, |l| l.samples);
@@ -547,14 +554,22 @@ pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfi
         println!("heldout_success_rate: {h:.3}");
     }
     println!("success_rate: {:.3}", success.unwrap_or(0.0));
-    if !config.run.compare {
-        return Ok(());
-    }
     if result.stopped {
         return Err(crate::cli::stopped(format!(
-            "interrupted: the MDGPS iterations done are saved in {}; the comparison did not run",
-            run.path().display()
+            "interrupted after iteration {} (saved in {}): rerun the same command with --out {} \
+             to resume{}",
+            result.history.len(),
+            state.display(),
+            run.path().display(),
+            if config.run.compare {
+                "; the comparison did not run"
+            } else {
+                ""
+            }
         )));
+    }
+    if !config.run.compare {
+        return Ok(());
     }
     run_mdgps_compare(task, run, config, &result)
 }
@@ -575,12 +590,15 @@ fn run_mdgps_compare<T: PlanningTask>(
         config.mpc,
         |c, success| {
             bar.inc(1);
-            eprintln!("expert for condition {c}: plan success {}", u8::from(success));
+            eprintln!(
+                "expert for condition {c}: plan success {}",
+                u8::from(success)
+            );
         },
     )?;
     bar.finish_and_clear();
-    let budget = config.mdgps_compare.budget_factor
-        * result.history.last().map_or(0, |l| l.samples);
+    let budget =
+        config.mdgps_compare.budget_factor * result.history.last().map_or(0, |l| l.samples);
     let bar = progress_bar(3 * budget as u64, "compare");
     let mut offset = 0;
     let mut last_method = "";
@@ -589,8 +607,10 @@ fn run_mdgps_compare<T: PlanningTask>(
         &config.mdgps,
         &config.mdgps_compare,
         result,
-        &experts,
-        &config.ilqg,
+        mdgps::Teacher {
+            experts: &experts,
+            ilqg: &config.ilqg,
+        },
         config.run.seed,
         |p| {
             if p.method != last_method {
@@ -619,14 +639,15 @@ fn run_mdgps_compare<T: PlanningTask>(
                 .map(|h| (it.samples as f64, h.success_rate))
         })
         .collect();
-    let curves: Vec<(String, Vec<(f64, f64)>)> = std::iter::once(("mdgps".to_string(), mdgps_curve))
-        .chain(comparison.methods.iter().map(|m| {
-            (
-                m.method.to_string(),
-                m.curve.iter().map(|(s, h)| (*s as f64, *h)).collect(),
-            )
-        }))
-        .collect();
+    let curves: Vec<(String, Vec<(f64, f64)>)> =
+        std::iter::once(("mdgps".to_string(), mdgps_curve))
+            .chain(comparison.methods.iter().map(|m| {
+                (
+                    m.method.to_string(),
+                    m.curve.iter().map(|(s, h)| (*s as f64, *h)).collect(),
+                )
+            }))
+            .collect();
     let series: Vec<Series<'_>> = curves
         .iter()
         .map(|(label, points)| Series { label, points })

@@ -109,14 +109,18 @@ pub fn saved_config(common: &Common, command: &str) -> Option<PathBuf> {
 }
 
 /// The commands that resume a saved run when rerun on the same `--out`.
-pub const RESUMABLE: [&str; 5] = ["dagger", "reinforce", "npg", "dapg", "ppo"];
+pub const RESUMABLE: [&str; 6] = ["dagger", "reinforce", "npg", "dapg", "ppo", "mdgps"];
 
 /// The settings a resumed run may change: the iteration budget and the success to stop at
-/// (the iterations already run do not depend on them), and the size of the final evaluation.
-pub const RESUME_MAY_CHANGE: [&str; 3] = [
+/// (the iterations already run do not depend on them), the size of the final evaluation, and
+/// whether `mdgps` then runs its comparison (and to what budget).
+pub const RESUME_MAY_CHANGE: [&str; 6] = [
     "pg.learner.iterations",
     "pg.learner.stop_at_success",
     "pg.final_episodes",
+    "mdgps.iterations",
+    "run.compare",
+    "mdgps_compare.budget_factor",
 ];
 
 /// The commands that add to their run directory on a rerun rather than replace it (`demos`

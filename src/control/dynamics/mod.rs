@@ -167,7 +167,7 @@ impl FitSettings {
 }
 
 /// A time-varying linear-Gaussian dynamics model.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LinearGaussianDynamics {
     /// State dimension.
     pub dx: usize,

@@ -95,7 +95,7 @@ impl GmmSettings {
 }
 
 /// A Gaussian mixture with its covariances' Cholesky factors.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct Gmm {
     log_weights: Vec<f64>,
     means: Vec<DVector<f64>>,
@@ -324,7 +324,7 @@ impl Gmm {
 /// time it is given points, turned into a normal-inverse-Wishart prior for the points of one
 /// time step ([`MixturePrior::evaluate`]). [`DynamicsPrior`] is one over transitions; guided
 /// policy search's policy prior is one over [x_t; μ_θ(o_t)].
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct MixturePrior {
     settings: GmmSettings,
     gmm: Option<Gmm>,
@@ -432,7 +432,7 @@ impl MixturePrior {
 /// The prior of one condition (or of several sharing it): the most recent trajectories and
 /// the mixture over their transitions. Feed it every iteration's samples with
 /// [`DynamicsPrior::update`]; fit with `dynamics::fit(samples, Some(&prior), …)`.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct DynamicsPrior {
     settings: GmmSettings,
     dx: usize,

@@ -12,7 +12,7 @@ use crate::control::dynamics::LinearGaussianDynamics;
 use crate::control::tvlg::LinearGaussianController;
 
 /// A quadratic cost per step in absolute form: ℓ_t(z) = c0_t + c_tᵀ z + ½ zᵀ C_t z, z = [x; u].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct QuadraticCost {
     /// C_t ((dx + du)²).
     pub hessian: Vec<DMatrix<f64>>,

@@ -152,7 +152,7 @@ fn step_or_keep(
 /// One iteration's quadratic cost: the task's cost quadratized at the samples (`plain`), and
 /// the same with the actuator-limit penalty at the sampling controller's active set
 /// (`penalized`, what the LQG step minimizes).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct IterationCost {
     pub(crate) plain: lqg_kl::QuadraticCost,
     pub(crate) penalized: lqg_kl::QuadraticCost,

@@ -66,8 +66,18 @@ impl Validate for MdgpsCompareSettings {
     fn validate(&self) -> Result<(), SettingError> {
         use crate::settings::{count_within, within};
         count_within("budget_factor", self.budget_factor, 1, 1_000)?;
-        count_within("episodes_per_iteration", self.episodes_per_iteration, 1, 100_000)?;
-        count_within("epochs_per_iteration", self.epochs_per_iteration, 1, 100_000)?;
+        count_within(
+            "episodes_per_iteration",
+            self.episodes_per_iteration,
+            1,
+            100_000,
+        )?;
+        count_within(
+            "epochs_per_iteration",
+            self.epochs_per_iteration,
+            1,
+            100_000,
+        )?;
         within("beta_decay", self.beta_decay, 0.0, 1.0)
     }
 }
@@ -134,6 +144,23 @@ impl MdgpsComparison {
     }
 }
 
+/// The comparison's expert: the offline plans of every training condition and the iLQG
+/// settings they were planned with (their finite differences set what the plans cost).
+pub struct Teacher<'a, T: PlanningTask> {
+    /// The plans.
+    pub experts: &'a PlannedExperts<T>,
+    /// Their iLQG settings.
+    pub ilqg: &'a crate::control::ilqg::IlqgSettings,
+}
+
+impl<T: PlanningTask> Clone for Teacher<'_, T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T: PlanningTask> Copy for Teacher<'_, T> {}
+
 /// What [`compare`] reports as it goes: a method's held-out success after `samples` episodes.
 #[derive(Debug, Clone, Copy)]
 pub struct ComparePoint {
@@ -146,8 +173,8 @@ pub struct ComparePoint {
 }
 
 /// Compares `run` (MDGPS on `task` with `settings`, seeded `seed`) with BC, DAgger and NPG
-/// (see the module's table), the experts planned in `experts` (every training condition of
-/// `task`, with `ilqg`'s finite differences counted). `progress` sees every point and may stop
+/// (see the module's table), the expert `teacher` (planned for every training condition of
+/// `task`). `progress` sees every point and may stop
 /// the comparison (the methods finished are returned).
 ///
 /// Errors: the settings'; no held-out positions in `settings`, training positions of its own
@@ -157,8 +184,7 @@ pub fn compare<T: PlanningTask>(
     settings: &MdgpsSettings,
     compare: &MdgpsCompareSettings,
     run: &MdgpsRun,
-    experts: &PlannedExperts<T>,
-    ilqg: &crate::control::ilqg::IlqgSettings,
+    teacher: Teacher<'_, T>,
     seed: u64,
     mut progress: impl FnMut(ComparePoint) -> ControlFlow<()>,
 ) -> Result<MdgpsComparison, LearnError> {
@@ -186,6 +212,7 @@ pub fn compare<T: PlanningTask>(
     };
     let target = last.heldout.as_ref().map_or(0.0, |h| h.success_rate);
     let mdgps_samples = last.samples;
+    let Teacher { experts, ilqg } = teacher;
     let sizes = task.model().sizes();
     let expert_planning_rollouts = experts
         .plan_iterations
@@ -374,8 +401,7 @@ fn finish(
     let samples_to_reach = curve.iter().find(|(_, h)| *h >= target).map(|(s, _)| *s);
     let heldout_at_mdgps_samples = curve
         .iter()
-        .filter(|(s, _)| *s <= mdgps_samples)
-        .last()
+        .rfind(|(s, _)| *s <= mdgps_samples)
         .map_or(0.0, |(_, h)| *h);
     ComparedMethod {
         method,

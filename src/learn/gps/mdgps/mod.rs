@@ -24,14 +24,16 @@
 //!    (`mdgps.heldout`), `eval_episodes` each under the task's reset noise.
 //!
 //! `on_policy` samples the network instead of the controllers from the second iteration.
-//! [`compare`] races the network against BC, DAgger and NPG. Not yet: BADMM, resuming.
+//! [`compare`] races the network against BC, DAgger and NPG. A run saves its state after
+//! every iteration and resumes from it (`state`). Not yet: BADMM.
 
 pub mod compare;
 mod linearize;
 mod settings;
 mod sstep;
+mod state;
 
-pub use compare::{MdgpsCompareSettings, MdgpsComparison, compare};
+pub use compare::{MdgpsCompareSettings, MdgpsComparison, Teacher, compare};
 pub use linearize::linearize_policy;
 pub use settings::MdgpsSettings;
 pub use sstep::{SStepData, SStepReport, s_step, set_normalization};
@@ -55,7 +57,7 @@ use crate::sim::linearize::FdSettings;
 use crate::task::{AtParams, PlanningTask, Task};
 
 /// One condition's figures in an iteration.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ConditionFigures {
     /// The condition.
     pub condition: usize,
@@ -86,7 +88,7 @@ pub struct ConditionFigures {
 }
 
 /// One iteration's figures (a row of the `mdgps` run's `metrics.jsonl`).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MdgpsIteration {
     /// The iteration (0-based).
     pub iteration: usize,
@@ -138,6 +140,8 @@ pub struct MdgpsRun {
     /// The final distance to the target of each training condition's last controller and of
     /// the network, each acting on its mean from the condition's start state.
     pub final_distances: Vec<FinalDistance>,
+    /// Iterations loaded from the state directory (0 for a fresh run).
+    pub resumed_iterations: usize,
     /// Whether `progress` stopped the run early.
     pub stopped: bool,
 }
@@ -156,18 +160,27 @@ struct Condition<T: PlanningTask> {
     )>,
 }
 
-/// MDGPS on the training conditions of `task` (every condition it has), seeded `seed`:
-/// the sampling, the fit, the cost and the starting controllers from `gps`, the rest from
-/// `settings`. `progress` sees every iteration and may stop the run after it.
+/// MDGPS on the training conditions of `task` (every condition it has, or the positions of
+/// `settings.conditions`), seeded `seed`: the sampling, the fit, the cost and the starting
+/// controllers from `gps`, the rest from `settings`. `progress` sees the figures of every
+/// iteration so far after each one and may stop the run then.
 ///
-/// Errors: the settings'; a model with quaternion joints; a held-out position the task
-/// refuses; the simulator's, the fits', the LQG step's and the network's, as [`LearnError`].
+/// With `state_dir`, the run's state is saved there after every iteration ([`state`]'s
+/// files), and a run started on a directory holding a saved state of the same task, seed and
+/// settings (`iterations` aside: a run may be resumed to go further) continues after its last
+/// complete iteration with the numbers an uninterrupted run gives.
+///
+/// Errors: the settings'; a model with quaternion joints; a training or held-out position
+/// the task refuses; [`LearnError::ResumeMismatch`] for a saved state of another run and
+/// [`LearnError::Corrupt`] for an unreadable one; the simulator's, the fits', the LQG step's
+/// and the network's, as [`LearnError`].
 pub fn train<T: PlanningTask>(
     task: &T,
     gps: &GpsSettings,
     settings: &MdgpsSettings,
     seed: u64,
-    mut progress: impl FnMut(&MdgpsIteration) -> ControlFlow<()>,
+    state_dir: Option<&std::path::Path>,
+    mut progress: impl FnMut(&[MdgpsIteration]) -> ControlFlow<()>,
 ) -> Result<MdgpsRun, LearnError> {
     gps.validate()?;
     settings.check()?;
@@ -276,11 +289,35 @@ pub fn train<T: PlanningTask>(
     let n = gps.samples;
     let mut step_mult = 1.0;
     // The last `replay_iterations` iterations' samples, oldest first.
-    let mut replay: std::collections::VecDeque<Vec<Vec<super::Rollout>>> =
-        std::collections::VecDeque::new();
+    let mut replay: std::collections::VecDeque<Vec<Pool>> = std::collections::VecDeque::new();
     let mut history = Vec::new();
+    let identity = state::Identity {
+        task: task.name().to_string(),
+        seed,
+        gps: gps.clone(),
+        settings: MdgpsSettings {
+            iterations: 0,
+            ..settings.clone()
+        },
+    };
+    if let Some(dir) = state_dir {
+        if let Some((saved, saved_policy)) = state::load(dir, &identity, m_count, &mut trainer)? {
+            for (c, s) in conditions.iter_mut().zip(saved.conditions) {
+                c.controller = s.controller;
+                c.eta = s.eta;
+                c.policy_prior = s.policy_prior;
+                c.previous = s.previous;
+            }
+            prior = saved.prior;
+            step_mult = saved.step_mult;
+            replay = saved.replay;
+            history = saved.history;
+            policy = saved_policy;
+        }
+    }
+    let resumed_iterations = history.len();
     let mut stopped = false;
-    for iteration in 0..settings.iterations {
+    for iteration in resumed_iterations..settings.iterations {
         let started = std::time::Instant::now();
         // 1. Samples of every condition.
         let mut drawn = Vec::with_capacity(m_count);
@@ -314,6 +351,15 @@ pub fn train<T: PlanningTask>(
                     us.extend_from_slice(&r.ctrls);
                 }
                 (xs, us)
+            })
+            .collect();
+        let pools: Vec<Pool> = (0..m_count)
+            .map(|m| Pool {
+                obs: drawn[m]
+                    .iter()
+                    .flat_map(|r| r.observations.iter().copied())
+                    .collect(),
+                x: flat[m].0.clone(),
             })
             .collect();
         let samples_of = |m: usize| Samples {
@@ -350,8 +396,7 @@ pub fn train<T: PlanningTask>(
         let catch_up = if iteration == 0 {
             let targets: Vec<&LinearGaussianController> =
                 conditions.iter().map(|c| &c.controller).collect();
-            let pooled: Vec<Vec<&super::Rollout>> =
-                drawn.iter().map(|d| d.iter().collect()).collect();
+            let pooled: Vec<Vec<&Pool>> = pools.iter().map(|p| vec![p]).collect();
             let data = sstep_data(&pooled, &targets)?;
             set_normalization(&mut policy, &data, settings.obs_scale_floor)?;
             Some(run_sstep(
@@ -459,11 +504,10 @@ pub fn train<T: PlanningTask>(
         let targets: Vec<&LinearGaussianController> =
             conditions.iter().map(|c| &c.controller).collect();
         // This iteration's samples, then the replayed ones (newest first).
-        let pooled: Vec<Vec<&super::Rollout>> = (0..m_count)
+        let pooled: Vec<Vec<&Pool>> = (0..m_count)
             .map(|m| {
-                drawn[m]
-                    .iter()
-                    .chain(replay.iter().rev().flat_map(|past| past[m].iter()))
+                std::iter::once(&pools[m])
+                    .chain(replay.iter().rev().map(|past| &past[m]))
                     .collect()
             })
             .collect();
@@ -477,7 +521,7 @@ pub fn train<T: PlanningTask>(
             2 * iteration + 1,
         )?;
         if settings.replay_iterations > 0 {
-            replay.push_back(drawn.clone());
+            replay.push_back(pools.clone());
             if replay.len() > settings.replay_iterations {
                 replay.pop_front();
             }
@@ -510,8 +554,26 @@ pub fn train<T: PlanningTask>(
             heldout,
             seconds: started.elapsed().as_secs_f64(),
         };
-        let flow = progress(&report);
         history.push(report);
+        if let Some(dir) = state_dir {
+            let run_state = state::RunState {
+                conditions: conditions
+                    .iter()
+                    .map(|c| state::ConditionState {
+                        controller: c.controller.clone(),
+                        eta: c.eta,
+                        policy_prior: c.policy_prior.clone(),
+                        previous: c.previous.clone(),
+                    })
+                    .collect(),
+                prior: prior.clone(),
+                step_mult,
+                replay: replay.clone(),
+                history: history.clone(),
+            };
+            state::save(dir, &identity, &run_state, &policy, &trainer)?;
+        }
+        let flow = progress(&history);
         if flow.is_break() {
             stopped = iteration + 1 < settings.iterations;
             break;
@@ -547,6 +609,7 @@ pub fn train<T: PlanningTask>(
         controllers: conditions.into_iter().map(|c| c.controller).collect(),
         history,
         final_distances,
+        resumed_iterations,
         stopped,
     })
 }
@@ -582,16 +645,24 @@ fn max_radius(
         .fold(0.0, f64::max))
 }
 
-/// The S-step's points: every sample's observations with, as targets, the mean actions of
-/// its condition's controller in `controllers` at the sampled states, and its precisions.
+/// One condition's samples as the S-step sees them: each step's observation and stacked
+/// state, rollout after rollout (`steps` rows each).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct Pool {
+    obs: Vec<f64>,
+    x: Vec<f64>,
+}
+
+/// The S-step's points: every pooled step's observation with, as targets, the mean action of
+/// its condition's controller in `controllers` at its state, and its precision.
 ///
 /// Errors: [`LearnError::Controller`] for a covariance that is not positive definite.
 fn sstep_data(
-    drawn: &[Vec<&super::Rollout>],
+    pools: &[Vec<&Pool>],
     controllers: &[&LinearGaussianController],
 ) -> Result<SStepData, LearnError> {
     let mut data = SStepData::default();
-    for (rollouts, controller) in drawn.iter().zip(controllers) {
+    for (pooled, controller) in pools.iter().zip(controllers) {
         let steps = controller.horizon;
         let mut gains = Vec::with_capacity(steps);
         let mut biases = Vec::with_capacity(steps);
@@ -607,11 +678,12 @@ fn sstep_data(
             )?;
             precisions.push(precision);
         }
-        for r in rollouts {
-            data.obs.extend_from_slice(&r.observations);
-            for (t, s) in r.states.iter().enumerate() {
-                let x = nalgebra::DVector::from_iterator(gains[t].ncols(), s.stacked());
-                let mu = &gains[t] * x + &biases[t];
+        let dx = gains[0].ncols();
+        for pool in pooled {
+            data.obs.extend_from_slice(&pool.obs);
+            for (i, row) in pool.x.chunks_exact(dx).enumerate() {
+                let t = i % steps;
+                let mu = &gains[t] * nalgebra::DVector::from_column_slice(row) + &biases[t];
                 data.targets.extend(mu.iter());
                 // Row-major (the matrix is symmetric, so column-major is the same).
                 data.precisions.extend(precisions[t].iter());

@@ -42,7 +42,7 @@ impl SStepData {
 }
 
 /// What one S-step did.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SStepReport {
     /// Points trained on.
     pub points: usize,
