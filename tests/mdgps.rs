@@ -563,3 +563,58 @@ fn a_stopped_run_resumes_with_the_numbers_of_an_uninterrupted_one() {
     assert!(e.contains("state.bin"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_mc_step_rule_measures_the_actual_improvement_on_the_samples_costs() {
+    use apprentice::learn::gps::mdgps::StepRule;
+    let model = Model::from_xml_path(apprentice::models::path("peg2d")).unwrap();
+    let task = Peg::new(PegKind::Planar, model).unwrap();
+    let gps = GpsSettings {
+        samples: 2,
+        ..GpsSettings::for_task("peg2d")
+    };
+    let run = |rule: StepRule| {
+        let settings = MdgpsSettings {
+            iterations: 2,
+            sstep_iterations: 20,
+            eval_episodes: 1,
+            heldout: vec![],
+            step_rule: rule,
+            ..MdgpsSettings::for_task("peg2d")
+        };
+        train(&task, &gps, &settings, 0, None, |_| {
+            ControlFlow::Continue(())
+        })
+        .unwrap()
+    };
+    let (mc, laplace) = (run(StepRule::Mc), run(StepRule::Laplace));
+    // The first iteration has no previous one: no rule, the same samples either way.
+    assert!(mc.history[0].actual_improvement.is_none());
+    assert_eq!(
+        mc.history[1].conditions[0].mean_cost,
+        laplace.history[1].conditions[0].mean_cost
+    );
+    // mc: the actual improvement is the drop of the samples' mean cost, averaged over the
+    // conditions; the Laplace rule's is not.
+    let drop = |r: &apprentice::learn::gps::mdgps::MdgpsRun| {
+        let (a, b) = (&r.history[0].conditions, &r.history[1].conditions);
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| a.mean_cost - b.mean_cost)
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    let actual = mc.history[1].actual_improvement.unwrap();
+    assert!(
+        (actual - drop(&mc)).abs() <= 1e-9 * drop(&mc).abs().max(1.0),
+        "{actual}"
+    );
+    let other = laplace.history[1].actual_improvement.unwrap();
+    assert!((other - drop(&laplace)).abs() > 1e-6, "{other}");
+    // Both predict with the same Laplace estimate of the stepped controller but start from
+    // different baselines.
+    assert_ne!(
+        mc.history[1].predicted_improvement,
+        laplace.history[1].predicted_improvement
+    );
+}

@@ -35,7 +35,7 @@ mod state;
 
 pub use compare::{MdgpsCompareSettings, MdgpsComparison, Teacher, compare};
 pub use linearize::linearize_policy;
-pub use settings::MdgpsSettings;
+pub use settings::{MdgpsSettings, StepRule};
 pub use sstep::{SStepData, SStepReport, s_step, set_normalization};
 
 use std::ops::ControlFlow;
@@ -448,13 +448,23 @@ pub fn train<T: PlanningTask>(
             let (mut predicted, mut actual) = (0.0, 0.0);
             for (m, c) in conditions.iter().enumerate() {
                 let (old_fit, old_cost, old_lin) = c.previous.as_ref().expect("checked");
-                let (p, a) = improvements(
-                    (old_fit, old_cost),
-                    old_lin,
-                    &c.controller,
-                    (&fits[m], &costs[m]),
-                    &linearizations[m],
-                )?;
+                let (p, a) = match settings.step_rule {
+                    StepRule::Laplace => improvements(
+                        (old_fit, old_cost),
+                        old_lin,
+                        &c.controller,
+                        (&fits[m], &costs[m]),
+                        &linearizations[m],
+                    )?,
+                    StepRule::Mc => {
+                        let before = history
+                            .last()
+                            .map(|h: &MdgpsIteration| h.conditions[m].mean_cost)
+                            .expect("a previous iteration");
+                        let stepped = expected_cost(&c.controller, old_fit, &old_cost.plain)?;
+                        (before - stepped, before - mean_costs[m])
+                    }
+                };
                 predicted += p;
                 actual += a;
             }

@@ -21,6 +21,8 @@ pub struct MdgpsSettings {
     pub min_step_mult: f64,
     /// Upper bound of the shared step multiplier. Default 3.
     pub max_step_mult: f64,
+    /// What the step-size rule compares (cbfinn/gps's `step_rule`). Default laplace.
+    pub step_rule: StepRule,
     /// Hidden widths of the network. Default [42, 42].
     pub hidden: Vec<usize>,
     /// Hidden activation. Default relu.
@@ -70,6 +72,20 @@ pub struct MdgpsSettings {
     pub heldout: Vec<Vec<f64>>,
 }
 
+/// The estimates behind MDGPS's step-size rule (facts: ../shared/specs/gps_plato.md §3.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StepRule {
+    /// Laplace estimates under the fitted dynamics: `I_pred = Ĵ_prev(π̄_prev) − Ĵ_prev(p)`,
+    /// `I_act = Ĵ_prev(π̄_prev) − Ĵ_cur(π̄_cur)` (π̄ the network's linearization, p the
+    /// controller the last C-step made).
+    Laplace,
+    /// The samples' mean cost for the previous and the current terms: `I_pred = J_prev −
+    /// Ĵ_prev(p)`, `I_act = J_prev − J_cur` (J the mean planning cost of an iteration's
+    /// samples, which p drew in the current one).
+    Mc,
+}
+
 impl Default for MdgpsSettings {
     fn default() -> Self {
         MdgpsSettings {
@@ -77,6 +93,7 @@ impl Default for MdgpsSettings {
             kl_step: 1.0,
             min_step_mult: 0.5,
             max_step_mult: 3.0,
+            step_rule: StepRule::Laplace,
             hidden: vec![42, 42],
             activation: Activation::Relu,
             init_policy_var: 0.1,
