@@ -342,6 +342,15 @@ fn training_positions_of_its_own_move_the_swimmers_target_and_each_gets_a_contro
     assert_eq!(task.params(), vec![0.8, 0.0]);
     task.set_params(&[0.8, 0.1]).unwrap();
     assert_eq!(task.target(), [0.8, 0.1]);
+    // The model's target site moves with it (what a video shows).
+    let site = task.model().site_id("target").unwrap();
+    let mut data = Data::new(task.model()).unwrap();
+    data.forward(task.model()).unwrap();
+    let shown = data.site_pos(site).unwrap();
+    assert!(
+        (shown[0] - 0.8).abs() < 1e-12 && (shown[1] - 0.1).abs() < 1e-12,
+        "{shown:?}"
+    );
     let e = task.set_params(&[0.8]).unwrap_err().to_string();
     assert!(e.contains("target"), "{e}");
     let e = task.set_params(&[0.8, f64::NAN]).unwrap_err().to_string();

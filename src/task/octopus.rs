@@ -27,6 +27,8 @@ pub struct Octopus {
     tip: usize,
     /// The target (x, y, m): the model's `target` site.
     target: [f64; 2],
+    /// The `target` site (moved with the target, so that a video shows it where it is).
+    target_site: usize,
     reset_noise: ResetNoise,
     /// Control steps (0.05 s each). Default 60.
     pub horizon: usize,
@@ -46,6 +48,7 @@ impl Octopus {
             model,
             tip,
             target: [t[0], t[1]],
+            target_site,
             reset_noise: ResetNoise::for_task("octopus"),
             horizon: 60,
         })
@@ -121,9 +124,17 @@ impl Task for Octopus {
     fn params(&self) -> Vec<f64> {
         self.target.to_vec()
     }
-    /// Moves the target (x, y, m; the model's `target` site stays where the model puts it).
+    /// Moves the target (x, y, m) and the model's `target` site with it (by the same shift
+    /// of its position in its body's frame: exact for a site of the world body, as in the
+    /// shipped model).
     fn set_params(&mut self, params: &[f64]) -> Result<(), super::TaskError> {
-        planning::set_target(&mut self.target, params)
+        let old = self.target;
+        planning::set_target(&mut self.target, params)?;
+        let mut pos = self.model.site_pos(self.target_site)?;
+        pos[0] += self.target[0] - old[0];
+        pos[1] += self.target[1] - old[1];
+        self.model.set_site_pos(self.target_site, pos)?;
+        Ok(())
     }
     fn frame_skip(&self) -> usize {
         5
