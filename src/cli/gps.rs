@@ -20,7 +20,6 @@ use crate::control::tvlg::LinearGaussianController;
 use crate::io::checkpoint::save_policy;
 use crate::io::plot::{Series, line_plot};
 use crate::io::run_dir::RunDir;
-use crate::learn::experts::PlannedExperts;
 use crate::learn::gps::compare::{CompareSettings, Comparison, compare};
 use crate::learn::gps::mdgps::{self, MdgpsCompareSettings, MdgpsComparison, MdgpsSettings};
 use crate::learn::gps::{GpsSettings, train};
@@ -494,15 +493,7 @@ pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfi
         .iter()
         .map(|it| (it.samples as f64, it.train.success_rate))
         .collect();
-    let heldout_points: Vec<(f64, f64)> = result
-        .history
-        .iter()
-        .filter_map(|it| {
-            it.heldout
-                .as_ref()
-                .map(|h| (it.samples as f64, h.success_rate))
-        })
-        .collect();
+    let heldout_points = heldout_points(&result.history);
     let mut series = vec![Series {
         label: "training positions",
         points: &train_points,
@@ -574,6 +565,19 @@ pub fn run_mdgps<T: PlanningTask>(task: &T, run: &RunDir, config: &PlanningConfi
     run_mdgps_compare(task, run, config, &result)
 }
 
+/// The network's held-out success against the samples drawn, per iteration (none without
+/// held-out positions).
+fn heldout_points(history: &[mdgps::MdgpsIteration]) -> Vec<(f64, f64)> {
+    history
+        .iter()
+        .filter_map(|it| {
+            it.heldout
+                .as_ref()
+                .map(|h| (it.samples as f64, h.success_rate))
+        })
+        .collect()
+}
+
 /// `mdgps --compare` after the MDGPS run `result`: plans the experts, races BC, DAgger and
 /// NPG, writes `compare.json` and `compare.svg`/`.png`, prints the figures.
 fn run_mdgps_compare<T: PlanningTask>(
@@ -582,21 +586,7 @@ fn run_mdgps_compare<T: PlanningTask>(
     config: &PlanningConfig,
     result: &mdgps::MdgpsRun,
 ) -> Result<()> {
-    let bar = progress_bar(task.conditions() as u64, "planning experts");
-    let experts = PlannedExperts::plan(
-        task,
-        config.ilqg,
-        config.covariance_scale,
-        config.mpc,
-        |c, success| {
-            bar.inc(1);
-            eprintln!(
-                "expert for condition {c}: plan success {}",
-                u8::from(success)
-            );
-        },
-    )?;
-    bar.finish_and_clear();
+    let experts = super::planning::plan_experts(task, config)?;
     let budget =
         config.mdgps_compare.budget_factor * result.history.last().map_or(0, |l| l.samples);
     let bar = progress_bar(3 * budget as u64, "compare");
@@ -630,15 +620,7 @@ fn run_mdgps_compare<T: PlanningTask>(
     )?;
     bar.finish_and_clear();
     run.write_json("compare.json", &comparison)?;
-    let mdgps_curve: Vec<(f64, f64)> = result
-        .history
-        .iter()
-        .filter_map(|it| {
-            it.heldout
-                .as_ref()
-                .map(|h| (it.samples as f64, h.success_rate))
-        })
-        .collect();
+    let mdgps_curve = heldout_points(&result.history);
     let curves: Vec<(String, Vec<(f64, f64)>)> =
         std::iter::once(("mdgps".to_string(), mdgps_curve))
             .chain(comparison.methods.iter().map(|m| {
@@ -687,14 +669,8 @@ fn run_mdgps_compare<T: PlanningTask>(
             None => println!("samples_{}: >{}", m.method, m.samples),
         }
     }
-    match comparison.mdgps_vs_dagger_samples() {
-        Some(r) => println!("mdgps_vs_dagger_samples: {r}"),
-        None => {
-            return Err(crate::cli::stopped(format!(
-                "interrupted: the comparison's finished methods are saved in {}",
-                run.path().display()
-            )));
-        }
+    if let Some(r) = comparison.mdgps_vs_dagger_samples() {
+        println!("mdgps_vs_dagger_samples: {r}");
     }
     if comparison.methods.len() < 3 {
         return Err(crate::cli::stopped(format!(

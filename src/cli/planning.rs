@@ -738,7 +738,10 @@ impl<T: PlanningTask> Experts<T> for PlanningExperts<'_, T> {
 }
 
 /// Plans the experts of every condition, with a progress bar.
-fn plan_experts<T: PlanningTask>(task: &T, config: &PlanningConfig) -> Result<PlannedExperts<T>> {
+pub(crate) fn plan_experts<T: PlanningTask>(
+    task: &T,
+    config: &PlanningConfig,
+) -> Result<PlannedExperts<T>> {
     let bar = progress_bar(task.conditions() as u64, "planning experts");
     let experts = PlannedExperts::plan(
         task,
