@@ -277,6 +277,33 @@ pub fn observe_state(data: &Data, obs: &mut [f64]) {
     obs[nq..nq + data.qvel().len()].copy_from_slice(data.qvel());
 }
 
+/// The [`Task`] methods of a planning task whose reset parameters are a planar target (the
+/// swimmer's and the octopus arm's; inside its `impl Task for …` block, over the fields
+/// `horizon`, `target: [f64; 2]`, `target_site` and `model`): `horizon`; `params` = the target
+/// (x, y, m); `set_params` moves the target and the model's target site with it (by the same
+/// shift of its position in its body's frame: exact for a site of the world body, as in the
+/// shipped models).
+#[macro_export]
+macro_rules! planar_target_env_methods {
+    () => {
+        fn horizon(&self) -> usize {
+            self.horizon
+        }
+        fn params(&self) -> Vec<f64> {
+            self.target.to_vec()
+        }
+        fn set_params(&mut self, params: &[f64]) -> Result<(), $crate::task::TaskError> {
+            let old = self.target;
+            $crate::task::planning::set_target(&mut self.target, params)?;
+            let mut pos = self.model.site_pos(self.target_site)?;
+            pos[0] += self.target[0] - old[0];
+            pos[1] += self.target[1] - old[1];
+            self.model.set_site_pos(self.target_site, pos)?;
+            Ok(())
+        }
+    };
+}
+
 /// Sets a planar target (x, y, m) from reset parameters (the swimmer's and the octopus arm's).
 /// Errors: [`crate::sim::SimError::Dimension`] for other than 2 values,
 /// [`crate::sim::SimError::NonFinite`].

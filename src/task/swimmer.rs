@@ -119,25 +119,7 @@ impl Task for Swimmer {
         obs[10] = p[0] - self.target[0];
         obs[11] = p[1] - self.target[1];
     }
-    fn horizon(&self) -> usize {
-        self.horizon
-    }
-    /// The target (x, y, m): 2 values.
-    fn params(&self) -> Vec<f64> {
-        self.target.to_vec()
-    }
-    /// Moves the target (x, y, m) and the model's `target` site with it (by the same shift
-    /// of its position in its body's frame: exact for a site of the world body, as in the
-    /// shipped model).
-    fn set_params(&mut self, params: &[f64]) -> Result<(), super::TaskError> {
-        let old = self.target;
-        planning::set_target(&mut self.target, params)?;
-        let mut pos = self.model.site_pos(self.target_site)?;
-        pos[0] += self.target[0] - old[0];
-        pos[1] += self.target[1] - old[1];
-        self.model.set_site_pos(self.target_site, pos)?;
-        Ok(())
-    }
+    crate::planar_target_env_methods!();
     fn frame_skip(&self) -> usize {
         5
     }

@@ -32,7 +32,7 @@ use crate::learn::gps::compare::{Ratio, ilqg_model_rollouts};
 use crate::learn::pg::{self, Algorithm, PgSettings, PolicySettings};
 use crate::learn::policy::NeuralPolicy;
 use crate::settings::{SettingError, Validate};
-use crate::task::{AtParams, PlanningTask};
+use crate::task::{AtParams, PlanningTask, Task};
 
 /// Settings of [`compare`] (`[mdgps_compare]` in a config file: missing fields take their
 /// defaults, unknown ones are refused).
@@ -186,7 +186,7 @@ pub fn compare<T: PlanningTask>(
     run: &MdgpsRun,
     teacher: Teacher<'_, T>,
     seed: u64,
-    mut progress: impl FnMut(ComparePoint) -> ControlFlow<()>,
+    progress: impl FnMut(ComparePoint) -> ControlFlow<()>,
 ) -> Result<MdgpsComparison, LearnError> {
     compare
         .validate()
@@ -223,12 +223,19 @@ pub fn compare<T: PlanningTask>(
     let iterations = (compare.budget_factor * mdgps_samples).div_ceil(per).max(1);
     let threads = rayon::current_num_threads();
     let at = AtParams::new(task.clone(), settings.heldout.clone())?;
-    let mut heldout_envs = VecEnv::new(&at, threads)?;
+    let heldout_envs = VecEnv::new(&at, threads)?;
     let mut envs = VecEnv::new(task, threads)?;
     let heldout_episodes = settings.eval_episodes * settings.heldout.len();
     let train_episodes = settings.eval_episodes * crate::task::Task::conditions(task).max(1);
     let mut methods = Vec::new();
-    let mut stop = false;
+    let mut held = HeldOut {
+        envs: heldout_envs,
+        episodes: heldout_episodes,
+        seed,
+        progress,
+        stop: false,
+        failure: None,
+    };
 
     let dagger_settings = DaggerSettings {
         iterations,
@@ -256,40 +263,17 @@ pub fn compare<T: PlanningTask>(
         ("bc", dagger_settings.as_bc()),
         ("dagger", dagger_settings.clone()),
     ] {
-        if stop {
+        if held.stop {
             break;
         }
         let started = Instant::now();
         let mut curve = Vec::new();
-        let mut failure = None;
         let mut last_train = 0.0;
         dagger(&mut envs, &make_expert, &s, seed, None, |r, policy| {
-            let samples = (r.iteration + 1) * per;
             last_train = r.success_rate;
-            match evaluate(&mut heldout_envs, policy, heldout_episodes, seed) {
-                Ok(e) => {
-                    curve.push((samples, e.success_rate));
-                    stop |= progress(ComparePoint {
-                        method,
-                        samples,
-                        heldout: e.success_rate,
-                    })
-                    .is_break();
-                }
-                Err(e) => {
-                    failure = Some(e);
-                    stop = true;
-                }
-            }
-            if stop {
-                ControlFlow::Break(())
-            } else {
-                ControlFlow::Continue(())
-            }
+            held.test(method, (r.iteration + 1) * per, policy, &mut curve)
         })?;
-        if let Some(e) = failure {
-            return Err(e.into());
-        }
+        held.check()?;
         methods.push(finish(
             method,
             curve,
@@ -300,7 +284,7 @@ pub fn compare<T: PlanningTask>(
         ));
     }
 
-    if !stop {
+    if !held.stop {
         let started = Instant::now();
         let pg_settings = PgSettings {
             trajectories: per,
@@ -315,7 +299,6 @@ pub fn compare<T: PlanningTask>(
         };
         let initial = pg::new_policy(task, &pg_settings, seed)?;
         let mut curve = Vec::new();
-        let mut failure = None;
         let mut last_policy = None;
         pg::train(
             &mut envs,
@@ -327,35 +310,14 @@ pub fn compare<T: PlanningTask>(
             None,
             &|_| {},
             |m, policy| {
-                // `iteration` counts from 1: the trajectories drawn so far.
-                let samples = m.iteration * per;
                 let actor = NeuralPolicy::new(policy.clone());
-                match evaluate(&mut heldout_envs, &actor, heldout_episodes, seed) {
-                    Ok(e) => {
-                        curve.push((samples, e.success_rate));
-                        stop |= progress(ComparePoint {
-                            method: "npg",
-                            samples,
-                            heldout: e.success_rate,
-                        })
-                        .is_break();
-                    }
-                    Err(e) => {
-                        failure = Some(e);
-                        stop = true;
-                    }
-                }
+                // `iteration` counts from 1: the trajectories drawn so far.
+                let flow = held.test("npg", m.iteration * per, &actor, &mut curve);
                 last_policy = Some(actor);
-                if stop {
-                    ControlFlow::Break(())
-                } else {
-                    ControlFlow::Continue(())
-                }
+                flow
             },
         )?;
-        if let Some(e) = failure {
-            return Err(e.into());
-        }
+        held.check()?;
         let last_train = match last_policy {
             Some(actor) => train_success(&mut envs, &actor, train_episodes, seed)?,
             None => 0.0,
@@ -376,6 +338,54 @@ pub fn compare<T: PlanningTask>(
         expert_success_rate,
         methods,
     })
+}
+
+/// The held-out test every method's network takes after each of its iterations, and the
+/// comparison's stop: `progress` or a failed evaluation stops it.
+struct HeldOut<A: Task, F> {
+    envs: VecEnv<A>,
+    episodes: usize,
+    seed: u64,
+    progress: F,
+    stop: bool,
+    failure: Option<crate::env::PolicyError>,
+}
+
+impl<A: Task, F: FnMut(ComparePoint) -> ControlFlow<()>> HeldOut<A, F> {
+    /// Tests `actor` after `samples` episodes of `method`, onto `curve`; Break once stopped.
+    fn test(
+        &mut self,
+        method: &'static str,
+        samples: usize,
+        actor: &NeuralPolicy,
+        curve: &mut Vec<(usize, f64)>,
+    ) -> ControlFlow<()> {
+        match evaluate(&mut self.envs, actor, self.episodes, self.seed) {
+            Ok(e) => {
+                curve.push((samples, e.success_rate));
+                self.stop |= (self.progress)(ComparePoint {
+                    method,
+                    samples,
+                    heldout: e.success_rate,
+                })
+                .is_break();
+            }
+            Err(e) => {
+                self.failure = Some(e);
+                self.stop = true;
+            }
+        }
+        if self.stop {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    }
+
+    /// The failed evaluation that stopped the comparison, if one did.
+    fn check(&mut self) -> Result<(), LearnError> {
+        self.failure.take().map_or(Ok(()), |e| Err(e.into()))
+    }
 }
 
 /// The training conditions' success of `actor`.
